@@ -1,0 +1,353 @@
+"""The shared parameter model of sea_vsic (ARCHITECTURE.md section 4), ROS-free.
+
+Every node, the analysis library, the simulator and the experiments read the same
+parameter names. This module is the one place that knows them:
+
+* ``load_params_yaml`` reads a ROS 2 params file (``/**:`` plus per-node sections,
+  ``ros__parameters`` nested dicts) into a flat ``{"plant.stiffness": 252.0, ...}`` dict,
+  exactly the names ``ros2 param`` shows;
+* ``SystemConfig.from_flat`` validates such a dict into typed, frozen dataclasses;
+* ``SystemConfig.output_side`` applies the transmission mapping of thesis ch. 8.1
+  (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm, Pt_eq = Pt / n) so the equations of
+  ch. 2-7 (written for n = 1) apply unchanged.
+
+Thesis symbols: K = ``plant.stiffness``, J = ``plant.inertia``, B = ``plant.damping``,
+n = ``plant.transmission_ratio``, Pt/It/eta/wa|wc = ``torque_controller.*``,
+Pm/Im = ``motion_controller.*``, wc = ``velocity_filter.cutoff``,
+Kref/Bref/Mref/wa = ``environment.*``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+TORQUE_CONTROLLER_TYPES = ('p', 'ir', 'lead_lag', 'pi', 'i')
+MOTION_CONTROLLER_TYPES = ('p', 'pi')
+ENVIRONMENT_TYPES = ('null', 'spring', 'damper', 'mass', 'voigt', 'mass_damper',
+                     'mass_spring_damper')
+COMMAND_MODES = ('torque', 'velocity')
+LOOP_MODES = ('lockstep', 'realtime')
+GUARD_MODES = ('enforce', 'warn', 'off')
+PASSIVITY_MODELS = ('continuous', 'sampled')
+
+
+class ConfigError(ValueError):
+    """A parameter set that cannot describe a physical SEA/VSIC system."""
+
+
+def _finite(name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f'{name}: expected a number, got {type(value).__name__} {value!r}')
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f'{name}: must be finite, got {value}')
+    return value
+
+
+def _positive(name: str, value: Any) -> float:
+    value = _finite(name, value)
+    if value <= 0.0:
+        raise ConfigError(f'{name}: must be > 0, got {value}')
+    return value
+
+
+def _nonnegative(name: str, value: Any) -> float:
+    value = _finite(name, value)
+    if value < 0.0:
+        raise ConfigError(f'{name}: must be >= 0, got {value}')
+    return value
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(f'{name}: expected one of {list(choices)}, got {value!r}')
+    return value
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """SEA plant. J, B motor side (as identified); K at the spring (output side)."""
+
+    stiffness: float = 252.0          # K [Nm/rad]
+    inertia: float = 0.00052          # J [kg m^2], motor side
+    damping: float = 0.0111           # B [Nms/rad], motor side
+    transmission_ratio: float = 38.1  # n [-]
+
+    def __post_init__(self):
+        _positive('plant.stiffness', self.stiffness)
+        _positive('plant.inertia', self.inertia)
+        _nonnegative('plant.damping', self.damping)
+        _positive('plant.transmission_ratio', self.transmission_ratio)
+
+
+@dataclass(frozen=True)
+class TorqueControllerParams:
+    """Outer torque loop C_t(s).
+
+    p: Pt; ir: It wc/(s+wc); lead_lag: Pt (s + eta wa)/(s + wa); pi: Pt + It/s; i: It/s.
+    """
+
+    type: str = 'p'
+    kp: float = 10.0      # Pt [rad/(s Nm)]
+    ki: float = 0.0       # It [rad/(s^2 Nm)] for pi/i; gain of ir [rad/(s Nm)]
+    eta: float = 1.0      # eta [-] lead_lag zero/pole ratio (eta<1 lead, eta>1 lag)
+    cutoff: float = 200.0  # wa (lead_lag pole) or wc (ir roll-off) [rad/s]
+
+    def __post_init__(self):
+        _choice('torque_controller.type', self.type, TORQUE_CONTROLLER_TYPES)
+        _finite('torque_controller.kp', self.kp)
+        _finite('torque_controller.ki', self.ki)
+        _nonnegative('torque_controller.eta', self.eta)
+        if self.type in ('ir', 'lead_lag'):
+            _positive('torque_controller.cutoff', self.cutoff)
+        else:
+            _nonnegative('torque_controller.cutoff', self.cutoff)
+
+
+@dataclass(frozen=True)
+class MotionControllerParams:
+    """Inner motion loop C_m(s): p: Pm; pi: Pm + Im/s."""
+
+    type: str = 'p'
+    kp: float = 0.0576   # Pm [Nms/rad], motor side
+    ki: float = 0.0      # Im [Nm/rad], motor side
+
+    def __post_init__(self):
+        _choice('motion_controller.type', self.type, MOTION_CONTROLLER_TYPES)
+        _finite('motion_controller.kp', self.kp)
+        _finite('motion_controller.ki', self.ki)
+
+
+@dataclass(frozen=True)
+class VelocityFilterParams:
+    """Velocity-feedback low-pass F(s) = wc/(s+wc); cutoff 0 means no filter (F = 1)."""
+
+    cutoff: float = 0.0  # wc [rad/s]
+
+    def __post_init__(self):
+        _nonnegative('velocity_filter.cutoff', self.cutoff)
+
+
+@dataclass(frozen=True)
+class EnvironmentParams:
+    """Virtual environment Z_d: Kref G_k + Bref s G + Mref s^2 G^2, G = wa/(s+wa).
+
+    cutoff 0 means no roll-off (G = 1); filter_stiffness selects G_k = G (Thm. 5.1).
+    Negative stiffness/damping are allowed (the thesis studies negative Bref).
+    """
+
+    type: str = 'spring'
+    stiffness: float = 0.0     # Kref [Nm/rad]
+    damping: float = 0.0       # Bref [Nms/rad]
+    mass: float = 0.0          # Mref [kg m^2]
+    cutoff: float = 0.0        # wa [rad/s]
+    filter_stiffness: bool = False
+
+    def __post_init__(self):
+        _choice('environment.type', self.type, ENVIRONMENT_TYPES)
+        _finite('environment.stiffness', self.stiffness)
+        _finite('environment.damping', self.damping)
+        _finite('environment.mass', self.mass)
+        _nonnegative('environment.cutoff', self.cutoff)
+        if not isinstance(self.filter_stiffness, bool):
+            raise ConfigError('environment.filter_stiffness: expected a bool')
+        if self.type in ('mass', 'mass_damper', 'mass_spring_damper') and self.mass != 0.0 \
+                and self.cutoff == 0.0:
+            raise ConfigError('environment.cutoff: a virtual mass needs a roll-off '
+                              '(cutoff > 0); s^2 alone is not causal')
+
+    def effective(self) -> 'EnvironmentParams':
+        """The values that the type actually uses (others zeroed)."""
+        used = {
+            'null': (), 'spring': ('stiffness',), 'damper': ('damping',),
+            'mass': ('mass',), 'voigt': ('stiffness', 'damping'),
+            'mass_damper': ('mass', 'damping'),
+            'mass_spring_damper': ('mass', 'stiffness', 'damping'),
+        }[self.type]
+        return dataclasses.replace(self, **{k: (getattr(self, k) if k in used else 0.0)
+                                            for k in ('stiffness', 'damping', 'mass')})
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    rate_hz: float = 1000.0   # 1/Ts
+    mode: str = 'lockstep'
+
+    def __post_init__(self):
+        _positive('loop.rate_hz', self.rate_hz)
+        _choice('loop.mode', self.mode, LOOP_MODES)
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.rate_hz
+
+
+@dataclass(frozen=True)
+class SystemConfig:
+    """Everything the VSIC closed loop depends on (plus the guard/model choices)."""
+
+    plant: PlantParams = field(default_factory=PlantParams)
+    torque_controller: TorqueControllerParams = field(default_factory=TorqueControllerParams)
+    motion_controller: MotionControllerParams = field(default_factory=MotionControllerParams)
+    velocity_filter: VelocityFilterParams = field(default_factory=VelocityFilterParams)
+    environment: EnvironmentParams = field(default_factory=EnvironmentParams)
+    loop: LoopParams = field(default_factory=LoopParams)
+    command_mode: str = 'torque'
+    passivity_guard: str = 'enforce'
+    passivity_model: str = 'continuous'
+
+    def __post_init__(self):
+        _choice('command_mode', self.command_mode, COMMAND_MODES)
+        _choice('passivity_guard', self.passivity_guard, GUARD_MODES)
+        _choice('passivity_model', self.passivity_model, PASSIVITY_MODELS)
+
+    # -- flat parameter names ---------------------------------------------------------
+    _GROUPS = ('plant', 'torque_controller', 'motion_controller', 'velocity_filter',
+               'environment', 'loop')
+    _SCALARS = ('command_mode', 'passivity_guard', 'passivity_model')
+
+    @classmethod
+    def parameter_names(cls) -> tuple[str, ...]:
+        """Every flat parameter name this model knows, e.g. ``plant.stiffness``."""
+        names = []
+        for group in cls._GROUPS:
+            sub = {f.name: f for f in dataclasses.fields(cls)}[group].default_factory
+            names += [f'{group}.{f.name}' for f in dataclasses.fields(sub)]
+        return tuple(names) + cls._SCALARS
+
+    def to_flat(self) -> dict[str, Any]:
+        flat = {}
+        for group in self._GROUPS:
+            for k, v in dataclasses.asdict(getattr(self, group)).items():
+                flat[f'{group}.{k}'] = v
+        for k in self._SCALARS:
+            flat[k] = getattr(self, k)
+        return flat
+
+    @classmethod
+    def from_flat(cls, flat: Mapping[str, Any], *, base: 'SystemConfig | None' = None,
+                  ignore_unknown: bool = True) -> 'SystemConfig':
+        """Build from flat names, starting from ``base`` (defaults if None).
+
+        Names this model does not know (limits, encoder, experiment parameters) are
+        ignored unless ``ignore_unknown`` is False. Integers are accepted for floats.
+        Raises ConfigError naming the offending parameter.
+        """
+        base = base or cls()
+        known = set(cls.parameter_names())
+        unknown = sorted(k for k in flat if k not in known)
+        if unknown and not ignore_unknown:
+            raise ConfigError(f'unknown parameter(s): {", ".join(unknown)}')
+        groups: dict[str, dict[str, Any]] = {g: {} for g in cls._GROUPS}
+        scalars: dict[str, Any] = {}
+        for k, v in flat.items():
+            if k not in known:
+                continue
+            if '.' in k:
+                g, name = k.split('.', 1)
+                groups[g][name] = v
+            else:
+                scalars[k] = v
+        kwargs: dict[str, Any] = {}
+        for g, values in groups.items():
+            current = getattr(base, g)
+            if values:
+                for name, v in values.items():
+                    default = getattr(current, name)
+                    if isinstance(default, float) and not isinstance(v, bool) \
+                            and isinstance(v, int):
+                        values[name] = float(v)
+                try:
+                    kwargs[g] = dataclasses.replace(current, **values)
+                except TypeError as exc:  # pragma: no cover - names are pre-filtered
+                    raise ConfigError(str(exc)) from exc
+            else:
+                kwargs[g] = current
+        kwargs.update(scalars)
+        return dataclasses.replace(base, **kwargs)
+
+    def with_values(self, **flat: Any) -> 'SystemConfig':
+        """Copy with some flat parameters changed: ``cfg.with_values(**{'plant.inertia': 1})``."""
+        return self.from_flat(flat, base=self, ignore_unknown=False)
+
+    def output_side(self) -> 'SystemConfig':
+        """Transmission mapping of ch. 8.1 (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
+        Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the result has n = 1."""
+        n = self.plant.transmission_ratio
+        if n == 1.0:
+            return self
+        n2 = n * n
+        return dataclasses.replace(
+            self,
+            plant=dataclasses.replace(self.plant, inertia=n2 * self.plant.inertia,
+                                      damping=n2 * self.plant.damping,
+                                      transmission_ratio=1.0),
+            motion_controller=dataclasses.replace(self.motion_controller,
+                                                  kp=n2 * self.motion_controller.kp,
+                                                  ki=n2 * self.motion_controller.ki),
+            torque_controller=dataclasses.replace(self.torque_controller,
+                                                  kp=self.torque_controller.kp / n,
+                                                  ki=self.torque_controller.ki / n),
+        )
+
+
+# -- ROS 2 params YAML ------------------------------------------------------------------
+
+def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
+    """Nested dicts -> dotted names, as rclpy does for ``ros__parameters``."""
+    flat: dict[str, Any] = {}
+    for k, v in tree.items():
+        name = f'{prefix}{k}'
+        if isinstance(v, Mapping):
+            flat.update(flatten(v, name + '.'))
+        else:
+            flat[name] = v
+    return flat
+
+
+def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
+    """Flat parameters from a ROS 2 params file.
+
+    Merges, in this order (later wins): ``/**``, then the section of ``node_name``
+    (with or without a leading ``/`` or namespace), or, if ``node_name`` is None, every
+    node section in file order. Raises ConfigError for files that are not in the
+    ROS 2 params format.
+    """
+    import yaml  # local import: keeps the core importable without PyYAML
+
+    try:
+        with open(path, encoding='utf-8') as fh:
+            doc = yaml.safe_load(fh)
+    except OSError as exc:
+        raise ConfigError(f'{path}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'{path}: not valid YAML: {exc}') from exc
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f'{path}: expected a mapping of node names to ros__parameters')
+    sections = []
+    for key, body in doc.items():
+        if not isinstance(body, Mapping) or 'ros__parameters' not in body:
+            raise ConfigError(f'{path}: section {key!r} has no ros__parameters')
+        params = body['ros__parameters']
+        if not isinstance(params, Mapping):
+            raise ConfigError(f'{path}: {key}.ros__parameters must be a mapping')
+        sections.append((str(key), flatten(params)))
+    flat: dict[str, Any] = {}
+    for key, params in sections:
+        if key == '/**':
+            flat.update(params)
+    for key, params in sections:
+        if key == '/**':
+            continue
+        short = key.strip('/').split('/')[-1]
+        if node_name is None or short == node_name.strip('/').split('/')[-1]:
+            flat.update(params)
+    return flat
+
+
+def load_system_config(path, node_name: str | None = None) -> SystemConfig:
+    """``SystemConfig`` of a params file (unknown names such as limits are ignored)."""
+    return SystemConfig.from_flat(load_params_yaml(path, node_name))
