@@ -1,0 +1,65 @@
+"""The installed layout that `ros2 run` relies on, for every package and entry point."""
+
+import ast
+import os
+import subprocess
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PACKAGES = ('sea_vsic_ros', 'sea_plant_sim', 'sea_experiments')
+
+
+def console_scripts(pkg):
+    """Entry-point names declared in src/<pkg>/setup.py (read from the source, not the build)."""
+    tree = ast.parse(open(os.path.join(ROOT, 'src', pkg, 'setup.py')).read())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
+                    return [ast.literal_eval(e).split('=')[0].strip() for e in value.elts]
+    return []
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_ament_index_marker_and_manifest(pkg):
+    prefix = os.path.join(ROOT, 'install', pkg)
+    assert os.path.isfile(os.path.join(
+        prefix, 'share', 'ament_index', 'resource_index', 'packages', pkg))
+    assert os.path.isfile(os.path.join(prefix, 'share', pkg, 'package.xml'))
+    setup_cfg = open(os.path.join(ROOT, 'src', pkg, 'setup.cfg')).read()
+    assert f'script_dir=$base/lib/{pkg}' in setup_cfg
+
+
+@pytest.mark.parametrize('pkg', PACKAGES)
+def test_every_entry_point_installed_where_ros2_run_looks(pkg):
+    for exe in console_scripts(pkg):
+        path = os.path.join(ROOT, 'install', pkg, 'lib', pkg, exe)
+        assert os.path.isfile(path), f'{path} missing: rebuild with scripts/setup.sh'
+        assert os.access(path, os.X_OK), f'{path} not executable'
+
+
+def test_package_xml_format_3_with_dependencies():
+    import xml.etree.ElementTree as ET
+    for pkg in PACKAGES:
+        root = ET.parse(os.path.join(ROOT, 'src', pkg, 'package.xml')).getroot()
+        assert root.get('format') == '3'
+        assert root.findtext('name') == pkg
+        deps = {e.text for e in root.iter('exec_depend')}
+        assert {'rclpy', 'sensor_msgs'} <= deps
+        assert root.find('export/build_type').text == 'ament_python'
+
+
+def test_ros2_run_shim_resolves_through_the_ament_index(tmp_path):
+    env = dict(os.environ)
+    shim = os.path.join(ROOT, 'scripts', 'ros2_run')
+    missing = subprocess.run([shim, 'sea_vsic_ros', 'no_such_exe'], env=env,
+                             capture_output=True, text=True)
+    assert missing.returncode != 0 and 'No executable found' in missing.stderr
+    unknown = subprocess.run([shim, 'no_such_pkg', 'x'], env=env, capture_output=True, text=True)
+    assert unknown.returncode != 0 and "Package 'no_such_pkg' not found" in unknown.stderr
+    for pkg in PACKAGES:
+        for exe in console_scripts(pkg):
+            proc = subprocess.run([shim, pkg, exe, '--help'], env=env, capture_output=True,
+                                  text=True, timeout=60)
+            assert proc.returncode == 0, f'{pkg} {exe} --help: {proc.stderr[-2000:]}'
