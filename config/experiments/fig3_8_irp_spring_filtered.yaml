@@ -1,0 +1,29 @@
+name: fig3_8_irp_spring_filtered
+kind: coupled_stability
+thesis: "Fig. 3.8"
+description: >-
+  Coupled stability of spring rendering under IR-P VSIC (integral with roll-off, Prop. 3.2)
+  with velocity filtering, for B = 0.011, 0.22 and 0.44 Nms/rad (added plant damping).
+notes:
+  - "The It values, the roll-off wc and the filter cut-off are not stated; It = 2..10 rad/(s Nm), wc = 200 1/s assumed. The thesis gives B = 0.22/0.44 without saying motor side; taken motor side here."
+system:
+  plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
+  plant.inertia: 0.00052          # J motor side, ch. 8.1
+  plant.damping: 0.0111           # B motor side, ch. 8.1
+  plant.transmission_ratio: 38.1  # n
+  motion_controller.type: p
+  motion_controller.kp: 0.0576    # Pm, ch. 8.1
+  loop.rate_hz: 1000.0
+  torque_controller.type: ir
+  torque_controller.cutoff: 200.0
+  velocity_filter.cutoff: 200.0
+  environment.type: spring
+  passivity_guard: warn
+coupled_stability:
+  series: {parameter: plant.damping, values: [0.0111, 0.22, 0.44]}
+  x: {parameter: torque_controller.ki, values: [2.0, 4.0, 6.0, 8.0, 10.0]}
+  y: {parameter: environment.stiffness, start: 0.0, stop: 400.0, num: 21}
+  environments: {type: inertia, values: [0.01, 0.1, 1.0]}
+  impact: {torque: 2.0, duration: 0.01}
+  record: 2.0
+  bound_side: both

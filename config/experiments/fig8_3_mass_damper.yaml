@@ -1,0 +1,29 @@
+name: fig8_3_mass_damper
+kind: coupled_stability
+thesis: "Fig. 8.3"
+description: >-
+  Coupled stability of parallel mass-damper rendering Z_MD (Eqns. 5.35, 5.37),
+  wa = 150 1/s, Pm = 0.0176 Nms/rad, coupled to springs.
+notes:
+  - "Bref levels and the Mref range assumed."
+system:
+  plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
+  plant.inertia: 0.00052          # J motor side, ch. 8.1
+  plant.damping: 0.0111           # B motor side, ch. 8.1
+  plant.transmission_ratio: 38.1  # n
+  motion_controller.type: p
+  motion_controller.kp: 0.0576    # Pm, ch. 8.1
+  loop.rate_hz: 1000.0
+  motion_controller.kp: 0.0176
+  torque_controller.type: p
+  torque_controller.kp: 10.0
+  environment.type: mass_damper
+  environment.cutoff: 150.0
+  passivity_guard: warn
+coupled_stability:
+  x: {parameter: environment.damping, values: [0.5, 1.0, 1.8, 2.5, 3.5]}
+  y: {parameter: environment.mass, start: 0.0, stop: 0.4, num: 21}
+  environments: {type: spring, values: [10.0, 100.0, 1000.0]}
+  impact: {torque: 2.0, duration: 0.01}
+  record: 2.0
+  bound_side: upper

@@ -1,0 +1,28 @@
+name: fig8_8_spring_filtered_fidelity
+kind: excitation
+thesis: "Fig. 8.8"
+description: Spring rendering with filtered impedance reference, Kvir = 25 Nm/rad, Pt = 10 and 5 rad/(s Nm).
+notes:
+  - "Frequencies and the reference cut-off are not stated; wa = 200 1/s assumed."
+system:
+  plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
+  plant.inertia: 0.00052          # J motor side, ch. 8.1
+  plant.damping: 0.0111           # B motor side, ch. 8.1
+  plant.transmission_ratio: 38.1  # n
+  motion_controller.type: p
+  motion_controller.kp: 0.0576    # Pm, ch. 8.1
+  loop.rate_hz: 1000.0
+  torque_controller.type: p
+  environment.type: spring
+  environment.stiffness: 25.0
+  environment.cutoff: 200.0
+  environment.filter_stiffness: true
+excitation:
+  signal: stepped_sine
+  amplitude: 0.05
+  omegas: [1.0, 1.4, 2.0, 2.8, 4.0, 5.6, 8.0, 11.2, 15.5]
+  periods: 5
+  settle_periods: 2
+  cases:
+    - {label: "Pt = 10", system: {torque_controller.kp: 10.0}}
+    - {label: "Pt = 5", system: {torque_controller.kp: 5.0}}
