@@ -1,0 +1,62 @@
+"""Run the soft slave on a raw AF_PACKET socket:  python -m sea_vsic_ros.ethercat.soft_slave IFACE
+
+Meant for the far end of a veth pair inside a network namespace the caller created
+(frames never leave it). Prints ``READY <iface>`` on stdout once the socket is bound.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import socket
+import sys
+import time
+
+from .drive import SeaDrive, SeaPedalModel
+from .esc import ETH_P_ECAT, SoftEsc
+
+
+def serve(iface: str, *, amplitude: float, frequency: float, tick: float = 0.0005,
+          stop=lambda: False) -> None:
+    sock = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(ETH_P_ECAT))
+    sock.bind((iface, ETH_P_ECAT))
+    sock.settimeout(tick)
+    model = SeaPedalModel()
+    model.amplitude, model.frequency = amplitude, frequency
+    esc = SoftEsc(SeaDrive(model))
+    print(f'READY {iface}', flush=True)
+    while not stop():
+        try:
+            frame = sock.recv(2048)
+        except socket.timeout:
+            frame = None
+        except OSError:  # link down: keep the device alive, retry
+            time.sleep(tick)
+            frame = None
+        if frame:
+            reply = esc.handle_frame(frame)
+            if reply is not None:
+                try:
+                    sock.send(reply)
+                except OSError:
+                    pass
+        esc.tick()
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument('iface')
+    ap.add_argument('--amplitude', type=float, default=0.05,
+                    help='operator motion amplitude at the pedal [rad]')
+    ap.add_argument('--frequency', type=float, default=0.5, help='operator motion [Hz]')
+    args = ap.parse_args(argv)
+    stopping = []
+    signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
+    signal.signal(signal.SIGINT, lambda *_: stopping.append(1))
+    serve(args.iface, amplitude=args.amplitude, frequency=args.frequency,
+          stop=lambda: bool(stopping))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
