@@ -19,6 +19,10 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         # Entry points are added by the issues that build the nodes.
-        'console_scripts': [],
+        'console_scripts': [
+            'vsic_controller = sea_vsic_ros.nodes.vsic_controller:main',
+            'reference_generator = sea_vsic_ros.nodes.reference_generator:main',
+            'bringup = sea_vsic_ros.bringup:main',
+        ],
     },
 )
