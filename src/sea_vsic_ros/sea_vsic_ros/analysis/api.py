@@ -1,0 +1,264 @@
+"""The analysis entry points that nodes, experiments and the CLI call.
+
+* :func:`check_passivity` — exact positive-real verdict of a configuration;
+* :func:`passive_values` — vectorised verdicts over arrays of flat parameter values;
+* :func:`passive_range` — passive interval of one flat parameter, others fixed;
+* :func:`rendered` — low-frequency rendered stiffness/damping/mass (Kvir, Bvir, Mvir).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from ..config import SystemConfig
+from .model import (NUMERIC_PARAMETERS, block_tfs, impedance, impedance_coefficients,
+                    numeric_values, output_side_values)
+from .passivity import PassivityResult, passive_batch, positive_real
+from .rational import Rational
+
+__all__ = ['check_passivity', 'passive_values', 'passive_range', 'rendered',
+           'laurent_at_zero', 'NoPassiveValue', 'PARAMETER_DOMAINS', 'tunable_parameters']
+
+
+class NoPassiveValue(ValueError):
+    """No value of the parameter in the search bracket makes the loop passive."""
+
+
+def check_passivity(cfg: SystemConfig, model: str = 'continuous',
+                    sample_period: float | None = None,
+                    delay_samples: int = 0) -> PassivityResult:
+    """Exact passivity verdict of the VSIC loop of ``cfg``.
+
+    model 'continuous': Theorem 2.1 on Z(s) of :func:`~.model.impedance` (polynomial test).
+    model 'sampled': :func:`~.sampled.check_passivity_sampled` at ``sample_period``
+    (default ``cfg.loop.period``) with ``delay_samples`` computational delay.
+    """
+    if model == 'continuous':
+        z = impedance(cfg, minimal=False)
+        return positive_real(z, want_margin=True, model='continuous')
+    if model == 'sampled':
+        from .sampled import check_passivity_sampled
+        ts = cfg.loop.period if sample_period is None else sample_period
+        return check_passivity_sampled(cfg, ts, delay_samples)
+    raise ValueError(f"model must be 'continuous' or 'sampled', got {model!r}")
+
+
+def _scalar_point(cfg: SystemConfig, v: Mapping[str, np.ndarray]) -> Rational:
+    ct, cm, f, zd = block_tfs(cfg, v)
+    num, den, _ = impedance_coefficients(v['plant.inertia'], v['plant.damping'],
+                                         v['plant.stiffness'], ct, cm, f, zd)
+    return Rational(num, den)
+
+
+def passive_values(cfg: SystemConfig, **arrays) -> np.ndarray:
+    """Vectorised continuous-time verdicts: ``passive_values(cfg, **{'environment.stiffness':
+    K_grid, 'environment.damping': B_grid})`` -> bool array of the broadcast shape.
+
+    Fast path: batched companion eigenvalues (:func:`~.passivity.passive_batch`); points
+    it cannot decide (cancellations, axis poles, degenerate coefficients) are re-tested
+    one by one with the full Theorem 2.1 test. Invalid physical values (J <= 0, K <= 0)
+    count as not passive.
+    """
+    arrays = {k.replace('__', '.'): v for k, v in arrays.items()}
+    v = numeric_values(cfg, arrays)
+    shape = np.broadcast_shapes(*(np.shape(a) for a in v.values()))
+    v = {k: np.broadcast_to(a, shape).astype(float) for k, a in v.items()}
+    valid = (v['plant.inertia'] > 0) & (v['plant.stiffness'] > 0) & \
+        (v['plant.transmission_ratio'] > 0) & np.isfinite(sum(v.values()))
+    vo = output_side_values(v)
+    ct, cm, f, zd = block_tfs(cfg, vo)
+    num, den, _ = impedance_coefficients(vo['plant.inertia'], vo['plant.damping'],
+                                         vo['plant.stiffness'], ct, cm, f, zd)
+    num = np.broadcast_to(num, shape + num.shape[-1:])
+    den = np.broadcast_to(den, shape + den.shape[-1:])
+    ok, irregular = passive_batch(num, den)
+    ok = ok & valid
+    for idx in zip(*np.nonzero(irregular & valid)):
+        point = {k: a[idx] for k, a in vo.items()}
+        try:
+            ok[idx] = positive_real(_scalar_point(cfg, point), want_margin=False).passive
+        except ValueError:
+            ok[idx] = False
+    return ok
+
+
+# -- one parameter's passive interval ------------------------------------------------------
+
+#: (lower domain edge or None for -inf, whether the edge itself is allowed)
+PARAMETER_DOMAINS = {
+    'plant.stiffness': (0.0, False), 'plant.inertia': (0.0, False),
+    'plant.damping': (0.0, True), 'plant.transmission_ratio': (0.0, False),
+    'torque_controller.kp': (None, True), 'torque_controller.ki': (None, True),
+    'torque_controller.eta': (0.0, True), 'torque_controller.cutoff': (0.0, False),
+    'motion_controller.kp': (None, True), 'motion_controller.ki': (None, True),
+    'velocity_filter.cutoff': (0.0, False), 'environment.stiffness': (None, True),
+    'environment.damping': (None, True), 'environment.mass': (None, True),
+    'environment.cutoff': (0.0, False),
+}
+
+
+def tunable_parameters(cfg: SystemConfig) -> list[str]:
+    """Run-time tunable flat parameters that enter Z(s) for the structure of ``cfg``."""
+    tc = cfg.torque_controller.type
+    names = {'p': ['kp'], 'ir': ['ki', 'cutoff'], 'lead_lag': ['kp', 'eta', 'cutoff'],
+             'pi': ['kp', 'ki'], 'i': ['ki']}[tc]
+    out = [f'torque_controller.{n}' for n in names]
+    out += ['motion_controller.kp'] + (['motion_controller.ki']
+                                       if cfg.motion_controller.type == 'pi' else [])
+    if cfg.velocity_filter.cutoff > 0:
+        out.append('velocity_filter.cutoff')
+    uses = {'null': (), 'spring': ('stiffness',), 'damper': ('damping',),
+            'mass': ('mass',), 'voigt': ('stiffness', 'damping'),
+            'mass_damper': ('mass', 'damping'),
+            'mass_spring_damper': ('stiffness', 'damping', 'mass')}[cfg.environment.type]
+    out += [f'environment.{u}' for u in uses]
+    if cfg.environment.cutoff > 0 and uses:
+        out.append('environment.cutoff')
+    return out
+
+
+def _reference_scale(cfg: SystemConfig, name: str) -> float:
+    out = cfg.output_side()
+    p = out.plant
+    beta = p.damping + out.motion_controller.kp
+    n = cfg.plant.transmission_ratio
+    scales = {'environment.stiffness': p.stiffness, 'environment.damping': max(beta, 1e-3),
+              'environment.mass': p.inertia, 'plant.stiffness': p.stiffness,
+              'plant.inertia': cfg.plant.inertia, 'plant.damping': 0.01,
+              'torque_controller.kp': 1.0, 'torque_controller.ki': 1.0,
+              'motion_controller.kp': max(beta / n ** 2, 1e-3),
+              'motion_controller.ki': 1.0, 'torque_controller.eta': 1.0}
+    return scales.get(name, 100.0)
+
+
+DECADES = 6            # search bracket: x_ref * 10^-DECADES ... x_ref * 10^DECADES
+_PER_DECADE = 8
+
+
+def _verdicts(cfg, name, values, model, sample_period, delay_samples):
+    if model == 'continuous':
+        return passive_values(cfg, **{name: values})
+    from .sampled import check_passivity_sampled
+    out = np.zeros(len(values), bool)
+    for i, x in enumerate(values):
+        try:
+            c = cfg.with_values(**{name: float(x)})
+            out[i] = check_passivity_sampled(c, sample_period, delay_samples,
+                                             want_margin=False).passive
+        except ValueError:
+            out[i] = False
+    return out
+
+
+def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
+                  sample_period: float | None = None, delay_samples: int = 0,
+                  rtol: float = 1e-9) -> tuple[float | None, float | None]:
+    """Passive interval (lo, hi) of the flat parameter ``name``, all others fixed.
+
+    Search bracket: the parameter's domain (PARAMETER_DOMAINS: e.g. [0, inf) for
+    eta, (-inf, inf) for the VE values and gains) intersected with
+    ``x_ref * [10^-6, 10^6]`` on each sign (x_ref = |current value|, or a plant scale
+    when it is 0: K for stiffness, beta = B + Pm for damping, J for mass), sampled at
+    8 points per decade plus 0 and the current value; the verdicts of that grid select
+    the passive run that contains the current value (else the nearest one), whose edges
+    are then refined by vectorised multi-section on the exact test to ``rtol``.
+    ``None``: still passive at the bracket end on that side (unbounded, within 10^6
+    x_ref). A finite domain edge (0 for eta, cutoffs, K, J) is returned as that value.
+    Raises :class:`NoPassiveValue` if no grid value is passive.
+    """
+    if name not in NUMERIC_PARAMETERS:
+        raise KeyError(f'{name!r} is not a parameter of Z(s); one of '
+                       f'{", ".join(NUMERIC_PARAMETERS)}')
+    if model == 'sampled' and sample_period is None:
+        sample_period = cfg.loop.period
+    elif model not in ('continuous', 'sampled'):
+        raise ValueError(f"model must be 'continuous' or 'sampled', got {model!r}")
+    x0 = float(cfg.to_flat()[name])
+    lo_dom, edge_ok = PARAMETER_DOMAINS[name]
+    ref = abs(x0) if x0 != 0 else _reference_scale(cfg, name)
+    mags = ref * np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1)
+    grid = [mags, [x0]]
+    if lo_dom is None:
+        grid += [-mags, [0.0]]
+    elif edge_ok:
+        grid += [[lo_dom]]
+    xs = np.unique(np.concatenate([np.asarray(g, float) for g in grid]))
+    ok = _verdicts(cfg, name, xs, model, sample_period, delay_samples)
+    if not np.any(ok):
+        raise NoPassiveValue(f'no passive value of {name} in [{xs[0]:.3g}, {xs[-1]:.3g}]')
+    i0 = int(np.argmin(np.abs(xs - x0)))
+    if not ok[i0]:
+        cand = np.flatnonzero(ok)
+        i0 = int(cand[np.argmin(np.abs(xs[cand] - x0))])
+    a = i0
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    b = i0
+    while b < len(xs) - 1 and ok[b + 1]:
+        b += 1
+
+    def refine(good, bad):
+        # multi-section: 15 interior points per round, all in one vectorised call
+        for _ in range(30):
+            if abs(bad - good) <= rtol * max(abs(good), abs(bad), 1e-300):
+                break
+            t = np.linspace(good, bad, 17)[1:-1]
+            v = _verdicts(cfg, name, t, model, sample_period, delay_samples)
+            k = np.flatnonzero(~v)
+            j = k[0] if k.size else len(t)
+            good = t[j - 1] if j > 0 else good
+            bad = t[j] if j < len(t) else bad
+        return float(good)
+
+    if a == 0:
+        lo = None if lo_dom is None else float(lo_dom if edge_ok or xs[0] == lo_dom
+                                               else lo_dom)
+        if lo_dom is None:
+            lo = None
+    else:
+        lo = refine(xs[a], xs[a - 1])
+    hi = None if b == len(xs) - 1 else refine(xs[b], xs[b + 1])
+    return lo, hi
+
+
+# -- low-frequency rendered values ----------------------------------------------------------
+
+def laurent_at_zero(z: Rational, terms: int = 3) -> tuple[int, np.ndarray]:
+    """Z(s) = s^-m (c0 + c1 s + c2 s^2 + ...) about s = 0: returns (m, [c0, c1, ...])."""
+    z = z.strip_s()
+    num, den = z.num[::-1], z.den[::-1]            # ascending powers
+    m = 0
+    while den[0] == 0.0:
+        den, m = den[1:], m + 1
+    k = 0
+    while num[0] == 0.0 and k < len(num) - 1:
+        num, k = num[1:], k + 1
+    m -= k
+    c = np.zeros(terms)
+    n = np.concatenate((num, np.zeros(terms)))
+    d = np.concatenate((den, np.zeros(terms)))
+    for i in range(terms):
+        c[i] = (n[i] - np.dot(c[:i], d[i:0:-1])) / d[0]
+    return m, c
+
+
+def rendered(cfg: SystemConfig | Rational) -> dict:
+    """Low-frequency rendered Kvir, Bvir, Mvir: Z(s) = Kvir/s + Bvir + Mvir s + O(s^2).
+
+    Thesis: Kvir (2.5: Kref alpha/(alpha+1)), Bvir (5.20), Mvir (5.26, 5.34, 5.44).
+    A double pole at s = 0 (not passive) gives inf stiffness.
+    """
+    z = impedance(cfg) if isinstance(cfg, SystemConfig) else cfg
+    m, c = laurent_at_zero(z, 4)
+    if m > 1:
+        return dict(stiffness=math.inf, damping=math.nan, mass=math.nan)
+    if m == 1:
+        return dict(stiffness=float(c[0]), damping=float(c[1]), mass=float(c[2]))
+    if m == 0:
+        return dict(stiffness=0.0, damping=float(c[0]), mass=float(c[1]))
+    if m == -1:
+        return dict(stiffness=0.0, damping=0.0, mass=float(c[0]))
+    return dict(stiffness=0.0, damping=0.0, mass=0.0)
