@@ -23,6 +23,7 @@ setup(
             'vsic_controller = sea_vsic_ros.nodes.vsic_controller:main',
             'reference_generator = sea_vsic_ros.nodes.reference_generator:main',
             'bringup = sea_vsic_ros.bringup:main',
+            'sea-passivity = sea_vsic_ros.analysis.cli:main',
         ],
     },
 )
