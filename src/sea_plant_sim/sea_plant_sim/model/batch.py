@@ -1,0 +1,384 @@
+"""Closed-loop simulation of many parameter points at once (numpy over points).
+
+Each point is a full closed loop (plant + VE reference + VSIC step, torque mode) with its
+own ``SystemConfig``, environment and limits; all points share the loop rate, the
+``PlantOptions`` and the environment *structure* (all inertia-bearing, all massless
+springs, all motion sources...). Arithmetic is the single-point code's, element-wise in
+the same order (``ClosedLoop`` = ``PlantSimulator`` + ``ReferenceGenerator`` +
+``VSICController``), so the runs agree to rounding (tested to 1e-12); the plant's
+matrix-vector product is the only reordered sum.
+
+Not vectorised (use ``ClosedLoop``): velocity command mode (drive model), bumpless
+reconfigure. Measurement noise draws one (N,) vector per encoder per sample from a single
+generator, so a noisy batch equals single-point runs only for N = 1.
+
+Points whose state leaves ``divergence_limit`` are frozen and flagged in ``diverged``
+(the coupled-stability verdict of a sweep), so an unstable point never produces inf/NaN.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sea_vsic_ros.config import ConfigError, SystemConfig
+from sea_vsic_ros.core import ControllerLimits
+from sea_vsic_ros.core.discrete import controller_blocks, environment_impedance
+from sea_vsic_ros.core.plant_model import check_sampled_stability
+
+from .environments import Environment, LinearEnvironment, MotionSource
+from .plant import PlantOptions, coupled_model
+from .trajectories import Sine
+
+__all__ = ['BatchSimulator']
+
+
+def _coef(tfs):
+    """(N,) arrays b0 b1 b2 a1 a2 and the integrating mask from DiscreteTFs."""
+    b = np.zeros((len(tfs), 3))
+    a = np.zeros((len(tfs), 3))
+    for i, tf in enumerate(tfs):
+        if len(tf.b) > 3 or len(tf.a) > 3:
+            raise ConfigError('batch blocks are order <= 2')
+        b[i, :len(tf.b)] = tf.b
+        a[i, :len(tf.a)] = tf.a
+    integ = (a[:, 1] == -1.0) & (a[:, 2] == 0.0)
+    return [b[:, 0].copy(), b[:, 1].copy(), b[:, 2].copy(), a[:, 1].copy(),
+            a[:, 2].copy(), integ]
+
+
+class _Blocks:
+    """DF1 filters for N points (state u1 u2 y1 y2)."""
+
+    def __init__(self, tfs):
+        self.b0, self.b1, self.b2, self.a1, self.a2, self.integ = _coef(tfs)
+        self.second = bool(np.any(self.b2) or np.any(self.a2))
+        self.any_integ = bool(np.any(self.integ))
+        n = len(tfs)
+        self.u1 = np.zeros(n)
+        self.u2 = np.zeros(n)
+        self.y1 = np.zeros(n)
+        self.y2 = np.zeros(n)
+
+    def output(self, u):
+        if self.second:
+            return (self.b0 * u + self.b1 * self.u1 + self.b2 * self.u2
+                    - self.a1 * self.y1 - self.a2 * self.y2)
+        # identical value: the dropped terms are exact zeros (0*x = 0, a - 0 = a)
+        return self.b0 * u + self.b1 * self.u1 + self.b2 * self.u2 - self.a1 * self.y1 \
+            - self.a2 * self.y2
+
+    def frozen(self, u):
+        return np.where(self.integ, self.y1 + 0.5 * (self.b0 - self.b1) * (u - self.u1),
+                        self.output(u))
+
+    def commit(self, u, y, mask=None):
+        if mask is None:
+            self.u2 = self.u1
+            self.u1 = u
+            self.y2 = self.y1
+            self.y1 = y
+        else:
+            self.u2 = np.where(mask, self.u1, self.u2)
+            self.u1 = np.where(mask, u, self.u1)
+            self.y2 = np.where(mask, self.y1, self.y2)
+            self.y1 = np.where(mask, y, self.y1)
+
+    def reset(self, mask):
+        for k in ('u1', 'u2', 'y1', 'y2'):
+            setattr(self, k, np.where(mask, 0.0, getattr(self, k)))
+
+
+class BatchSimulator:
+    """N closed loops advanced together: ``step()``, ``run(n_steps)``."""
+
+    def __init__(self, cfgs, options: PlantOptions | None = None, environments=None,
+                 limits=None, seed: int | None = 0, initial_states=None,
+                 divergence_limit: float = 1e6):
+        cfgs = list(cfgs)
+        if not cfgs:
+            raise ConfigError('BatchSimulator needs at least one configuration')
+        N = len(cfgs)
+        options = PlantOptions() if options is None else options
+        if environments is None or isinstance(environments, Environment):
+            environments = [environments or LinearEnvironment()] * N
+        environments = list(environments)
+        if limits is None or isinstance(limits, ControllerLimits):
+            limits = [limits or ControllerLimits()] * N
+        limits = list(limits)
+        if len(environments) != N or len(limits) != N:
+            raise ConfigError('cfgs, environments and limits need the same length')
+        rates = {c.loop.rate_hz for c in cfgs}
+        if len(rates) != 1:
+            raise ConfigError(f'all points need the same loop.rate_hz, got {sorted(rates)}')
+        if any(c.command_mode != 'torque' for c in cfgs):
+            raise ConfigError('BatchSimulator runs torque command mode only '
+                              '(use ClosedLoop for the velocity-mode drive model)')
+        self.N = N
+        self.cfgs, self.options, self.environments, self.limits = cfgs, options, \
+            environments, limits
+        self.Ts = cfgs[0].loop.period
+        self.nsub = options.substeps
+        self.h = self.Ts / self.nsub
+        models = [coupled_model(c, options, e) for c, e in zip(cfgs, environments)]
+        cases = {m.case for m in models}
+        if len(cases) != 1:
+            raise ConfigError(f'all points need the same environment structure, got {cases}')
+        self.case = cases.pop()
+        self.models = models
+        disc = [m.discretise(self.h) for m in models]
+        self.Phi = np.stack([d[0] for d in disc])
+        self.G_tau, self.G_d0, self.G_d1 = (np.stack([d[i] for d in disc]) for i in (1, 2, 3))
+        discT = [m.discretise(self.Ts) for m in models]
+        self.PhiT = np.stack([d[0] for d in discT])
+        self.G_tauT, self.G_d0T = (np.stack([d[i] for d in discT]) for i in (1, 2))
+        self.K = np.array([m.K for m in models])
+        self.Bm = np.array([m.B for m in models])
+        self.Ke = np.array([m.Ke for m in models])
+        self.Be = np.array([m.Be for m in models])
+        self.rest_term = np.array([(m.Ke * e.rest if isinstance(e, LinearEnvironment) else 0.0)
+                                   for m, e in zip(models, environments)])
+        for c, lim in zip(cfgs, limits):
+            if lim.check_stability:
+                check_sampled_stability(c)
+        blocks = [controller_blocks(c) for c in cfgs]
+        self.ct = _Blocks([b.torque for b in blocks])
+        self.cm = _Blocks([b.motion for b in blocks])
+        self.vel = _Blocks([b.velocity for b in blocks])
+        self.ve = _Blocks([environment_impedance(c.environment, self.Ts) for c in cfgs])
+        self.Kc = np.array([c.plant.stiffness for c in cfgs])
+        self.tl = np.array([lim.torque_limit for lim in limits])
+        self.vl = np.array([lim.velocity_limit for lim in limits])
+        self.dl = np.array([lim.deflection_limit for lim in limits])
+        self.tl_opt = options.torque_limit
+        n_of = [c.plant.transmission_ratio for c in cfgs]
+        self.q_m = np.array([(2 * math.pi / (options.motor_counts_per_rev * n)
+                              if options.motor_counts_per_rev else 0.0) for n in n_of])
+        self.q_e = (2 * math.pi / options.end_effector_counts_per_rev
+                    if options.end_effector_counts_per_rev else 0.0)
+        self.divergence_limit = float(divergence_limit)
+        self._sines = None
+        if self.case == 'M':
+            trajs = [e.trajectory for e in environments]
+            if all(type(tr) is Sine for tr in trajs):
+                self._sines = tuple(np.array([getattr(tr, k) for tr in trajs])
+                                    for k in ('amplitude', 'frequency', 'phase', 'offset',
+                                              'ramp_time'))
+            self._trajs = trajs
+        self.seed = seed
+        self.reset(initial_states)
+
+    # -- state ------------------------------------------------------------------------
+    def reset(self, initial_states=None) -> None:
+        n = self.Phi.shape[1]
+        self.x = np.zeros((self.N, n))
+        if initial_states is not None:
+            x0 = np.asarray(initial_states, dtype=float)
+            self.x[:] = np.broadcast_to(x0, self.x.shape)
+        self.rng = np.random.default_rng(self.seed)
+        self.k = 0
+        self.t = 0.0
+        self.diverged = np.zeros(self.N, dtype=bool)
+        self.latched = np.zeros(self.N, dtype=bool)
+        self.saturations = np.zeros(self.N, dtype=np.int64)
+        self.rejected = np.zeros(self.N, dtype=np.int64)
+        self._impacts = []
+        for b in (self.ct, self.cm, self.vel, self.ve):
+            b.reset(np.ones(self.N, dtype=bool))
+        self._measure()
+
+    def impact(self, torque, duration: float, start: float | None = None) -> None:
+        """External torque on every pedal (scalar or (N,) array) for ``duration`` s."""
+        t0 = self.t if start is None else float(start)
+        self._impacts.append((t0, t0 + float(duration),
+                              np.broadcast_to(np.asarray(torque, dtype=float), (self.N,))))
+
+    def _impact_torque(self, a, b):
+        total = np.zeros(self.N)
+        for t0, t1, tq in self._impacts:
+            if b > a:
+                ov = min(b, t1) - max(a, t0)
+                if ov > 0:
+                    total = total + tq * ov / (b - a)
+            elif t0 <= a < t1:
+                total = total + tq
+        return total
+
+    def _env_input(self, t):
+        if self.case == 'M':
+            if self._sines is not None:
+                amp, w, ph, off, ramp = self._sines
+                env = np.where(ramp > 0, np.where(t < ramp, 0.5 * (1 - np.cos(
+                    np.pi * t / np.where(ramp > 0, ramp, 1.0))), 1.0), 1.0)
+                if t < 0:
+                    env = np.zeros(self.N)
+                return off + env * amp * np.sin(w * t + ph)
+            return np.array([float(tr.position(t)) for tr in self._trajs])
+        return self.rest_term
+
+    def _outputs(self, x, d):
+        K = self.K
+        th_m = x[:, 0]
+        if self.case == 'A':
+            th_e = x[:, 2]
+        elif self.case == 'B':
+            th_e = x[:, 2]
+        elif self.case == 'C':
+            th_e = (K * th_m + d) / (K + self.Ke)
+        else:
+            th_e = d
+        return th_m, th_e
+
+    def _measure(self):
+        d = self._env_input(self.t) + self._impact_torque(self.t, self.t)
+        th_m, th_e = self._outputs(self.x, d)
+        o = self.options
+        if o.motor_noise_std:
+            th_m = th_m + o.motor_noise_std * self.rng.standard_normal(self.N)
+        if o.end_effector_noise_std:
+            th_e = th_e + o.end_effector_noise_std * self.rng.standard_normal(self.N)
+        q = self.q_m
+        if np.any(q):
+            th_m = np.where(q > 0, q * np.floor(th_m / np.where(q > 0, q, 1.0) + 0.5), th_m)
+        if self.q_e:
+            th_e = self.q_e * np.floor(th_e / self.q_e + 0.5)
+        self.th_m_meas = th_m
+        self.th_e_meas = th_e
+        self.tau_s_meas = self.Kc * (th_e - th_m)
+        self.tau_s_true = self.K * (self._outputs(self.x, d)[1] - self.x[:, 0])
+
+    # -- one closed-loop sample --------------------------------------------------------
+    def step(self) -> np.ndarray:
+        """Measure, VE, controller, plant for every point; returns the commands."""
+        th_m, th_e = self.th_m_meas, self.th_e_meas
+        # VE reference generator
+        ve = self.ve
+        tau_d = ve.output(th_e)
+        ve.commit(th_e, tau_d)
+        # VSIC step (same order of operations as VSICController.step)
+        defl = th_e - th_m
+        tau_s = self.Kc * defl
+        self.latched |= np.abs(defl) > self.dl
+        ct, cm, vel = self.ct, self.cm, self.vel
+        e_t = tau_s - tau_d
+        w_ref = ct.output(e_t)
+        vl, tl = self.vl, self.tl
+        w_hat = vel.output(th_m)
+        w_ref_c = np.clip(w_ref, -vl, vl)
+        vsat = w_ref_c != w_ref
+        if ct.any_integ and vsat.any():
+            w_f = ct.frozen(e_t)
+            fr = vsat & ct.integ & (((w_ref > vl) & (w_f < w_ref)) | ((w_ref < -vl) & (w_f > w_ref)))
+            w_ref = np.where(fr, w_f, w_ref)
+            w_ref_c = np.clip(w_ref, -vl, vl)
+        e_m = w_ref_c - w_hat
+        tau = cm.output(e_m)
+        cmd = tau
+        tsat = (cmd > tl) | (cmd < -tl)
+        if tsat.any():
+            high = cmd > tl
+            if ct.any_integ:
+                w_f = ct.frozen(e_t)
+                push = cm.b0 * (w_ref - w_f)
+                fr = tsat & ct.integ & ((high & (push > 0)) | (~high & (push < 0)))
+                if fr.any():
+                    w_ref = np.where(fr, w_f, w_ref)
+                    w_ref_c = np.where(fr, np.clip(w_ref, -vl, vl), w_ref_c)
+                    e_m = np.where(fr, w_ref_c - w_hat, e_m)
+                    tau = np.where(fr, cm.output(e_m), tau)
+            if cm.any_integ:
+                t_f = cm.frozen(e_m)
+                fr = tsat & cm.integ & ((high & (t_f < tau)) | (~high & (t_f > tau)))
+                tau = np.where(fr, t_f, tau)
+            cmd = np.where(tsat, np.clip(tau, -tl, tl), tau)
+        sat = vsat | tsat
+        self.saturations += sat
+        ok = np.isfinite(cmd) & ~self.latched
+        bad = ~np.isfinite(cmd)
+        if bad.any():
+            self.rejected += bad
+            for b in (ct, cm, vel):
+                b.reset(bad)
+        good = ~bad & ~self.latched
+        ct.commit(e_t, w_ref, None if good.all() else good)
+        vel.commit(th_m, w_hat, None if good.all() else good)
+        cm.commit(e_m, tau, None if good.all() else good)
+        cmd = np.where(ok & ~self.diverged, cmd, 0.0)
+        self.command = cmd
+        self.tau_d = tau_d
+        self._plant_step(cmd)
+        return cmd
+
+    def _plant_step(self, command):
+        tlo = self.tl_opt
+        tau = np.clip(command, -tlo, tlo) if math.isfinite(tlo) else command
+        Fc = self.options.coulomb_friction
+        if self.case != 'M' and Fc == 0.0 and not self._impacts:
+            d = self._env_input(self.t)
+            x = np.einsum('nij,nj->ni', self.PhiT, self.x) + self.G_tauT * tau[:, None] \
+                + self.G_d0T * d[:, None]
+        else:
+            self._impacts = [im for im in self._impacts if im[1] > self.t - 1e-15]
+            x = self.x
+            t0 = self.k * self.Ts
+            d0 = self._env_input(t0)
+            h = self.h
+            for j in range(self.nsub):
+                ta, tb = t0 + j * h, t0 + (j + 1) * h
+                if self.case == 'M':
+                    d1 = self._env_input(tb)
+                else:
+                    d0 = d1 = self._env_input(ta) + self._impact_torque(ta, tb)
+                tau_net = tau
+                stuck = None
+                if Fc > 0.0:
+                    w = x[:, 1]
+                    th_m, th_e = self._outputs(x, d0)
+                    net = tau + self.K * (th_e - th_m) - self.Bm * w
+                    moving = np.abs(w) > self.options.stiction_velocity
+                    stuck = ~moving & (np.abs(net) <= Fc)
+                    fric = np.where(moving, np.where(w > 0, -Fc, Fc),
+                                    np.where(stuck, -net, np.where(net > 0, -Fc, Fc)))
+                    tau_net = tau + fric
+                x = np.einsum('nij,nj->ni', self.Phi, x) + self.G_tau * tau_net[:, None] \
+                    + self.G_d0 * d0[:, None] + self.G_d1 * d1[:, None]
+                if stuck is not None and stuck.any():
+                    x[:, 1] = np.where(stuck, 0.0, x[:, 1])
+                d0 = d1
+        big = ~np.all(np.abs(x) < self.divergence_limit, axis=1)
+        if big.any():
+            self.diverged |= big
+            x = np.where(self.diverged[:, None], self.x, x)
+            x = np.where(np.isfinite(x), x, 0.0)
+        self.x = x
+        self.k += 1
+        self.t = self.k * self.Ts
+        self._measure()
+
+    def run(self, n_steps: int, record=('tau_s',), every: int = 1) -> dict:
+        """Advance n_steps; record (N, n_steps // every) arrays of measured ``th_m``,
+        ``th_e``, ``tau_s``, ``tau_s_true``, ``tau_d``, ``command`` (sample k values)."""
+        n_rec = (n_steps + every - 1) // every
+        rec = {f: np.empty((self.N, n_rec)) for f in record}
+        for k in range(n_steps):
+            if k % every == 0:
+                i = k // every
+                for f in record:
+                    if f == 'th_m':
+                        rec[f][:, i] = self.th_m_meas
+                    elif f == 'th_e':
+                        rec[f][:, i] = self.th_e_meas
+                    elif f == 'tau_s':
+                        rec[f][:, i] = self.tau_s_meas
+                    elif f == 'tau_s_true':
+                        rec[f][:, i] = self.tau_s_true
+            self.step()
+            if k % every == 0:
+                i = k // every
+                for f in record:
+                    if f == 'tau_d':
+                        rec[f][:, i] = self.tau_d
+                    elif f == 'command':
+                        rec[f][:, i] = self.command
+        return rec

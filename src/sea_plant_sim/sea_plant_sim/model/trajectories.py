@@ -1,0 +1,178 @@
+"""Excitation trajectories for the ideal motion-source environment (pedal angle th_e(t)).
+
+All take numpy arrays or floats for ``t`` and return ``position(t)`` [rad, output side]
+and ``velocity(t)`` [rad/s]. A ramp (``ramp_time`` > 0) fades the amplitude in with a
+raised cosine (C1: position and velocity start at zero) and, for the chirp, out again.
+The chirp's phase comes from ``scipy.signal.chirp`` (linear or exponential =
+'logarithmic' sweep).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.signal
+
+__all__ = ['Trajectory', 'Hold', 'Sine', 'SteppedSine', 'Chirp']
+
+
+def _ramp(t, t_in, t_out=None, t_end=None):
+    """Raised-cosine envelope and its derivative."""
+    t = np.asarray(t, dtype=float)
+    env = np.ones_like(t)
+    denv = np.zeros_like(t)
+    if t_in > 0:
+        r = (t >= 0) & (t < t_in)
+        x = np.pi * t[r] / t_in
+        env[r] = 0.5 * (1 - np.cos(x))
+        denv[r] = 0.5 * np.pi / t_in * np.sin(x)
+        env[t < 0] = 0.0
+    else:
+        env[t < 0] = 0.0
+    if t_out and t_end is not None and t_out > 0:
+        r = (t > t_end - t_out) & (t <= t_end)
+        x = np.pi * (t_end - t[r]) / t_out
+        env[r] *= 0.5 * (1 - np.cos(x))
+        denv[r] = -0.5 * np.pi / t_out * np.sin(x)
+        env[t > t_end] = 0.0
+        denv[t > t_end] = 0.0
+    return env, denv
+
+
+class Trajectory:
+    def position(self, t):  # pragma: no cover - interface
+        raise NotImplementedError
+
+    def velocity(self, t):  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class Hold(Trajectory):
+    """Constant angle (a clamped pedal)."""
+
+    angle: float = 0.0
+
+    def position(self, t):
+        return np.full_like(np.asarray(t, dtype=float), self.angle)
+
+    def velocity(self, t):
+        return np.zeros_like(np.asarray(t, dtype=float))
+
+
+@dataclass(frozen=True)
+class Sine(Trajectory):
+    """``offset + env(t) A sin(w t + phase)``; ``frequency`` w in rad/s."""
+
+    amplitude: float = 0.01
+    frequency: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+    ramp_time: float = 0.0
+
+    def __post_init__(self):
+        for k in ('amplitude', 'frequency', 'phase', 'offset', 'ramp_time'):
+            if not math.isfinite(getattr(self, k)):
+                raise ValueError(f'Sine.{k} must be finite')
+        if self.ramp_time < 0:
+            raise ValueError('Sine.ramp_time must be >= 0')
+
+    def position(self, t):
+        t = np.asarray(t, dtype=float)
+        env, _ = _ramp(t, self.ramp_time)
+        return self.offset + env * self.amplitude * np.sin(self.frequency * t + self.phase)
+
+    def velocity(self, t):
+        t = np.asarray(t, dtype=float)
+        env, denv = _ramp(t, self.ramp_time)
+        a, w = self.amplitude, self.frequency
+        return a * (env * w * np.cos(w * t + self.phase) + denv * np.sin(w * t + self.phase))
+
+
+@dataclass(frozen=True)
+class SteppedSine(Trajectory):
+    """A sequence of sines, ``cycles`` periods each, each ramped in over ``ramp_cycles``.
+
+    ``segments()`` gives (t_start, t_end, frequency) for the analysis of each step.
+    """
+
+    frequencies: tuple = (1.0, 3.0, 10.0)
+    amplitude: float = 0.01
+    cycles: float = 5.0
+    ramp_cycles: float = 1.0
+
+    def segments(self):
+        out, t0 = [], 0.0
+        for w in self.frequencies:
+            d = (self.cycles + self.ramp_cycles) * 2 * math.pi / w
+            out.append((t0, t0 + d, float(w)))
+            t0 += d
+        return out
+
+    @property
+    def duration(self) -> float:
+        return self.segments()[-1][1]
+
+    def _eval(self, t, deriv):
+        t = np.asarray(t, dtype=float)
+        y = np.zeros_like(t)
+        for t0, t1, w in self.segments():
+            r = (t >= t0) & (t < t1)
+            s = Sine(self.amplitude, w, 0.0, 0.0, self.ramp_cycles * 2 * math.pi / w)
+            y[r] = s.velocity(t[r] - t0) if deriv else s.position(t[r] - t0)
+        return y
+
+    def position(self, t):
+        return self._eval(t, False)
+
+    def velocity(self, t):
+        return self._eval(t, True)
+
+
+@dataclass(frozen=True)
+class Chirp(Trajectory):
+    """Sweep from ``f0`` to ``f1`` [rad/s] over ``duration`` s, ``method`` 'linear' or
+    'exponential' (scipy's 'logarithmic'), amplitude ramped in/out over ``ramp_time``."""
+
+    amplitude: float = 0.01
+    f0: float = 0.5
+    f1: float = 30.0
+    duration: float = 20.0
+    method: str = 'exponential'
+    ramp_time: float = 1.0
+
+    def __post_init__(self):
+        if self.method not in ('linear', 'exponential'):
+            raise ValueError("Chirp.method must be 'linear' or 'exponential'")
+        if not (self.f0 > 0 and self.f1 > 0 and self.duration > 0):
+            raise ValueError('Chirp needs f0, f1, duration > 0')
+
+    def _phase_freq(self, t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        method = 'linear' if self.method == 'linear' else 'logarithmic'
+        hz0, hz1 = self.f0 / (2 * np.pi), self.f1 / (2 * np.pi)
+        # scipy.signal.chirp returns cos(phase); phase for sin: chirp(..., phi=-90)
+        s = scipy.signal.chirp(t, hz0, self.duration, hz1, method=method, phi=-90.0)
+        c = scipy.signal.chirp(t, hz0, self.duration, hz1, method=method, phi=0.0)
+        if self.method == 'linear':
+            w = self.f0 + (self.f1 - self.f0) * t / self.duration
+        else:
+            w = self.f0 * (self.f1 / self.f0) ** (t / self.duration)
+        return s, c, w
+
+    def position(self, t):
+        t = np.asarray(t, dtype=float)
+        env, _ = _ramp(t, self.ramp_time, self.ramp_time, self.duration)
+        s, _, _ = self._phase_freq(t)
+        return self.amplitude * env * s
+
+    def velocity(self, t):
+        t = np.asarray(t, dtype=float)
+        env, denv = _ramp(t, self.ramp_time, self.ramp_time, self.duration)
+        s, c, w = self._phase_freq(t)
+        return self.amplitude * (env * w * c + denv * s)
+
+    def instantaneous_frequency(self, t):
+        return self._phase_freq(t)[2]
