@@ -1,0 +1,530 @@
+"""The EtherCAT bridge's cyclic logic: ROS-free, transport-agnostic.
+
+One ``EthercatBridge.step()`` per cycle: build the output image (controlword from the
+CiA 402 sequencer, mode of operation, setpoint), write it (length-checked), exchange
+process data, check the working counter, decode the inputs into a ``PlantSample``
+(output side of the transmission, the plant/state contract), run the safety checks.
+
+Units: everything the bridge exposes is at the OUTPUT (pedal) side, as the simulator
+reports it (th_m = motor angle / n, w_m = motor velocity / n, tau_m = n * motor
+torque; command tau_m [Nm] or w_ref [rad/s] at the output side). The slave config's
+factors scale raw counts to motor-side SI units; the bridge applies n.
+tau_s = K (th_e - th_m): from the spring deflection encoder directly (K * deflection)
+or from the end-effector encoder (K * (th_e - th_m)), whichever the config maps.
+
+Safety (latched until an explicit ``set_enabled(True)``): stale command, ``wkc_miss_limit``
+consecutive working-counter misses, AL state != OP (or AL error), drive fault, enable
+timeout, deflection limit, estop -> zero setpoints and ``disable voltage``.
+Bus failures additionally start a bounded, rate-limited recovery that escalates
+from reconfiguration (acknowledge / reconfigure / re-address the slave, back to OP)
+to a full re-initialisation (close, scan, map, OP).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import dataclass
+from typing import Callable
+
+from . import cia402
+from .slave_config import SlaveConfig
+from .transport import (OP, SAFEOP, STATE_ACK, AlStatus, ProcessDataLengthError, Transport,
+                        TransportError)
+
+
+class BridgeError(RuntimeError):
+    """Bring-up failed in a way recovery cannot fix (wrong slave, wrong mapping)."""
+
+
+@dataclass(frozen=True)
+class BridgeParams:
+    rate_hz: float = 1000.0
+    command_mode: str = 'torque'              # 'torque' (CST) | 'velocity' (CSV)
+    stiffness: float = 252.0                  # K [Nm/rad]
+    transmission_ratio: float = 38.1          # n
+    slave_position: int = 0
+    command_timeout_s: float = 0.05           # older command -> stale -> safe state
+    wkc_miss_limit: int = 3                   # consecutive misses -> safe state
+    al_check_period_s: float = 0.1            # AL status probe period
+    enable_timeout_s: float = 0.5             # enable request -> OPERATION_ENABLED
+    torque_limit: float = math.inf            # |tau_m| [Nm, output side]
+    velocity_limit: float = math.inf          # |w_ref| [rad/s, output side]
+    deflection_limit: float = math.inf        # |th_e - th_m| [rad] -> safe state
+    recovery_min_interval_s: float = 0.5      # rate limit between recovery attempts
+    recovery_max_attempts: int = 6            # then give up until the next enable
+    reconfigure_attempts: int = 2             # attempts before a full re-initialisation
+    exchange_timeout_s: float = 0.0008        # process-data receive timeout
+    op_timeout_s: float = 2.0                 # SAFE-OP -> OP during bring-up/recovery
+
+    def __post_init__(self):
+        if self.command_mode not in cia402.MODE_FOR_COMMAND:
+            raise ValueError(f'command_mode: expected torque|velocity, got {self.command_mode!r}')
+        for name in ('rate_hz', 'stiffness', 'transmission_ratio', 'command_timeout_s',
+                     'al_check_period_s', 'enable_timeout_s', 'torque_limit',
+                     'velocity_limit', 'deflection_limit', 'exchange_timeout_s',
+                     'op_timeout_s'):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0) or math.isnan(v):
+                raise ValueError(f'{name}: must be > 0, got {v!r}')
+        if self.recovery_min_interval_s < 0:
+            raise ValueError('recovery_min_interval_s: must be >= 0')
+        if int(self.wkc_miss_limit) < 1 or int(self.recovery_max_attempts) < 1:
+            raise ValueError('wkc_miss_limit and recovery_max_attempts must be >= 1')
+
+
+@dataclass(frozen=True)
+class PlantSample:
+    """One cycle's measurement, output side (the plant/state contract)."""
+
+    stamp_ns: int
+    th_m: float
+    th_e: float
+    w_m: float
+    w_e: float
+    tau_m: float
+    tau_s: float
+    statusword: int
+    drive_state: str
+    enabled: bool
+
+
+class PeriodStats:
+    """Cycle period statistics over a sliding window (seconds)."""
+
+    def __init__(self, nominal: float, window: int = 120_000):
+        self.nominal = nominal
+        self.periods: deque[float] = deque(maxlen=window)
+        self.late = 0          # period > 1.5 nominal
+        self.count = 0
+
+    def add(self, period: float) -> None:
+        self.periods.append(period)
+        self.count += 1
+        if period > 1.5 * self.nominal:
+            self.late += 1
+
+    def summary(self) -> dict:
+        if not self.periods:
+            return {'n': 0}
+        s = sorted(self.periods)
+        pick = lambda q: s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]  # noqa: E731
+        mean = sum(s) / len(s)
+        return {'n': len(s), 'rate_hz': 1.0 / mean if mean > 0 else 0.0,
+                'p50_ms': 1e3 * pick(0.5), 'p99_ms': 1e3 * pick(0.99),
+                'max_ms': 1e3 * s[-1], 'late': self.late}
+
+
+class EthercatBridge:
+    """Cyclic bridge between the plant contract and one CiA 402 slave."""
+
+    def __init__(self, transport: Transport, slave: SlaveConfig, params: BridgeParams,
+                 *, clock: Callable[[], float] = time.monotonic,
+                 stamp_clock: Callable[[], int] = time.time_ns,
+                 log: Callable[[str], None] | None = None):
+        self.t = transport
+        self.slave = slave
+        self.p = params
+        self.clock = clock
+        self.stamp_clock = stamp_clock
+        self.log = log or (lambda msg: None)
+        self.outputs = slave.outputs
+        self.inputs = slave.inputs
+        self.pos = params.slave_position
+        self.mode = cia402.MODE_FOR_COMMAND[params.command_mode]
+        if params.command_mode == 'torque' and 'effort' not in self.outputs.by_interface:
+            raise BridgeError('torque command mode needs an rpdo effort channel (0x6071)')
+        if params.command_mode == 'velocity' and 'velocity' not in self.outputs.by_interface:
+            raise BridgeError('velocity command mode needs an rpdo velocity channel (0x60FF)')
+        self.psm = cia402.PowerStateMachine()
+        self._lock = threading.Lock()
+        # command (written by the ROS side)
+        self._command: float | None = None
+        self._command_time = -math.inf
+        # safety
+        self.want_enabled = False
+        self.latched = True               # start in the safe state: enable only on request
+        self.trip_reason = 'not enabled yet'
+        self.trips: Counter = Counter()
+        self._enable_time = -math.inf
+        # bus
+        self.phase = 'down'               # down | operational | recovering | failed
+        self.recovery_reason = ''
+        self.recovery_attempts = 0
+        self.recoveries: Counter = Counter()
+        self.last_recovery_error = ''
+        self._last_attempt = -math.inf
+        self.al = AlStatus(0, False, 0, False)
+        self._last_al_check = -math.inf
+        # measurement
+        self.stats = PeriodStats(1.0 / params.rate_hz)
+        self.exchange_times: deque[float] = deque(maxlen=120_000)
+        self._last_step = None
+        self.cycles = 0
+        self.wkc_misses = 0
+        self.wkc_consecutive = 0
+        self.length_errors = 0
+        self.statusword = 0
+        self.last_sample: PlantSample | None = None
+        self._last_th_e: tuple[float, float] | None = None
+        self.applied_command = 0.0
+
+    # ---------------------------------------------------------------- bring-up
+    def _startup_sdos(self) -> None:
+        for w in self.slave.startup_writes():
+            self.t.sdo_write(self.pos, w.index, w.sub_index, w.encode())
+
+    def bring_up(self) -> None:
+        """open -> scan -> identity -> startup SDOs + PDO mapping -> SAFE-OP -> OP."""
+        self.phase = 'down'
+        self.t.open()
+        ids = self.t.scan()
+        if self.pos >= len(ids):
+            raise BridgeError(f'slave position {self.pos} not on the bus ({len(ids)} found)')
+        ident = ids[self.pos]
+        if (ident.vendor_id, ident.product_id) != (self.slave.vendor_id, self.slave.product_id):
+            raise BridgeError(
+                f'slave {self.pos} is {ident.name!r} vendor 0x{ident.vendor_id:08X} product '
+                f'0x{ident.product_id:08X}; config expects vendor 0x{self.slave.vendor_id:08X} '
+                f'product 0x{self.slave.product_id:08X}')
+        if self.slave.revision_id is not None and ident.revision != self.slave.revision_id:
+            raise BridgeError(f'slave {self.pos} revision 0x{ident.revision:08X} != '
+                              f'0x{self.slave.revision_id:08X}')
+        if self.t.wait_state(self.pos, 2, 2.0) != 2:
+            raise TransportError('slave did not reach PRE-OP')
+        self.t.set_preop_hook(self.pos, self._startup_sdos)
+        self.t.map()
+        sizes = self.t.io_sizes(self.pos)
+        if sizes != (self.outputs.size, self.inputs.size):
+            raise BridgeError(f'mapped process data {sizes} bytes (out, in) differs from the '
+                              f'config ({self.outputs.size}, {self.inputs.size})')
+        self._go_op(after_map=True)
+        self.log(f'bring-up done: {ident.name!r} in OP, {sizes[0]} output / {sizes[1]} '
+                 f'input bytes, expected WKC {self.t.expected_wkc}')
+
+    def _arm_watchdog(self) -> None:
+        if self.slave.output_watchdog:
+            self.t.set_process_watchdog(self.pos, self.slave.sm_watchdog_ms)
+
+    def _safe_image(self) -> bytes:
+        values = {'control_word': cia402.CW_DISABLE_VOLTAGE, 'mode_of_operation': self.mode}
+        for name in ('effort', 'velocity'):
+            if name in self.outputs.by_interface:
+                values[name] = 0.0
+        return self.outputs.pack(values)
+
+    def _go_op(self, after_map: bool = False) -> None:
+        if self.t.wait_state(self.pos, SAFEOP, 2.0) != SAFEOP:
+            raise TransportError(f'slave not in SAFE-OP ({self.t.al_status(self.pos).describe()})')
+        self._arm_watchdog()
+        safe = self._safe_image()
+        self.t.write_outputs(self.pos, safe)
+        self.t.exchange(0.002)
+        self.t.request_state(self.pos, OP)
+        deadline = self.clock() + self.p.op_timeout_s
+        while True:
+            self.t.write_outputs(self.pos, safe)
+            self.t.exchange(0.002)
+            if self.t.wait_state(self.pos, OP, 0.001) == OP:
+                break
+            if self.clock() > deadline:
+                raise TransportError(f'slave did not reach OP '
+                                     f'({self.t.al_status(self.pos).describe()})')
+            time.sleep(0.001)
+        wkc = self.t.exchange(0.002)
+        if wkc < self.t.expected_wkc:
+            raise TransportError(f'OP but WKC {wkc} < expected {self.t.expected_wkc}')
+        self.al = self.t.al_status(self.pos)
+        self.phase = 'operational'
+        self.wkc_consecutive = 0
+        self._last_step = None
+
+    # ---------------------------------------------------------------- ROS-side API
+    def set_command(self, value: float, now: float | None = None) -> bool:
+        """Latest controller command (output side); non-finite values are refused."""
+        value = float(value)
+        if not math.isfinite(value):
+            return False
+        with self._lock:
+            self._command = value
+            self._command_time = self.clock() if now is None else now
+        return True
+
+    def set_enabled(self, enable: bool) -> tuple[bool, str]:
+        """Explicit enable (clears the latch) or disable. Returns (success, message)."""
+        with self._lock:
+            if not enable:
+                self.want_enabled = False
+                self._trip_locked('disabled on request', count=False)
+                return True, 'disabled'
+            if self.phase == 'failed':
+                self.phase = 'recovering'
+                self.recovery_attempts = 0
+                self._last_attempt = -math.inf
+                return False, 'bus recovery had given up; retrying now, enable again once OP'
+            if self.phase != 'operational':
+                return False, f'bus not operational ({self.phase}: {self.recovery_reason})'
+            if not self.al.reachable or self.al.state != OP or self.al.error:
+                return False, f'slave AL state {self.al.describe()}'
+            self.latched = False
+            self.trip_reason = ''
+            self.want_enabled = True
+            self._enable_time = self.clock()
+            if cia402.is_fault(cia402.decode_statusword(self.statusword)):
+                self.psm.request_fault_reset()
+            return True, 'enabling drive'
+
+    def estop(self) -> None:
+        with self._lock:
+            self._trip_locked('estop')
+
+    def _trip_locked(self, reason: str, count: bool = True) -> None:
+        if count:
+            self.trips[reason.split(':')[0]] += 1
+        if not self.latched:
+            self.log(f'safe state: {reason}')
+        if not self.latched or count:
+            self.trip_reason = reason
+        self.latched = True
+        self.want_enabled = False
+
+    def trip(self, reason: str) -> None:
+        with self._lock:
+            self._trip_locked(reason)
+
+    # ---------------------------------------------------------------- the cycle
+    def _command_for_cycle(self, now: float, drive_state) -> float:
+        if self.latched or not self.want_enabled:
+            return 0.0
+        newest = max(self._command_time, self._enable_time)
+        if now - newest > self.p.command_timeout_s:
+            self._trip_locked(f'stale_command: none for {1e3 * (now - newest):.0f} ms')
+            return 0.0
+        if drive_state is not cia402.DriveState.OPERATION_ENABLED or self._command is None \
+                or self._command_time < self._enable_time - self.p.command_timeout_s:
+            return 0.0
+        limit = self.p.torque_limit if self.p.command_mode == 'torque' else self.p.velocity_limit
+        return max(-limit, min(limit, self._command))
+
+    def _build_outputs(self, now: float) -> bytes:
+        drive_state = cia402.decode_statusword(self.statusword)
+        with self._lock:
+            if cia402.is_fault(drive_state) and not self.latched:
+                self._trip_locked(f'drive_fault: statusword 0x{self.statusword:04X}')
+            if self.want_enabled and not self.latched and \
+                    drive_state is not cia402.DriveState.OPERATION_ENABLED and \
+                    now - self._enable_time > self.p.enable_timeout_s:
+                self._trip_locked(f'enable_timeout: drive {drive_state.value}')
+            if self.latched and self.slave.auto_fault_reset and \
+                    drive_state is cia402.DriveState.FAULT:
+                self.psm.request_fault_reset()
+            command = self._command_for_cycle(now, drive_state)
+            want = self.want_enabled and not self.latched
+        cw = self.psm.controlword(self.statusword, want)
+        self.applied_command = command
+        n = self.p.transmission_ratio
+        values = {'control_word': cw, 'mode_of_operation': self.mode}
+        if 'effort' in self.outputs.by_interface:
+            values['effort'] = command / n if self.p.command_mode == 'torque' else 0.0
+        if 'velocity' in self.outputs.by_interface:
+            values['velocity'] = command * n if self.p.command_mode == 'velocity' else 0.0
+        return self.outputs.pack(values)
+
+    def _decode(self, raw: bytes, stamp_ns: int, now: float) -> PlantSample:
+        v = self.inputs.unpack(raw)
+        n, K = self.p.transmission_ratio, self.p.stiffness
+        self.statusword = int(v['status_word'])
+        th_m = v['position'] / n
+        w_m = v['velocity'] / n
+        if 'spring_deflection' in v:
+            deflection = v['spring_deflection']
+            th_e = th_m + deflection
+        else:
+            th_e = v['end_effector_position']
+            deflection = th_e - th_m
+        if self._last_th_e is not None and now > self._last_th_e[1]:
+            w_e = (th_e - self._last_th_e[0]) / (now - self._last_th_e[1])
+        else:
+            w_e = 0.0
+        self._last_th_e = (th_e, now)
+        if 'effort' in v:
+            tau_m = v['effort'] * n
+        else:
+            tau_m = self.applied_command if self.p.command_mode == 'torque' else 0.0
+        state = cia402.decode_statusword(self.statusword)
+        if abs(deflection) > self.p.deflection_limit:
+            self.trip(f'deflection_limit: {deflection:.4f} rad')
+        return PlantSample(stamp_ns, th_m, th_e, w_m, w_e, tau_m, K * deflection,
+                           self.statusword, state.value,
+                           state is cia402.DriveState.OPERATION_ENABLED)
+
+    def step(self) -> PlantSample | None:
+        """One cycle. Returns the new sample, or None when there is none this cycle."""
+        now = self.clock()
+        if self._last_step is not None and self.phase == 'operational':
+            self.stats.add(now - self._last_step)
+        self._last_step = now
+        self.cycles += 1
+        if self.phase != 'operational':
+            self._recovery_step(now)
+            return None
+        try:
+            image = self._build_outputs(now)
+            self.t.write_outputs(self.pos, image)
+        except ProcessDataLengthError as exc:
+            self.length_errors += 1
+            self.trip(f'length_error: {exc}')
+            return None
+        t0 = time.perf_counter()
+        stamp_ns = self.stamp_clock()
+        try:
+            wkc = self.t.exchange(self.p.exchange_timeout_s)
+        except TransportError as exc:
+            wkc = -1
+            self.log(f'exchange failed: {exc}')
+        self.exchange_times.append(time.perf_counter() - t0)
+        sample = None
+        if wkc < self.t.expected_wkc:
+            self.wkc_misses += 1
+            self.wkc_consecutive += 1
+            if self.wkc_consecutive >= self.p.wkc_miss_limit:
+                self.trip(f'wkc_loss: {self.wkc_consecutive} consecutive misses '
+                          f'(last {wkc} < {self.t.expected_wkc})')
+                self._start_recovery('wkc_loss')
+                return None
+        else:
+            self.wkc_consecutive = 0
+            try:
+                sample = self._decode(self.t.read_inputs(self.pos), stamp_ns, now)
+            except ValueError as exc:
+                self.length_errors += 1
+                self.trip(f'length_error: {exc}')
+                return None
+            self.last_sample = sample
+        if now - self._last_al_check >= self.p.al_check_period_s:
+            self._last_al_check = now
+            self.al = self.t.al_status(self.pos)
+            if not self.al.reachable or self.al.state != OP or self.al.error:
+                self.trip(f'al_state: {self.al.describe()}')
+                self._start_recovery(f'al_state {self.al.describe()}')
+                return sample
+        return sample
+
+    # ---------------------------------------------------------------- recovery
+    def _start_recovery(self, reason: str) -> None:
+        if self.phase == 'operational':
+            self.log(f'bus fault ({reason}): recovery starts')
+        self.phase = 'recovering'
+        self.recovery_reason = reason
+        self._last_step = None
+
+    def _recovery_step(self, now: float) -> None:
+        if self.phase != 'recovering':
+            return
+        if now - self._last_attempt < self.p.recovery_min_interval_s:
+            return
+        self._last_attempt = now
+        self.recovery_attempts += 1
+        if self.recovery_attempts > self.p.recovery_max_attempts:
+            self.phase = 'failed'
+            self.log(f'recovery gave up after {self.p.recovery_max_attempts} attempts: '
+                     f'{self.last_recovery_error}')
+            return
+        level = ('reconfigure' if self.recovery_attempts <= self.p.reconfigure_attempts
+                 else 'reinit')
+        try:
+            if level == 'reconfigure':
+                self._reconfigure()
+            else:
+                self.t.close()
+                self.bring_up()
+        except (TransportError, BridgeError, OSError) as exc:
+            self.last_recovery_error = f'{level}: {exc}'
+            self.log(f'recovery attempt {self.recovery_attempts} ({level}) failed: {exc}')
+            self.phase = 'recovering'
+            return
+        self.recoveries[level] += 1
+        self.log(f'recovered by {level} after {self.recovery_attempts} attempt(s); '
+                 f'drive stays disabled until enable')
+        self.recovery_attempts = 0
+        self.psm = cia402.PowerStateMachine()
+        if self.slave.auto_fault_reset:
+            self.psm.request_fault_reset()
+
+    def _reconfigure(self) -> None:
+        st = self.t.al_status(self.pos)
+        if not st.reachable:
+            if not self.t.recover(self.pos):
+                raise TransportError('slave unreachable (no answer at its station address)')
+            st = self.t.al_status(self.pos)
+        if st.state in (SAFEOP, OP) and st.reachable:
+            if st.error or st.state != SAFEOP:
+                self.t.request_state(self.pos, SAFEOP | STATE_ACK)
+        else:
+            state = self.t.reconfigure(self.pos)
+            if state != SAFEOP:
+                raise TransportError(f'reconfigure reached state {state}, not SAFE-OP')
+        self._go_op()
+
+    # ---------------------------------------------------------------- reporting
+    def snapshot(self) -> dict:
+        ex = sorted(self.exchange_times)
+        out = {
+            'phase': self.phase, 'latched': self.latched, 'trip_reason': self.trip_reason,
+            'want_enabled': self.want_enabled,
+            'drive_state': cia402.decode_statusword(self.statusword).value,
+            'statusword': f'0x{self.statusword:04X}',
+            'al_state': self.al.describe(), 'cycles': self.cycles,
+            'wkc_misses': self.wkc_misses, 'wkc_expected': self.t.expected_wkc,
+            'trips': dict(self.trips), 'recoveries': dict(self.recoveries),
+            'recovery_attempts': self.recovery_attempts,
+            'last_recovery_error': self.last_recovery_error,
+            'length_errors': self.length_errors,
+            'saturated_commands': self.outputs.stats.saturated,
+            'non_finite_commands': self.outputs.stats.non_finite,
+        }
+        out.update({f'period_{k}': v for k, v in self.stats.summary().items()})
+        if ex:
+            out['exchange_p50_ms'] = 1e3 * ex[len(ex) // 2]
+            out['exchange_p99_ms'] = 1e3 * ex[min(len(ex) - 1, int(0.99 * len(ex)))]
+        return out
+
+
+class CycleThread(threading.Thread):
+    """Runs ``bridge.step()`` at the configured rate with absolute-deadline sleeps."""
+
+    def __init__(self, bridge: EthercatBridge, on_sample: Callable[[PlantSample], None],
+                 *, clock: Callable[[], float] = time.perf_counter):
+        super().__init__(name='ethercat-cycle', daemon=True)
+        self.bridge = bridge
+        self.on_sample = on_sample
+        self.clock = clock
+        self.period = 1.0 / bridge.p.rate_hz
+        self._stop_evt = threading.Event()
+        self.overruns = 0        # deadlines skipped because a cycle ran too long
+        self.errors = 0
+
+    def stop(self) -> None:
+        self._stop_evt.set()
+
+    def run(self) -> None:
+        deadline = self.clock()
+        while not self._stop_evt.is_set():
+            deadline += self.period
+            try:
+                sample = self.bridge.step()
+                if sample is not None:
+                    self.on_sample(sample)
+            except Exception as exc:  # noqa: BLE001 - the cycle must survive and say so
+                self.errors += 1
+                self.bridge.trip(f'cycle_exception: {exc!r}')
+            now = self.clock()
+            if now < deadline:
+                time.sleep(deadline - now)
+            else:
+                behind = int((now - deadline) / self.period)
+                if behind:
+                    self.overruns += behind
+                    deadline += behind * self.period
