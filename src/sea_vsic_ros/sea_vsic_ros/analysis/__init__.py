@@ -16,3 +16,4 @@ from .model import impedance, impedance_from_blocks  # noqa: F401
 from .passivity import PassivityResult, positive_real  # noqa: F401
 from .api import (NoPassiveValue, check_passivity, passive_range, passive_values,  # noqa: F401
                   rendered, tunable_parameters)
+from .sampled import check_passivity_sampled, sampled_impedance_freqresp  # noqa: F401

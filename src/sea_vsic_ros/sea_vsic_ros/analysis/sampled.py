@@ -1,0 +1,239 @@
+"""Passivity of the SAMPLED VSIC loop: continuous plant, discrete controller, ZOH.
+
+Model (output side, n = 1 equivalents; the discrete blocks are exactly those of
+:mod:`sea_vsic_ros.core.discrete`, i.e. the coefficients the controller runs):
+
+    plant (continuous):  J th_m'' + B th_m' = tau_m(t) + K (th_e(t) - th_m(t))
+    sampling at t_k = k Ts:   th_e[k], th_m[k]
+    controller (discrete):    tau_s[k] = K (th_e[k] - th_m[k]),  tau_d = Z_d(z) th_e,
+                              w_ref = C_t(z) (tau_s - tau_d),  w_hat = V(z) th_m
+                              (V = F(s) s discretised: filtered backward/Tustin velocity),
+                              u[k] = C_m(z) (w_ref - w_hat)
+    actuation:                tau_m(t) = u[k - d] on [t_k, t_k+1)  (ZOH, d = 0 or 1
+                              samples of computational delay)
+
+Derivation of the fundamental-harmonic impedance. Drive the port with the continuous
+sinusoid th_e(t) = e^{jwt}; write z = e^{jwTs}. In periodic steady state every sampled
+sequence is proportional to z^k, so let th_m[k] = Tm z^k and u[k - d] = Ua z^k. A ZOH
+sequence Ua z^k has the spectrum Ua H0(jw_m)/Ts at the frequencies w_m = w + 2 pi m/Ts,
+H0(jW) = (1 - e^{-jW Ts})/(jW). With G(s) = 1/(J s^2 + B s + K) (the motor against the
+spring, th_e held),
+
+    th_m(t) = K G(jw) e^{jwt} + Ua sum_m G(jw_m) H0(jw_m)/Ts e^{jw_m t}.
+
+Sampling it (e^{jw_m t_k} = z^k for every m) gives Tm = K G(jw) + Ua Gd(z), where the
+aliasing sum sum_m G(jw_m) H0(jw_m)/Ts is exactly the ZOH pulse transfer function Gd(z)
+of G (computed here in state space: Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt b). The
+controller gives Ua = z^-d [Ce(z) + Q(z) Tm] with Ce = C_m C_t (K - Z_d) and
+Q = -C_m (C_t K + V); hence
+
+    Ua = z^-d (Ce + Q K G(jw)) / (1 - z^-d Q(z) Gd(z)).
+
+The spring torque's component at the driving frequency (the only one that exchanges
+average power with a sinusoidal port velocity) is tau_s,1 = K (1 - K G(jw) -
+G(jw) H0(jw)/Ts Ua), and the fundamental-harmonic impedance is
+
+    Z1(jw) = tau_s,1 / (jw th_e) = K (1 - G(jw) (K + Ua H0(jw)/Ts)) / (jw).
+
+As Ts -> 0 (z -> 1 + jwTs, H0/Ts -> 1, discrete blocks -> continuous ones) this tends to
+the continuous Z(jw) of :mod:`.model`; the tests check that limit and check Z1 against a
+time-domain simulation of the hybrid loop.
+
+Passivity test ("sampled" model). (a) The discrete closed loop u -> plant(ZOH) ->
+th_m[k] -> controller must be asymptotically stable: the roots of the characteristic
+polynomial a_Q d_G - z^-d b_Q n_G (in z^-1) must lie strictly inside the unit circle
+(exact, polynomial roots). (b) Re Z1(jw) >= 0: the average power absorbed from every
+sinusoidal port motion must be nonnegative. Z1 mixes w with e^{jwTs}, so (b) is not a
+polynomial condition; it is checked on a dense logarithmic grid (Ts-aware: 40 points
+per decade plus 400 points per Nyquist band up to 10 Nyquist bands, then log to 10^3
+Nyquist) with local refinement of every grid minimum. (b) is necessary for passivity of
+the sampled-data port; sufficiency would need the full harmonic (lifted) operator,
+because a multi-sine port motion can exchange power through aliased components — we
+do not claim it.
+
+Margin (sampled): ``min_w Re Z1(jw) / |Z1(jw)|`` (cos of the worst phase, in [-1, 1])
+when stable; ``-(max |z_i| - 1)/max|z_i|`` for an unstable discrete loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.optimize import minimize_scalar
+
+from ..config import SystemConfig
+from ..core import discrete
+from .passivity import PassivityResult
+
+__all__ = ['SampledLoop', 'sampled_impedance_freqresp', 'check_passivity_sampled', 'plant_zoh',
+           'discrete_loop_poles', 'sampled_frequency_grid']
+
+
+def plant_zoh(J: float, B: float, K: float, Ts: float):
+    """ZOH discretisation of th_m = tau/(J s^2 + B s + K): (Ad, Bd, C) in state space
+    x = [th_m, w_m], and its pulse transfer function (b, a) in powers of z^-1."""
+    A = np.array([[0.0, 1.0], [-K / J, -B / J]])
+    b = np.array([0.0, 1.0 / J])
+    M = np.zeros((3, 3))
+    M[:2, :2] = A * Ts
+    M[:2, 2] = b * Ts
+    E = expm(M)
+    Ad, Bd = E[:2, :2], E[:2, 2]
+    # transfer function C (zI - Ad)^-1 Bd, C = [1, 0], as polynomials in z^-1
+    tr, det = np.trace(Ad), np.linalg.det(Ad)
+    a = np.array([1.0, -tr, det])
+    # adj(zI - Ad) = [[z - a22, a12], [a21, z - a11]]; first row times Bd
+    n1 = Bd[0]
+    n2 = -Ad[1, 1] * Bd[0] + Ad[0, 1] * Bd[1]
+    bz = np.array([0.0, n1, n2])
+    return Ad, Bd, (bz, a)
+
+
+def _tf_eval(tf: discrete.DiscreteTF, zi):
+    return np.polyval(np.asarray(tf.b)[::-1], zi) / np.polyval(np.asarray(tf.a)[::-1], zi)
+
+
+def _loop_parts(cfg: SystemConfig, sample_period: float):
+    out = cfg.output_side()
+    blocks = discrete.controller_blocks(cfg, sample_period)
+    return out, blocks
+
+
+class SampledLoop:
+    """Precomputed sampled-loop model of ``cfg`` at Ts with d samples of delay.
+
+    ``freqresp(w)`` is Z1(jw) of the module docstring; building it once makes the dense
+    grid and the refinement cheap.
+    """
+
+    def __init__(self, cfg: SystemConfig, sample_period: float, delay_samples: int = 0):
+        if isinstance(delay_samples, bool) or not isinstance(delay_samples, (int, np.integer)) \
+                or delay_samples < 0:
+            raise ValueError(f'delay_samples must be a nonnegative int, got {delay_samples!r}')
+        out, blk = _loop_parts(cfg, sample_period)
+        self.J, self.B, self.K = out.plant.inertia, out.plant.damping, out.plant.stiffness
+        self.Ts = float(sample_period)
+        self.d = int(delay_samples)
+        self.blocks = blk
+        _, _, (self.bz, self.az) = plant_zoh(self.J, self.B, self.K, self.Ts)
+        self._tfs = [(np.asarray(t.b)[::-1], np.asarray(t.a)[::-1])
+                     for t in (blk.torque, blk.motion, blk.velocity, blk.environment)]
+
+    def freqresp(self, w) -> np.ndarray:
+        J, B, K, Ts = self.J, self.B, self.K, self.Ts
+        w = np.asarray(w, dtype=float)
+        s = 1j * w
+        zi = np.exp(-s * Ts)
+        G = 1.0 / (J * s * s + B * s + K)
+        Gd = np.polyval(self.bz[::-1], zi) / np.polyval(self.az[::-1], zi)
+        Ct, Cm, V, Zd = (np.polyval(b, zi) / np.polyval(a, zi) for b, a in self._tfs)
+        Ce = Cm * Ct * (K - Zd)
+        Q = -Cm * (Ct * K + V)
+        zd = zi ** self.d
+        Ua = zd * (Ce + Q * K * G) / (1.0 - zd * Q * Gd)
+        with np.errstate(invalid='ignore', divide='ignore'):
+            H0 = np.where(w == 0, 1.0, (1.0 - zi) / np.where(w == 0, 1.0, s * Ts))
+        return K * (1.0 - G * (K + Ua * H0)) / s
+
+
+def sampled_impedance_freqresp(cfg: SystemConfig, w, sample_period: float,
+                               delay_samples: int = 0) -> np.ndarray:
+    """Fundamental-harmonic impedance Z1(jw) of the sampled loop (module docstring).
+
+    ``w`` rad/s (array), ``sample_period`` Ts [s], ``delay_samples`` d (0 or 1: a
+    one-sample computational delay between the sample and the torque it produces).
+    Uses the discrete blocks of :func:`sea_vsic_ros.core.discrete.controller_blocks`.
+    """
+    return SampledLoop(cfg, sample_period, delay_samples).freqresp(w)
+
+
+def discrete_loop_poles(cfg: SystemConfig, sample_period: float,
+                        delay_samples: int = 0) -> np.ndarray:
+    """Poles (z) of the discrete closed loop u -> ZOH plant -> th_m[k] -> controller."""
+    out, blk = _loop_parts(cfg, sample_period)
+    J, B, K = out.plant.inertia, out.plant.damping, out.plant.stiffness
+    _, _, (bz, az) = plant_zoh(J, B, K, sample_period)
+    # Q = -C_m (C_t K + V) as (b, a) in z^-1
+    ct_k = discrete.DiscreteTF(tuple(K * c for c in blk.torque.b), blk.torque.a)
+    inner_b = discrete.polyadd(discrete.polymul(ct_k.b, blk.velocity.a),
+                               discrete.polymul(blk.velocity.b, ct_k.a))
+    inner_a = discrete.polymul(ct_k.a, blk.velocity.a)
+    qb = tuple(-c for c in discrete.polymul(blk.motion.b, inner_b))
+    qa = discrete.polymul(blk.motion.a, inner_a)
+    lhs = discrete.polymul(qa, tuple(az))
+    rhs = (0.0,) * delay_samples + discrete.polymul(qb, tuple(bz))
+    char = np.array(discrete.polyadd(lhs, tuple(-c for c in rhs)))
+    char = np.trim_zeros(char, 'b')
+    if len(char) <= 1:
+        return np.array([])
+    return np.roots(char)
+
+
+def sampled_frequency_grid(sample_period: float, w_min: float = 1e-2) -> np.ndarray:
+    """The frequency grid of the sampled Re Z1 test (module docstring)."""
+    wn = np.pi / sample_period
+    low = np.geomspace(w_min, wn, int(40 * np.log10(wn / w_min)) + 2)
+    bands = np.linspace(wn * 1e-3, 10 * wn, 4000)
+    high = np.geomspace(10 * wn, 1e3 * wn, 120)
+    g = np.unique(np.concatenate((low, bands, high)))
+    # avoid exact multiples of the sample rate (removable 0/0 of integrators)
+    return g * (1.0 + 1e-9)
+
+
+def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = None,
+                            delay_samples: int = 0,
+                            want_margin: bool = True) -> PassivityResult:
+    """Passivity verdict of the sampled loop (module docstring: (a) exact discrete
+    stability, (b) Re Z1(jw) >= 0 on the dense grid with refinement)."""
+    Ts = cfg.loop.period if sample_period is None else float(sample_period)
+    res = PassivityResult(True, None, 1.0, model='sampled')
+    res.details = dict(sample_period=Ts, delay_samples=delay_samples)
+    try:
+        poles = discrete_loop_poles(cfg, Ts, delay_samples)
+    except discrete.DiscretisationError as exc:
+        res.passive, res.violated, res.margin = False, f'not discretisable: {exc}', -1.0
+        return res
+    res.poles = poles
+    rmax = float(np.max(np.abs(poles))) if poles.size else 0.0
+    res.details['max_pole_radius'] = rmax
+    if rmax >= 1.0 - 1e-12:
+        p = poles[np.argmax(np.abs(poles))]
+        res.passive = False
+        res.violated = (f'discrete closed loop unstable: pole at z={complex(p):.4g} '
+                        f'(|z| = {rmax:.6g} >= 1)')
+        res.margin = -(rmax - 1.0) / rmax if rmax > 1 else -1e-12
+        return res
+    loop = SampledLoop(cfg, Ts, delay_samples)
+    w = sampled_frequency_grid(Ts)
+    z = loop.freqresp(w)
+    ratio = z.real / np.abs(z)
+    i = int(np.argmin(ratio))
+    worst_w, worst = w[i], ratio[i]
+    # refine around every local minimum of the grid that is close to or below zero
+    loc = np.flatnonzero((ratio[1:-1] <= ratio[:-2]) & (ratio[1:-1] <= ratio[2:])) + 1
+    loc = loc[np.argsort(ratio[loc])][:8]
+    for j in loc:
+        def f(lw):
+            zz = loop.freqresp(np.exp(lw))
+            return float(zz.real / abs(zz))
+        r = minimize_scalar(f, bounds=(np.log(w[j - 1]), np.log(w[j + 1])),
+                            method='bounded', options=dict(xatol=1e-6))
+        if r.fun < worst:
+            worst, worst_w = float(r.fun), float(np.exp(r.x))
+    neg = ratio < -1e-12
+    res.details['grid_points'] = int(w.size)
+    if worst < -1e-12:
+        res.passive = False
+        res.worst_frequency = float(worst_w)
+        res.violated = (f'Re Z(jw) >= 0 fails near w={worst_w:.4g} rad/s '
+                        f'(sampled, Ts={Ts:g} s, delay {delay_samples})')
+        idx = np.flatnonzero(neg)
+        if idx.size:
+            splits = np.flatnonzero(np.diff(idx) > 1)
+            starts = np.concatenate(([idx[0]], idx[splits + 1]))
+            ends = np.concatenate((idx[splits], [idx[-1]]))
+            res.negative_bands = [(float(w[a]), float(w[b])) for a, b in zip(starts, ends)]
+        res.margin = float(worst)
+        return res
+    res.margin = float(max(worst, 0.0))
+    return res
