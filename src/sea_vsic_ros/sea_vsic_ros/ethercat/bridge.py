@@ -149,6 +149,7 @@ class EthercatBridge:
         self.trip_reason = 'not enabled yet'
         self.trips: Counter = Counter()
         self._enable_time = -math.inf
+        self._resetting_fault = False
         # bus
         self.phase = 'down'               # down | operational | recovering | failed
         self.recovery_reason = ''
@@ -272,9 +273,11 @@ class EthercatBridge:
             self.trip_reason = ''
             self.want_enabled = True
             self._enable_time = self.clock()
-            if cia402.is_fault(cia402.decode_statusword(self.statusword)):
+            self._resetting_fault = cia402.is_fault(cia402.decode_statusword(self.statusword))
+            if self._resetting_fault:
                 self.psm.request_fault_reset()
-            return True, 'enabling drive'
+            return True, 'enabling drive' + (' (resetting drive fault)'
+                                             if self._resetting_fault else '')
 
     def estop(self) -> None:
         with self._lock:
@@ -311,14 +314,17 @@ class EthercatBridge:
     def _build_outputs(self, now: float) -> bytes:
         drive_state = cia402.decode_statusword(self.statusword)
         with self._lock:
-            if cia402.is_fault(drive_state) and not self.latched:
+            if not cia402.is_fault(drive_state):
+                self._resetting_fault = False
+            elif not self.latched and not (self._resetting_fault and now - self._enable_time
+                                           <= self.p.enable_timeout_s):
                 self._trip_locked(f'drive_fault: statusword 0x{self.statusword:04X}')
             if self.want_enabled and not self.latched and \
                     drive_state is not cia402.DriveState.OPERATION_ENABLED and \
                     now - self._enable_time > self.p.enable_timeout_s:
                 self._trip_locked(f'enable_timeout: drive {drive_state.value}')
             if self.latched and self.slave.auto_fault_reset and \
-                    drive_state is cia402.DriveState.FAULT:
+                    drive_state is cia402.DriveState.FAULT and not self.psm.reset_pending:
                 self.psm.request_fault_reset()
             command = self._command_for_cycle(now, drive_state)
             want = self.want_enabled and not self.latched

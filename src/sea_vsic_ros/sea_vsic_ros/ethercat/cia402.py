@@ -93,6 +93,10 @@ class PowerStateMachine:
         self._reset_pending = False
         self.fault_resets = 0
 
+    @property
+    def reset_pending(self) -> bool:
+        return self._reset_pending
+
     def request_fault_reset(self) -> None:
         self._reset_pending = True
         self._reset_count = 0

@@ -221,6 +221,12 @@ def parse_slave_config(doc: dict[str, Any]) -> SlaveConfig:
         outs, ins = cfg.outputs, cfg.inputs
     except PdoError as exc:
         raise SlaveConfigError(str(exc)) from None
+    for name in outs.by_interface:
+        if name not in KNOWN_COMMANDS:
+            raise SlaveConfigError(f'rpdo: unknown command_interface {name!r}')
+    for name in ins.by_interface:
+        if name not in KNOWN_STATES:
+            raise SlaveConfigError(f'tpdo: unknown state_interface {name!r}')
     for name in REQUIRED_COMMANDS:
         if name not in outs.by_interface:
             raise SlaveConfigError(f'rpdo: command_interface {name!r} is required')
@@ -233,12 +239,6 @@ def parse_slave_config(doc: dict[str, Any]) -> SlaveConfig:
     if len(eff) != 1:
         raise SlaveConfigError('tpdo: map exactly one of end_effector_position / '
                                'spring_deflection (the second encoder)')
-    for name in outs.by_interface:
-        if name not in KNOWN_COMMANDS:
-            raise SlaveConfigError(f'rpdo: unknown command_interface {name!r}')
-    for name in ins.by_interface:
-        if name not in KNOWN_STATES:
-            raise SlaveConfigError(f'tpdo: unknown state_interface {name!r}')
     return cfg
 
 
