@@ -24,6 +24,7 @@ setup(
             'reference_generator = sea_vsic_ros.nodes.reference_generator:main',
             'bringup = sea_vsic_ros.bringup:main',
             'sea-passivity = sea_vsic_ros.analysis.cli:main',
+            'ethercat_bridge = sea_vsic_ros.nodes.ethercat_bridge:main',
         ],
     },
 )
