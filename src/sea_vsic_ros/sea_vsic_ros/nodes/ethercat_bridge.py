@@ -1,0 +1,189 @@
+"""ROS 2 node ``ethercat_bridge``: the plant side of the contract on real hardware.
+
+Same topics/services as the simulator plant (ARCHITECTURE.md sections 3-5): publishes
+``plant/state`` (output side), subscribes ``controller/command``, serves ``plant/enable``
+(SetBool) and ``plant/estop`` (Trigger), publishes ``/diagnostics`` at 1 Hz with what
+the cycle measures. The cycle (EtherCAT exchange, safety) runs in its own thread at
+``loop.rate_hz`` with absolute-deadline sleeps; everything else is the ROS-free
+``sea_vsic_ros.ethercat.bridge.EthercatBridge``.
+
+Parameters: ``plant.*``, ``loop.rate_hz``, ``loop.mode`` (must be realtime),
+``command_mode``, ``limits.torque|velocity|deflection`` (output side), and
+``ethercat.*`` (interface, slave config YAML, timeouts, recovery bounds); all
+read-only: a change needs a restart of the bridge.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from std_srvs.srv import SetBool, Trigger
+
+from ..config import SystemConfig
+from ..ethercat.bridge import BridgeParams, CycleThread, EthercatBridge
+from ..ethercat.slave_config import load_slave_config
+from . import contract as c
+from .diagnostics import ERROR, OK, WARN
+from .loopnode import LoopNode, common_specs
+from .params import BIG, ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
+
+BENIGN = ('not enabled yet', 'disabled on request')
+
+
+def _default_slave_config() -> str:
+    here = Path(__file__).resolve()
+    for parent in here.parents:
+        cand = parent / 'config' / 'ethercat' / 'sea_pedal_drive.yaml'
+        if cand.exists():
+            return str(cand)
+    return 'config/ethercat/sea_pedal_drive.yaml'
+
+
+def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
+    cfg = cfg or SystemConfig()
+    from ..config import COMMAND_MODES
+    d = BridgeParams()
+    ro = dict(read_only=True)
+    loop = replace_spec(loop_specs(cfg), 'loop.mode', default='realtime')
+    return common_specs() + plant_specs(cfg) + loop + [
+        ParamSpec('command_mode', cfg.command_mode, 'string', 'torque: CST, the command is '
+                  'tau_m; velocity: CSV, the drive closes the motion loop on w_ref',
+                  choices=COMMAND_MODES, **ro),
+        ParamSpec('limits.torque', 100.0, 'double', 'saturation of tau_m (output side)',
+                  'Nm', 0.0, BIG, **ro),
+        ParamSpec('limits.velocity', 100.0, 'double', 'saturation of w_ref (output side)',
+                  'rad/s', 0.0, BIG, **ro),
+        ParamSpec('limits.deflection', 0.5, 'double', '|th_e - th_m| above this -> safe '
+                  'state', 'rad', 0.0, BIG, **ro),
+        ParamSpec('ethercat.interface', 'eth0', 'string', 'network interface of the '
+                  'EtherCAT segment', **ro),
+        ParamSpec('ethercat.slave_config', _default_slave_config(), 'string',
+                  'slave config YAML (ICube ethercat_driver_ros2 conventions)', **ro),
+        ParamSpec('ethercat.slave_position', 0, 'int', 'position of the drive on the bus',
+                  lo=0, hi=65535, **ro),
+        ParamSpec('ethercat.command_timeout', d.command_timeout_s, 'double', 'a command '
+                  'older than this is stale -> safe state', 's', 1e-4, 10.0, **ro),
+        ParamSpec('ethercat.wkc_miss_limit', d.wkc_miss_limit, 'int', 'consecutive '
+                  'working-counter misses -> safe state and recovery', lo=1, hi=1000, **ro),
+        ParamSpec('ethercat.al_check_period', d.al_check_period_s, 'double', 'AL status '
+                  'probe period', 's', 1e-3, 10.0, **ro),
+        ParamSpec('ethercat.enable_timeout', d.enable_timeout_s, 'double', 'enable request '
+                  '-> OPERATION ENABLED within this, else safe state', 's', 1e-3, 10.0, **ro),
+        ParamSpec('ethercat.recovery_min_interval', d.recovery_min_interval_s, 'double',
+                  'minimum time between two recovery attempts', 's', 0.0, 60.0, **ro),
+        ParamSpec('ethercat.recovery_max_attempts', d.recovery_max_attempts, 'int',
+                  'recovery attempts before giving up (until the next enable request)',
+                  lo=1, hi=1000, **ro),
+        ParamSpec('ethercat.reconfigure_attempts', d.reconfigure_attempts, 'int',
+                  'attempts at reconfiguration before escalating to full re-initialisation',
+                  lo=0, hi=1000, **ro),
+    ]
+
+
+class EthercatBridgeNode(LoopNode):
+    def __init__(self, *, transport=None, **kwargs):
+        super().__init__('ethercat_bridge', **kwargs)
+        self._setup_parameters(specs(), self._validate)
+        v = self.params.values
+        cfg = SystemConfig.from_flat(v)
+        self.mode = v['command_mode']
+        rate = float(v['loop.rate_hz'])
+        self.slave_cfg = load_slave_config(v['ethercat.slave_config'])
+        bp = BridgeParams(
+            rate_hz=rate, command_mode=self.mode, stiffness=cfg.plant.stiffness,
+            transmission_ratio=cfg.plant.transmission_ratio,
+            slave_position=int(v['ethercat.slave_position']),
+            command_timeout_s=v['ethercat.command_timeout'],
+            wkc_miss_limit=int(v['ethercat.wkc_miss_limit']),
+            al_check_period_s=v['ethercat.al_check_period'],
+            enable_timeout_s=v['ethercat.enable_timeout'],
+            torque_limit=v['limits.torque'], velocity_limit=v['limits.velocity'],
+            deflection_limit=v['limits.deflection'],
+            recovery_min_interval_s=v['ethercat.recovery_min_interval'],
+            recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
+            reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
+            exchange_timeout_s=min(0.8 / rate, 0.002))
+        if transport is None:
+            from ..ethercat.transport import PysoemTransport
+            transport = PysoemTransport(v['ethercat.interface'])
+        log = self.get_logger()
+        self.bridge = EthercatBridge(transport, self.slave_cfg, bp,
+                                     log=lambda m: log.info(m))
+        self.bridge.bring_up()
+        self._setup_diagnostics(1.0 / rate)
+        qos = c.loop_qos(int(v['qos_depth']))
+        self.state_pub = self.create_publisher(c.JointState, c.STATE_TOPIC, qos)
+        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos)
+        self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
+        self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
+        self.cycle = CycleThread(self.bridge, self._on_sample)
+        self.cycle.start()
+        log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
+                 f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
+
+    def _validate(self, flat, changed):
+        if flat.get('loop.mode') != 'realtime':
+            raise RejectedChange('the EtherCAT bridge owns the clock: loop.mode must be '
+                                 f'realtime, got {flat.get("loop.mode")!r}')
+        SystemConfig.from_flat(flat)
+
+    # -- cycle thread -------------------------------------------------------------
+    def _on_sample(self, s):
+        self.stats.tick()
+        self.state_pub.publish(c.make_state(c.PlantState(
+            s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m, s.tau_s)))
+
+    # -- executor callbacks ---------------------------------------------------------
+    def _on_command(self, msg):
+        cmd, reason = c.parse_command(msg, self.mode)
+        if cmd is None:
+            self.rejected_msgs(c.COMMAND_TOPIC, reason)
+            return
+        self.bridge.set_command(cmd.value)
+        self.stats.latency(max(0.0, (self.bridge.stamp_clock() - cmd.stamp_ns) * 1e-9))
+
+    def _on_enable(self, request, response):
+        response.success, response.message = self.bridge.set_enabled(bool(request.data))
+        self.get_logger().info(f'{c.ENABLE_SERVICE}({request.data}): {response.message}')
+        return response
+
+    def _on_estop(self, request, response):
+        self.bridge.estop()
+        response.success, response.message = True, 'drive disabled, latched until enable'
+        self.get_logger().warning('estop')
+        return response
+
+    def report(self):
+        snap = self.bridge.snapshot()
+        snap['cycle_overruns'] = self.cycle.overruns
+        snap['cycle_exceptions'] = self.cycle.errors
+        if snap['phase'] == 'failed':
+            return ERROR, f'bus recovery gave up: {snap["last_recovery_error"]}', snap
+        if snap['phase'] != 'operational':
+            return ERROR, f'bus {snap["phase"]}: {self.bridge.recovery_reason}', snap
+        if snap['latched'] and snap['trip_reason'] not in BENIGN:
+            return WARN, f'safe state: {snap["trip_reason"]}', snap
+        if snap['latched']:
+            return OK, f'drive disabled ({snap["trip_reason"]})', snap
+        return OK, f'drive {snap["drive_state"]}', snap
+
+    def shutdown(self):
+        self.bridge.trip('node shutdown')
+        self.cycle.stop()
+        self.cycle.join(timeout=1.0)
+        try:
+            for _ in range(5):   # send "disable voltage" before leaving
+                self.bridge.step()
+            self.bridge.t.request_state(None, 1)
+            self.bridge.t.close()
+        except Exception as exc:  # noqa: BLE001 - best effort on the way out
+            self.get_logger().warning(f'shutdown: {exc}')
+
+
+def main(args=None):
+    from .timing import run_node
+    run_node(lambda: EthercatBridgeNode(), args)
+
+
+if __name__ == '__main__':
+    main()
