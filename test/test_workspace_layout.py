@@ -50,7 +50,7 @@ def test_package_xml_format_3_with_dependencies():
         assert root.find('export/build_type').text == 'ament_python'
 
 
-def test_ros2_run_shim_resolves_through_the_ament_index(tmp_path):
+def test_ros2_run_shim_resolves_through_the_ament_index():
     env = dict(os.environ)
     shim = os.path.join(ROOT, 'scripts', 'ros2_run')
     missing = subprocess.run([shim, 'sea_vsic_ros', 'no_such_exe'], env=env,
@@ -60,6 +60,13 @@ def test_ros2_run_shim_resolves_through_the_ament_index(tmp_path):
     assert unknown.returncode != 0 and "Package 'no_such_pkg' not found" in unknown.stderr
     for pkg in PACKAGES:
         for exe in console_scripts(pkg):
-            proc = subprocess.run([shim, pkg, exe, '--help'], env=env, capture_output=True,
+            proc = subprocess.run([shim, '--which', pkg, exe], env=env, capture_output=True,
                                   text=True, timeout=60)
-            assert proc.returncode == 0, f'{pkg} {exe} --help: {proc.stderr[-2000:]}'
+            assert proc.returncode == 0, proc.stderr
+            assert os.path.realpath(proc.stdout.strip()) == os.path.realpath(
+                os.path.join(ROOT, 'install', pkg, 'lib', pkg, exe))
+    if 'sea-passivity' in console_scripts('sea_vsic_ros'):
+        # and it really executes what it resolved
+        proc = subprocess.run([shim, 'sea_vsic_ros', 'sea-passivity', '--help'], env=env,
+                              capture_output=True, text=True, timeout=60)
+        assert proc.returncode == 0 and 'usage' in proc.stdout.lower(), proc.stderr
