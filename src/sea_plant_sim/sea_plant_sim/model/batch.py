@@ -53,7 +53,10 @@ class _Blocks:
 
     def __init__(self, tfs):
         self.b0, self.b1, self.b2, self.a1, self.a2, self.integ = _coef(tfs)
-        self.second = bool(np.any(self.b2) or np.any(self.a2))
+        second = bool(np.any(self.b2) or np.any(self.a2))
+        first_b = bool(np.any(self.b1))
+        first_a = bool(np.any(self.a1))
+        self.kind = 2 if second else (1 if first_a else (3 if first_b else 0))
         self.any_integ = bool(np.any(self.integ))
         n = len(tfs)
         self.u1 = np.zeros(n)
@@ -62,12 +65,17 @@ class _Blocks:
         self.y2 = np.zeros(n)
 
     def output(self, u):
-        if self.second:
-            return (self.b0 * u + self.b1 * self.u1 + self.b2 * self.u2
-                    - self.a1 * self.y1 - self.a2 * self.y2)
-        # identical value: the dropped terms are exact zeros (0*x = 0, a - 0 = a)
-        return self.b0 * u + self.b1 * self.u1 + self.b2 * self.u2 - self.a1 * self.y1 \
-            - self.a2 * self.y2
+        # Terms whose coefficients are exact zeros in every point are skipped: adding
+        # 0.0 * finite is exact, so the value equals the full DF1 expression bit for bit.
+        o = self.kind
+        if o == 0:
+            return self.b0 * u
+        if o == 1:
+            return self.b0 * u + self.b1 * self.u1 - self.a1 * self.y1
+        if o == 3:   # FIR first order (b0, b1), a = 1: backward difference
+            return self.b0 * u + self.b1 * self.u1
+        return (self.b0 * u + self.b1 * self.u1 + self.b2 * self.u2
+                - self.a1 * self.y1 - self.a2 * self.y2)
 
     def frozen(self, u):
         return np.where(self.integ, self.y1 + 0.5 * (self.b0 - self.b1) * (u - self.u1),
@@ -127,21 +135,22 @@ class BatchSimulator:
             raise ConfigError(f'all points need the same environment structure, got {cases}')
         self.case = cases.pop()
         self.models = models
-        disc = [m.discretise(self.h) for m in models]
-        self.Phi = np.stack([d[0] for d in disc])
-        self.G_tau, self.G_d0, self.G_d1 = (np.stack([d[i] for d in disc]) for i in (1, 2, 3))
-        discT = [m.discretise(self.Ts) for m in models]
-        self.PhiT = np.stack([d[0] for d in discT])
-        self.G_tauT, self.G_d0T = (np.stack([d[i] for d in discT]) for i in (1, 2))
+        # one batched expm per discretisation; layouts (n, n, N) and (n, N) for speed
+        self.PT, self.GtT, self.Gd0T, self.Gd1T = self._discretise(models, self.h)
+        self.PTT, self.GtTT, self.Gd0TT, _ = self._discretise(models, self.Ts)
         self.K = np.array([m.K for m in models])
         self.Bm = np.array([m.B for m in models])
         self.Ke = np.array([m.Ke for m in models])
         self.Be = np.array([m.Be for m in models])
         self.rest_term = np.array([(m.Ke * e.rest if isinstance(e, LinearEnvironment) else 0.0)
                                    for m, e in zip(models, environments)])
+        checked = set()
         for c, lim in zip(cfgs, limits):
-            if lim.check_stability:
+            key = (c.plant, c.torque_controller, c.motion_controller, c.velocity_filter,
+                   c.loop.rate_hz)
+            if lim.check_stability and key not in checked:
                 check_sampled_stability(c)
+                checked.add(key)
         blocks = [controller_blocks(c) for c in cfgs]
         self.ct = _Blocks([b.torque for b in blocks])
         self.cm = _Blocks([b.motion for b in blocks])
@@ -157,6 +166,10 @@ class BatchSimulator:
                               if options.motor_counts_per_rev else 0.0) for n in n_of])
         self.q_e = (2 * math.pi / options.end_effector_counts_per_rev
                     if options.end_effector_counts_per_rev else 0.0)
+        self._quant_m = bool(np.any(self.q_m))
+        self._vl_on = bool(np.any(np.isfinite(self.vl)))
+        self._tl_on = bool(np.any(np.isfinite(self.tl)))
+        self._dl_on = bool(np.any(np.isfinite(self.dl)))
         self.divergence_limit = float(divergence_limit)
         self._sines = None
         if self.case == 'M':
@@ -169,17 +182,39 @@ class BatchSimulator:
         self.seed = seed
         self.reset(initial_states)
 
+    @staticmethod
+    def _discretise(models, h):
+        A = np.stack([m.A for m in models])
+        Bu = np.stack([m.Bu for m in models])
+        if models[0].case == 'M':
+            from sea_vsic_ros.core.plant_model import foh
+            Phi, G0, G1 = foh(A, Bu, h)
+            gt, gd0, gd1 = G0[:, :, 0] + G1[:, :, 0], G0[:, :, 1], G1[:, :, 1]
+        else:
+            from sea_vsic_ros.core.plant_model import zoh
+            Phi, G = zoh(A, Bu, h)
+            gt, gd0, gd1 = G[:, :, 0], G[:, :, 1], np.zeros_like(G[:, :, 1])
+        c = np.ascontiguousarray
+        return c(Phi.transpose(1, 2, 0)), c(gt.T), c(gd0.T), c(gd1.T)
+
+    @property
+    def x(self) -> np.ndarray:
+        """Plant states, (N, n)."""
+        return self.xT.T.copy()
+
     # -- state ------------------------------------------------------------------------
     def reset(self, initial_states=None) -> None:
-        n = self.Phi.shape[1]
-        self.x = np.zeros((self.N, n))
+        n = self.PT.shape[0]
+        x = np.zeros((self.N, n))
         if initial_states is not None:
             x0 = np.asarray(initial_states, dtype=float)
-            self.x[:] = np.broadcast_to(x0, self.x.shape)
+            x[:] = np.broadcast_to(x0, x.shape)
+        self.xT = np.ascontiguousarray(x.T)
         self.rng = np.random.default_rng(self.seed)
         self.k = 0
         self.t = 0.0
         self.diverged = np.zeros(self.N, dtype=bool)
+        self._any_diverged = False
         self.latched = np.zeros(self.N, dtype=bool)
         self.saturations = np.zeros(self.N, dtype=np.int64)
         self.rejected = np.zeros(self.N, dtype=np.int64)
@@ -217,94 +252,117 @@ class BatchSimulator:
             return np.array([float(tr.position(t)) for tr in self._trajs])
         return self.rest_term
 
-    def _outputs(self, x, d):
-        K = self.K
-        th_m = x[:, 0]
-        if self.case == 'A':
-            th_e = x[:, 2]
-        elif self.case == 'B':
-            th_e = x[:, 2]
+    def _outputs(self, xT, d):
+        th_m = xT[0]
+        if self.case in ('A', 'B'):
+            th_e = xT[2]
         elif self.case == 'C':
-            th_e = (K * th_m + d) / (K + self.Ke)
+            th_e = (self.K * th_m + d) / (self.K + self.Ke)
         else:
             th_e = d
         return th_m, th_e
 
     def _measure(self):
-        d = self._env_input(self.t) + self._impact_torque(self.t, self.t)
-        th_m, th_e = self._outputs(self.x, d)
+        if self.case in ('A', 'B') and not self._impacts:
+            d = None
+        else:
+            d = self._env_input(self.t) + self._impact_torque(self.t, self.t)
+        th_m, th_e = self._outputs(self.xT, d)
+        self.tau_s_true = self.K * (th_e - th_m)
         o = self.options
         if o.motor_noise_std:
             th_m = th_m + o.motor_noise_std * self.rng.standard_normal(self.N)
         if o.end_effector_noise_std:
             th_e = th_e + o.end_effector_noise_std * self.rng.standard_normal(self.N)
-        q = self.q_m
-        if np.any(q):
+        if self._quant_m:
+            q = self.q_m
             th_m = np.where(q > 0, q * np.floor(th_m / np.where(q > 0, q, 1.0) + 0.5), th_m)
         if self.q_e:
             th_e = self.q_e * np.floor(th_e / self.q_e + 0.5)
         self.th_m_meas = th_m
         self.th_e_meas = th_e
-        self.tau_s_meas = self.Kc * (th_e - th_m)
-        self.tau_s_true = self.K * (self._outputs(self.x, d)[1] - self.x[:, 0])
+        self._tau_s_meas = None
+
+    @property
+    def tau_s_meas(self):
+        if self._tau_s_meas is None:
+            self._tau_s_meas = self.Kc * (self.th_e_meas - self.th_m_meas)
+        return self._tau_s_meas
 
     # -- one closed-loop sample --------------------------------------------------------
     def step(self) -> np.ndarray:
         """Measure, VE, controller, plant for every point; returns the commands."""
         th_m, th_e = self.th_m_meas, self.th_e_meas
-        # VE reference generator
+        # VE reference generator (ReferenceGenerator.step)
         ve = self.ve
         tau_d = ve.output(th_e)
         ve.commit(th_e, tau_d)
-        # VSIC step (same order of operations as VSICController.step)
+        # VSIC step (VSICController.step, same operations in the same order)
         defl = th_e - th_m
         tau_s = self.Kc * defl
-        self.latched |= np.abs(defl) > self.dl
+        if self._dl_on:
+            self.latched |= np.abs(defl) > self.dl
         ct, cm, vel = self.ct, self.cm, self.vel
         e_t = tau_s - tau_d
         w_ref = ct.output(e_t)
-        vl, tl = self.vl, self.tl
         w_hat = vel.output(th_m)
-        w_ref_c = np.clip(w_ref, -vl, vl)
-        vsat = w_ref_c != w_ref
-        if ct.any_integ and vsat.any():
-            w_f = ct.frozen(e_t)
-            fr = vsat & ct.integ & (((w_ref > vl) & (w_f < w_ref)) | ((w_ref < -vl) & (w_f > w_ref)))
-            w_ref = np.where(fr, w_f, w_ref)
+        vl, tl = self.vl, self.tl
+        sat = None
+        if self._vl_on:
             w_ref_c = np.clip(w_ref, -vl, vl)
+            vsat = w_ref_c != w_ref
+            if vsat.any():
+                sat = vsat
+                if ct.any_integ:
+                    w_f = ct.frozen(e_t)
+                    fr = vsat & ct.integ & (((w_ref > vl) & (w_f < w_ref))
+                                            | ((w_ref < -vl) & (w_f > w_ref)))
+                    w_ref = np.where(fr, w_f, w_ref)
+                    w_ref_c = np.clip(w_ref, -vl, vl)
+        else:
+            w_ref_c = w_ref
         e_m = w_ref_c - w_hat
         tau = cm.output(e_m)
         cmd = tau
-        tsat = (cmd > tl) | (cmd < -tl)
-        if tsat.any():
-            high = cmd > tl
-            if ct.any_integ:
-                w_f = ct.frozen(e_t)
-                push = cm.b0 * (w_ref - w_f)
-                fr = tsat & ct.integ & ((high & (push > 0)) | (~high & (push < 0)))
-                if fr.any():
-                    w_ref = np.where(fr, w_f, w_ref)
-                    w_ref_c = np.where(fr, np.clip(w_ref, -vl, vl), w_ref_c)
-                    e_m = np.where(fr, w_ref_c - w_hat, e_m)
-                    tau = np.where(fr, cm.output(e_m), tau)
-            if cm.any_integ:
-                t_f = cm.frozen(e_m)
-                fr = tsat & cm.integ & ((high & (t_f < tau)) | (~high & (t_f > tau)))
-                tau = np.where(fr, t_f, tau)
-            cmd = np.where(tsat, np.clip(tau, -tl, tl), tau)
-        sat = vsat | tsat
-        self.saturations += sat
-        ok = np.isfinite(cmd) & ~self.latched
-        bad = ~np.isfinite(cmd)
-        if bad.any():
-            self.rejected += bad
-            for b in (ct, cm, vel):
-                b.reset(bad)
-        good = ~bad & ~self.latched
-        ct.commit(e_t, w_ref, None if good.all() else good)
-        vel.commit(th_m, w_hat, None if good.all() else good)
-        cm.commit(e_m, tau, None if good.all() else good)
-        cmd = np.where(ok & ~self.diverged, cmd, 0.0)
+        if self._tl_on:
+            tsat = (cmd > tl) | (cmd < -tl)
+            if tsat.any():
+                high = cmd > tl
+                if ct.any_integ:
+                    w_f = ct.frozen(e_t)
+                    push = cm.b0 * (w_ref - w_f)
+                    fr = tsat & ct.integ & ((high & (push > 0)) | (~high & (push < 0)))
+                    if fr.any():
+                        w_ref = np.where(fr, w_f, w_ref)
+                        w_ref_c = np.where(fr, np.clip(w_ref, -vl, vl), w_ref_c)
+                        e_m = np.where(fr, w_ref_c - w_hat, e_m)
+                        tau = np.where(fr, cm.output(e_m), tau)
+                if cm.any_integ:
+                    t_f = cm.frozen(e_m)
+                    fr = tsat & cm.integ & ((high & (t_f < tau)) | (~high & (t_f > tau)))
+                    tau = np.where(fr, t_f, tau)
+                cmd = np.where(tsat, np.clip(tau, -tl, tl), tau)
+                sat = tsat if sat is None else (sat | tsat)
+        if sat is not None:
+            self.saturations += sat
+        finite = np.isfinite(cmd)
+        if finite.all() and not self._dl_on:
+            ct.commit(e_t, w_ref)
+            vel.commit(th_m, w_hat)
+            cm.commit(e_m, tau)
+        else:
+            bad = ~finite
+            if bad.any():
+                self.rejected += bad
+                for b in (ct, cm, vel):
+                    b.reset(bad)
+            good = finite & ~self.latched
+            ct.commit(e_t, w_ref, good)
+            vel.commit(th_m, w_hat, good)
+            cm.commit(e_m, tau, good)
+            cmd = np.where(good, cmd, 0.0)
+        if self._any_diverged:
+            cmd = np.where(self.diverged, 0.0, cmd)
         self.command = cmd
         self.tau_d = tau_d
         self._plant_step(cmd)
@@ -315,12 +373,12 @@ class BatchSimulator:
         tau = np.clip(command, -tlo, tlo) if math.isfinite(tlo) else command
         Fc = self.options.coulomb_friction
         if self.case != 'M' and Fc == 0.0 and not self._impacts:
-            d = self._env_input(self.t)
-            x = np.einsum('nij,nj->ni', self.PhiT, self.x) + self.G_tauT * tau[:, None] \
-                + self.G_d0T * d[:, None]
+            xT = (self.PTT * self.xT[None]).sum(axis=1) + self.GtTT * tau
+            if self.case == 'C' or np.any(self.rest_term):
+                xT = xT + self.Gd0TT * self._env_input(self.t)
         else:
             self._impacts = [im for im in self._impacts if im[1] > self.t - 1e-15]
-            x = self.x
+            xT = self.xT
             t0 = self.k * self.Ts
             d0 = self._env_input(t0)
             h = self.h
@@ -333,25 +391,26 @@ class BatchSimulator:
                 tau_net = tau
                 stuck = None
                 if Fc > 0.0:
-                    w = x[:, 1]
-                    th_m, th_e = self._outputs(x, d0)
+                    w = xT[1]
+                    th_m, th_e = self._outputs(xT, d0)
                     net = tau + self.K * (th_e - th_m) - self.Bm * w
                     moving = np.abs(w) > self.options.stiction_velocity
                     stuck = ~moving & (np.abs(net) <= Fc)
                     fric = np.where(moving, np.where(w > 0, -Fc, Fc),
                                     np.where(stuck, -net, np.where(net > 0, -Fc, Fc)))
                     tau_net = tau + fric
-                x = np.einsum('nij,nj->ni', self.Phi, x) + self.G_tau * tau_net[:, None] \
-                    + self.G_d0 * d0[:, None] + self.G_d1 * d1[:, None]
+                xT = (self.PT * xT[None]).sum(axis=1) + self.GtT * tau_net \
+                    + self.Gd0T * d0 + self.Gd1T * d1
                 if stuck is not None and stuck.any():
-                    x[:, 1] = np.where(stuck, 0.0, x[:, 1])
+                    xT[1] = np.where(stuck, 0.0, xT[1])
                 d0 = d1
-        big = ~np.all(np.abs(x) < self.divergence_limit, axis=1)
-        if big.any():
+        if not np.abs(xT).max() < self.divergence_limit:
+            big = ~np.all(np.abs(xT) < self.divergence_limit, axis=0)
             self.diverged |= big
-            x = np.where(self.diverged[:, None], self.x, x)
-            x = np.where(np.isfinite(x), x, 0.0)
-        self.x = x
+            self._any_diverged = True
+            xT = np.where(self.diverged[None, :], self.xT, xT)
+            xT = np.where(np.isfinite(xT), xT, 0.0)
+        self.xT = xT
         self.k += 1
         self.t = self.k * self.Ts
         self._measure()
