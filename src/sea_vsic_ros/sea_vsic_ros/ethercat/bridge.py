@@ -23,6 +23,7 @@ to a full re-initialisation (close, scan, map, OP).
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 from collections import Counter, deque
@@ -159,6 +160,7 @@ class EthercatBridge:
         self._last_attempt = -math.inf
         self.al = AlStatus(0, False, 0, False)
         self._last_al_check = -math.inf
+        self._al_unreachable = 0
         # measurement
         self.stats = PeriodStats(1.0 / params.rate_hz)
         self.exchange_times: deque[float] = deque(maxlen=120_000)
@@ -412,7 +414,11 @@ class EthercatBridge:
         if now - self._last_al_check >= self.p.al_check_period_s:
             self._last_al_check = now
             self.al = self.t.al_status(self.pos)
-            if not self.al.reachable or self.al.state != OP or self.al.error:
+            bad = not self.al.reachable or self.al.state != OP or self.al.error
+            # an unanswered probe alone is a lost frame (the WKC check covers a dead
+            # link); a second one in a row, or any answered state != OP, trips
+            self._al_unreachable = (self._al_unreachable + 1) if not self.al.reachable else 0
+            if bad and (self.al.reachable or self._al_unreachable >= 2):
                 self.trip(f'al_state: {self.al.describe()}')
                 self._start_recovery(f'al_state {self.al.describe()}')
                 return sample
@@ -502,8 +508,10 @@ class CycleThread(threading.Thread):
     """Runs ``bridge.step()`` at the configured rate with absolute-deadline sleeps."""
 
     def __init__(self, bridge: EthercatBridge, on_sample: Callable[[PlantSample], None],
-                 *, clock: Callable[[], float] = time.perf_counter):
+                 *, clock: Callable[[], float] = time.perf_counter, rt_priority: int = 0):
         super().__init__(name='ethercat-cycle', daemon=True)
+        self.rt_priority = int(rt_priority)
+        self.rt_status = 'off'   # what the thread got: off | SCHED_FIFO n | failed: why
         self.bridge = bridge
         self.on_sample = on_sample
         self.clock = clock
@@ -515,7 +523,17 @@ class CycleThread(threading.Thread):
     def stop(self) -> None:
         self._stop_evt.set()
 
+    def _set_priority(self) -> None:
+        if self.rt_priority <= 0:
+            return
+        try:   # pid 0 = the calling thread on Linux
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
+            self.rt_status = f'SCHED_FIFO {self.rt_priority}'
+        except (OSError, AttributeError) as exc:
+            self.rt_status = f'failed: {exc}'
+
     def run(self) -> None:
+        self._set_priority()
         deadline = self.clock()
         while not self._stop_evt.is_set():
             deadline += self.period

@@ -15,6 +15,7 @@ read-only: a change needs a restart of the bridge.
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from std_srvs.srv import SetBool, Trigger
@@ -74,6 +75,9 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('ethercat.recovery_max_attempts', d.recovery_max_attempts, 'int',
                   'recovery attempts before giving up (until the next enable request)',
                   lo=1, hi=1000, **ro),
+        ParamSpec('ethercat.rt_priority', 0, 'int', 'SCHED_FIFO priority of the cycle '
+                  'thread (0 = normal scheduling; needs root or CAP_SYS_NICE; on a loaded '
+                  'machine 1 kHz needs it)', lo=0, hi=99, **ro),
         ParamSpec('ethercat.reconfigure_attempts', d.reconfigure_attempts, 'int',
                   'attempts at reconfiguration before escalating to full re-initialisation',
                   lo=0, hi=1000, **ro),
@@ -116,7 +120,11 @@ class EthercatBridgeNode(LoopNode):
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
-        self.cycle = CycleThread(self.bridge, self._on_sample)
+        # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
+        # it get the GIL back quickly from the executor thread
+        sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
+        self.cycle = CycleThread(self.bridge, self._on_sample,
+                                 rt_priority=int(v['ethercat.rt_priority']))
         self.cycle.start()
         log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
                  f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
@@ -157,6 +165,7 @@ class EthercatBridgeNode(LoopNode):
         snap = self.bridge.snapshot()
         snap['cycle_overruns'] = self.cycle.overruns
         snap['cycle_exceptions'] = self.cycle.errors
+        snap['cycle_scheduling'] = self.cycle.rt_status
         if snap['phase'] == 'failed':
             return ERROR, f'bus recovery gave up: {snap["last_recovery_error"]}', snap
         if snap['phase'] != 'operational':

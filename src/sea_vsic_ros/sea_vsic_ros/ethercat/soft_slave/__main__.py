@@ -7,6 +7,7 @@ Meant for the far end of a veth pair inside a network namespace the caller creat
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import socket
 import sys
@@ -49,7 +50,14 @@ def main(argv=None) -> int:
     ap.add_argument('--amplitude', type=float, default=0.05,
                     help='operator motion amplitude at the pedal [rad]')
     ap.add_argument('--frequency', type=float, default=0.5, help='operator motion [Hz]')
+    ap.add_argument('--rt-priority', type=int, default=0,
+                    help='SCHED_FIFO priority of the slave process (0 = normal scheduling)')
     args = ap.parse_args(argv)
+    if args.rt_priority > 0:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(args.rt_priority))
+        except OSError as exc:
+            print(f'[soft_slave] no real-time priority: {exc}', file=sys.stderr)
     stopping = []
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
     signal.signal(signal.SIGINT, lambda *_: stopping.append(1))

@@ -1,0 +1,88 @@
+"""The real pysoem master against the project's software EtherCAT slave (root only).
+
+Each test runs one scenario of ``sea_vsic_ros.ethercat.soft_slave.scenarios`` inside a
+network namespace the test creates, with both ends of a veth pair in it (no frame can
+leave it), and checks what the scenario measured. Without root the tests skip LOUDLY.
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sea_vsic_ros.ethercat.soft_slave.netns import in_netns, virtual_segment, why_unavailable
+
+pytestmark = [pytest.mark.root]
+
+REASON = why_unavailable()
+if REASON:
+    print(f'\n*** EtherCAT integration tests SKIPPED: {REASON} ***\n', file=sys.stderr)
+
+
+@pytest.fixture(scope='module')
+def segment():
+    if REASON:
+        pytest.skip(f'EtherCAT integration tests need a private network namespace: {REASON}')
+    with virtual_segment('sv_ecat') as ns:
+        yield ns
+
+
+def scenario(ns, name, *extra, timeout=60):
+    argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.scenarios', name,
+            '--rt-priority', '30', *extra]
+    r = subprocess.run(in_netns(ns, argv), capture_output=True, text=True, timeout=timeout)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
+    assert r.returncode == 0 and lines, f'scenario {name} failed:\n{r.stdout}\n{r.stderr}'
+    return json.loads(lines[-1][len('RESULT '):])
+
+
+def test_bringup_identity_sdos_and_two_pdo_mappings(segment):
+    res = scenario(segment, 'bringup')
+    main, ee = res['main'], res['ee_encoder']
+    assert main['sizes'] == [9, 19] and ee['sizes'] == [5, 14]     # remapped PDOs
+    for r in (main, ee):
+        assert r['al'].startswith('OP') and r['expected_wkc'] == 3
+        assert r['operation_enabled'] and r['tau_s_consistent']
+    assert main['kv_sdo'] == pytest.approx(0.0576)                  # startup SDO landed
+    assert main['wkc_misses'] <= 5 and ee['wkc_misses'] <= 5
+
+
+def test_vsic_loop_through_the_bridge_renders_the_virtual_spring(segment):
+    res = scenario(segment, 'rendering', '--seconds', '3')
+    assert res['operation_enabled'] and not res['latched'], res
+    # the operator (position source, 0.08 rad at 0.5 Hz) feels tau_s = Kref th_e with
+    # Kref = 40 Nm/rad rendered through the K = 252 Nm/rad spring: least-squares slope
+    assert res['slope_enabled'] == pytest.approx(res['kref'], rel=0.15), res
+    assert res['tau_s_peak'] > 0.5 * res['kref'] * 0.08
+    assert res['tau_error_rms'] < 0.35 * res['tau_s_peak'], res
+    assert res['wkc_misses'] <= 5
+
+
+def test_stalled_master_trips_the_slave_watchdog_then_recovers_on_enable(segment):
+    res = scenario(segment, 'stall')
+    assert res['before']['operation_enabled']
+    assert res['al_code_during_stall'] == 0x001B, res                # SM watchdog
+    assert any('watchdog expired' in e for e in res['slave_events'])
+    assert res['recovered'] and res['latched']                      # safe state, latched
+    assert res['drive_state_after_recovery'] in ('fault', 'switch_on_disabled')
+    assert res['after_enable']['operation_enabled'], res
+
+
+def test_link_pulled_300ms_ends_safe_and_recovers_cleanly_after_enable(segment):
+    res = scenario(segment, 'link')
+    assert res['before']['operation_enabled']
+    assert 0.29 <= res['link_down_s'] < 0.5
+    assert res['tripped'] and res['latched']
+    assert res['trips'].get('wkc_loss', 0) + res['trips'].get('al_state', 0) >= 1
+    assert res['recovered'] and res['al_after_recovery'].startswith('OP')
+    assert res['drive_state_after_recovery'] != 'operation_enabled'
+    assert res['after_enable']['operation_enabled'], res
+
+
+def test_restarted_slave_ends_safe_and_recovers_cleanly_after_enable(segment):
+    res = scenario(segment, 'restart')
+    assert res['slave_starts'] == 2 and res['tripped'] and res['latched']
+    assert res['recovered'] and sum(res['recoveries'].values()) == 1
+    assert res['drive_state_after_recovery'] != 'operation_enabled'
+    assert res['after_enable']['operation_enabled'], res
