@@ -1,0 +1,160 @@
+"""bag_recorder: record every topic of the suite to a rosbag2 bag (rosbags, mcap default).
+
+    ros2 run sea_experiments bag_recorder --ros-args -p output:=runs/x/bag \
+        [-p storage:=sqlite3] [-p namespace:=/sea] [-p duration:=0.0]
+
+Subscribes raw (serialised CDR, no deserialisation cost) to plant/state,
+reference/torque, controller/command (under ``namespace``), /clock, /diagnostics and
+/parameter_events. Subscription QoS: reliable, KEEP_LAST 1000, volatile, switched to
+best-effort for a topic whose publishers offer best-effort (checked once a second).
+Each message is stamped with its receive time (system clock, as rosbag2 does) and
+written by a writer thread. The offered QoS profiles of a topic's publishers at its
+first message go into the bag metadata; message type definitions come from the
+Jazzy type store. SIGINT/SIGTERM (or ``duration`` elapsed) stop the subscriptions,
+drain the queue and close the bag completely; the per-topic received/written counts go
+to stdout (JSON line ``bag_recorder summary: {...}``), the bag's custom_data and
+``<bag>.counts.json``. What SIGKILL loses: see sea_experiments.bag.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.signals import SignalHandlerOptions
+
+from .bag import BagSink, qos_from_rclpy
+
+
+def suite_topics(namespace: str) -> list[tuple[str, str]]:
+    """(topic, 'pkg/msg/Type') of every topic the suite publishes (ARCHITECTURE 3)."""
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    return [(f'{ns}/plant/state', 'sensor_msgs/msg/JointState'),
+            (f'{ns}/reference/torque', 'sensor_msgs/msg/JointState'),
+            (f'{ns}/controller/command', 'sensor_msgs/msg/JointState'),
+            ('/clock', 'rosgraph_msgs/msg/Clock'),
+            ('/diagnostics', 'diagnostic_msgs/msg/DiagnosticArray'),
+            ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent')]
+
+
+def _msg_class(msgtype: str):
+    pkg, _, name = msgtype.split('/')
+    module = __import__(f'{pkg}.msg', fromlist=[name])
+    return getattr(module, name)
+
+
+class BagRecorder(Node):
+    def __init__(self, *, output: str | None = None, storage: str | None = None,
+                 namespace: str | None = None):
+        super().__init__('bag_recorder')
+        self.declare_parameter('output', output or 'bag')
+        self.declare_parameter('storage', storage or 'mcap')
+        self.declare_parameter('namespace', namespace if namespace is not None else '/sea')
+        self.declare_parameter('duration', 0.0)
+        self.declare_parameter('depth', 1000)
+        out = self.get_parameter('output').value
+        self.sink = BagSink(out, self.get_parameter('storage').value)
+        self.depth = int(self.get_parameter('depth').value)
+        self.duration = float(self.get_parameter('duration').value)
+        self._subs: dict[str, object] = {}
+        self._reliability: dict[str, ReliabilityPolicy] = {}
+        self._qos_seen: set[str] = set()
+        for topic, msgtype in suite_topics(self.get_parameter('namespace').value):
+            self.sink.register(topic, msgtype)
+            self._subscribe(topic, msgtype, self._wanted_reliability(topic))
+        self._qos_timer = self.create_timer(1.0, self._check_qos)
+        self.get_logger().info(f'recording {len(self._subs)} topics to {out} '
+                               f'({self.sink.storage})')
+
+    def _wanted_reliability(self, topic: str) -> ReliabilityPolicy:
+        infos = self.get_publishers_info_by_topic(topic)
+        if any(i.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT for i in infos):
+            return ReliabilityPolicy.BEST_EFFORT
+        return ReliabilityPolicy.RELIABLE
+
+    def _subscribe(self, topic: str, msgtype: str, reliability: ReliabilityPolicy):
+        old = self._subs.pop(topic, None)
+        if old is not None:
+            self.destroy_subscription(old)
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+                         reliability=reliability, durability=DurabilityPolicy.VOLATILE)
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda st, t=topic: self.sink.report_lost(t, st.total_count_change),
+            incompatible_qos=lambda st: None, use_default_callbacks=False)
+        self._subs[topic] = self.create_subscription(
+            _msg_class(msgtype), topic, lambda data, t=topic, m=msgtype: self._on_msg(t, m, data),
+            qos, raw=True, event_callbacks=events)
+        self._reliability[topic] = reliability
+
+    def _on_msg(self, topic: str, msgtype: str, data: bytes):
+        now = time.time_ns()
+        qos = ()
+        if topic not in self._qos_seen:
+            self._qos_seen.add(topic)
+            qos = [qos_from_rclpy(i.qos_profile)
+                   for i in self.get_publishers_info_by_topic(topic)]
+        self.sink.put(topic, msgtype, now, data, qos)
+
+    def _check_qos(self):
+        for topic, msgtype in [(t, c.msgtype) for t, c in self.sink.counts.items()]:
+            want = self._wanted_reliability(topic)
+            if want != self._reliability.get(topic):
+                self.get_logger().info(f'{topic}: publishers offer {want.name}; resubscribing')
+                self._subscribe(topic, msgtype, want)
+
+    def stop(self) -> dict:
+        for sub in list(self._subs.values()):
+            self.destroy_subscription(sub)
+        self._subs.clear()
+        return self.sink.close()
+
+
+def main(argv=None):
+    rclpy.init(args=argv if argv is not None else sys.argv,
+               signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    done = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = BagRecorder()
+    try:
+        from rclpy.experimental import EventsExecutor
+        executor = EventsExecutor()
+    except ImportError:  # pragma: no cover
+        from rclpy.executors import SingleThreadedExecutor
+        executor = SingleThreadedExecutor()
+    executor.add_node(node)
+
+    def spin():
+        try:
+            while not stop.is_set() and not done.is_set():
+                executor.spin_once(timeout_sec=0.05)
+        except ExternalShutdownException:
+            pass
+
+    spinner = threading.Thread(target=spin, name='spin', daemon=True)
+    spinner.start()
+    print('bag_recorder: recording', flush=True)
+    t_end = time.monotonic() + node.duration if node.duration > 0 else None
+    while not stop.wait(0.1):
+        if t_end is not None and time.monotonic() >= t_end:
+            break
+    done.set()
+    spinner.join(5.0)
+    summary = node.stop()
+    print('bag_recorder summary: ' + json.dumps(summary), flush=True)
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return 0 if summary['dropped'] == 0 and summary['error'] is None else 1
+
+
+if __name__ == '__main__':
+    sys.exit(main())
