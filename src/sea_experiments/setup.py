@@ -19,6 +19,8 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         # Entry points are added by the issues that build the nodes.
-        'console_scripts': [],
+        'console_scripts': [
+            'bag_recorder = sea_experiments.bag_recorder:main',
+        ],
     },
 )
