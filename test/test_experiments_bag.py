@@ -20,9 +20,12 @@ RECORDER = [sys.executable, '-m', 'sea_experiments.bag_recorder', '--ros-args']
 def start_recorder(env, out, storage='mcap'):
     p = subprocess.Popen(RECORDER + ['-p', f'output:={out}', '-p', f'storage:={storage}'],
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    line = p.stdout.readline()
-    assert 'recording' in line, line
-    return p
+    seen = []
+    for _ in range(20):
+        seen.append(p.stdout.readline())
+        if seen[-1].startswith('bag_recorder: recording'):
+            return p
+    raise AssertionError(''.join(seen))
 
 
 def traffic(env, count, rate=1000.0):
