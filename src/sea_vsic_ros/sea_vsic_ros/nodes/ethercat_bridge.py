@@ -15,6 +15,7 @@ read-only: a change needs a restart of the bridge.
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -38,6 +39,19 @@ def _default_slave_config() -> str:
         if cand.exists():
             return str(cand)
     return 'config/ethercat/sea_pedal_drive.yaml'
+
+
+def resolve_config_path(name: str) -> Path:
+    """Absolute as given; a relative path from the working directory, else from the
+    workspace root (SEA_VSIC_ROOT or the source tree above this file)."""
+    path = Path(name)
+    if path.is_absolute() or path.exists():
+        return path
+    bases = [os.environ.get('SEA_VSIC_ROOT')] + [str(p) for p in Path(__file__).resolve().parents]
+    for base in filter(None, bases):
+        if (Path(base) / path).exists():
+            return Path(base) / path
+    raise FileNotFoundError(f'ethercat.slave_config {name!r} not found')
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
@@ -92,7 +106,7 @@ class EthercatBridgeNode(LoopNode):
         cfg = SystemConfig.from_flat(v)
         self.mode = v['command_mode']
         rate = float(v['loop.rate_hz'])
-        self.slave_cfg = load_slave_config(v['ethercat.slave_config'])
+        self.slave_cfg = load_slave_config(resolve_config_path(v['ethercat.slave_config']))
         bp = BridgeParams(
             rate_hz=rate, command_mode=self.mode, stiffness=cfg.plant.stiffness,
             transmission_ratio=cfg.plant.transmission_ratio,
@@ -113,19 +127,22 @@ class EthercatBridgeNode(LoopNode):
         log = self.get_logger()
         self.bridge = EthercatBridge(transport, self.slave_cfg, bp,
                                      log=lambda m: log.info(m))
-        self.bridge.bring_up()
         self._setup_diagnostics(1.0 / rate)
         qos = c.loop_qos(int(v['qos_depth']))
         self.state_pub = self.create_publisher(c.JointState, c.STATE_TOPIC, qos)
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
+        # bring-up last: from OP on, the slave's watchdog wants a cycle every few ms
+        self.bridge.bring_up()
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
         # it get the GIL back quickly from the executor thread
         sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
         self.cycle = CycleThread(self.bridge, self._on_sample,
                                  rt_priority=int(v['ethercat.rt_priority']))
         self.cycle.start()
+        self._watch_connection(lambda: None if self.count_publishers(c.COMMAND_TOPIC)
+                               else f'a publisher of {c.COMMAND_TOPIC}')
         log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
                  f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
 

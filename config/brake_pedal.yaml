@@ -1,0 +1,28 @@
+# The haptic brake pedal of thesis ch. 8.1: K = 252 Nm/rad, J = 0.00052 kg m^2 and
+# B = 0.0111 Nms/rad (motor side), n = 38.1, Pm = 0.0576 Nms/rad, Pt = 10 rad/(s Nm),
+# wa = 200 1/s, 1 kHz loop. P-P spring rendering of 100 Nm/rad; the simulated pedal
+# is pushed by a human-leg model (mass-spring-damper at the pedal axis).
+/**:
+  ros__parameters:
+    plant: {stiffness: 252.0, inertia: 0.00052, damping: 0.0111, transmission_ratio: 38.1}
+    loop: {rate_hz: 1000.0, mode: lockstep}
+    command_mode: torque
+/**/vsic_controller:
+  ros__parameters:
+    torque_controller: {type: p, kp: 10.0, ki: 0.0, eta: 1.0, cutoff: 200.0}
+    motion_controller: {type: p, kp: 0.0576, ki: 0.0}
+    velocity_filter: {cutoff: 0.0}
+    limits: {torque: 100.0, velocity: 50.0, deflection: 0.5}
+    passivity_guard: enforce
+    passivity_model: continuous
+/**/reference_generator:
+  ros__parameters:
+    environment: {type: spring, stiffness: 100.0, damping: 0.0, mass: 0.0, cutoff: 200.0,
+                  filter_stiffness: false}
+    passivity_guard: enforce
+    passivity_model: continuous
+/**/plant_sim:
+  ros__parameters:
+    coupling: {type: mass_spring_damper, mass: 0.05, damping: 1.0, stiffness: 50.0, rest: 0.0}
+    sim: {end_effector_inertia: 0.001}
+    impact: {torque: 2.0, duration: 0.02}

@@ -1,0 +1,388 @@
+"""``plant_sim``: the simulated SEA brake pedal and its environment as a ROS 2 node.
+
+Implements the plant side of the contract (``sea_vsic_ros.nodes.contract``): publishes
+``plant/state`` (and ``/clock`` in lockstep), consumes ``controller/command``, serves
+``plant/enable`` (SetBool), ``plant/estop`` (Trigger) and ``plant/impact`` (Trigger), and
+publishes ``/diagnostics`` at 1 Hz. The physics is ``sea_plant_sim.model`` (issue 4);
+this node only owns timing, messages, parameters and the safety logic.
+
+Timing (``loop.mode``, ARCHITECTURE.md section 5)
+-------------------------------------------------
+lockstep: state k is stamped k*Ts; the plant integrates [t_k, t_k+1) only when the
+    command stamped k arrives, then publishes state k+1. State k is re-sent every
+    ``lockstep.resend`` s while unanswered (answers are idempotent per stamp). No answer
+    within ``lockstep.timeout`` (``lockstep.start_timeout`` for the first state) -> safe
+    state (latched) and an error; the node keeps serving and re-sending, never hangs.
+realtime: a dedicated thread with absolute deadlines steps the plant every Ts with the
+    latest command (zero-order hold), stamps state k with the system time of its
+    deadline, and runs the command watchdog.
+
+Safety
+------
+Watchdog (realtime): no valid command for ``watchdog.timeout`` s, or a command stamped
+more than ``watchdog.timeout`` before the current sample -> safe state (zero torque in
+torque mode, zero velocity in velocity mode), latched until ``plant/enable true``.
+``plant/estop`` latches the safe state the same way; ``plant/enable false`` disables.
+While disabled or latched every command is ignored (counted) and the safe command is
+applied. Deflection |th_e - th_m| > ``safety.max_deflection`` also latches (the
+controller has its own limit). The safe state is reported in ``plant/state``
+(effort[0] = applied tau_m = 0 in torque mode) and in diagnostics.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from sea_vsic_ros.config import SystemConfig
+from sea_vsic_ros.nodes import contract as c
+from sea_vsic_ros.nodes.diagnostics import ERROR, OK, WARN
+from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
+from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
+                                       plant_specs)
+from sea_vsic_ros.nodes.timing import RealtimeLoop
+
+from .sim_adapter import build_simulator, simulator_specs
+
+TUNABLE = ('watchdog.timeout', 'lockstep.timeout', 'lockstep.resend',
+           'safety.max_deflection', 'impact.torque', 'impact.duration')
+
+
+def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
+    cfg = cfg or SystemConfig()
+    from sea_vsic_ros.config import COMMAND_MODES
+    return (plant_specs(cfg) + loop_specs(cfg) + [
+        ParamSpec('command_mode', cfg.command_mode, 'string', 'what controller/command '
+                  'carries: torque = tau_m (effort), velocity = w_ref (velocity; the '
+                  'simulated drive closes the motion loop)', choices=COMMAND_MODES,
+                  read_only=True),
+        ParamSpec('seed', 0, 'int', 'seed of the measurement-noise generator', lo=0,
+                  hi=2**31 - 1, read_only=True),
+        ParamSpec('watchdog.timeout', 0.01, 'double', 'realtime: no fresh command for this '
+                  'long -> safe state, latched until plant/enable', 's', 1e-4, 10.0),
+        ParamSpec('lockstep.timeout', 2.0, 'double', 'lockstep: no command for the '
+                  'current state within this time -> safe state + error', 's', 1e-3, 600.0),
+        ParamSpec('lockstep.start_timeout', 30.0, 'double', 'lockstep: the same for the '
+                  'first state (peers still starting)', 's', 1e-3, 600.0, read_only=True),
+        ParamSpec('lockstep.resend', 0.1, 'double', 'lockstep: re-send an unanswered state '
+                  'after this long', 's', 1e-3, 60.0),
+        ParamSpec('lockstep.wait_subscribers', 2, 'int', 'lockstep: start once plant/state '
+                  'has this many subscribers (controller + reference generator)', lo=0,
+                  hi=100, read_only=True),
+        ParamSpec('max_steps', 0, 'int', 'stop after this many integration steps (0 = run '
+                  'until stopped)', lo=0, hi=2**62, read_only=True),
+        ParamSpec('exit_when_done', False, 'bool', 'exit the process after max_steps',
+                  read_only=True),
+        ParamSpec('start_enabled', True, 'bool', 'apply commands from the start (else wait '
+                  'for plant/enable true)', read_only=True),
+        ParamSpec('safety.max_deflection', 1.0, 'double', 'spring deflection that latches '
+                  'the safe state', 'rad', 1e-6, BIG),
+    ] + simulator_specs() + common_specs())
+
+
+class PlantSimNode(LoopNode):
+    def __init__(self, **kwargs):
+        super().__init__(c.PLANT_NODE, **kwargs)
+        self._setup_parameters(specs(), self._validate)
+        v = self.params.values
+        self.cfg = SystemConfig.from_flat(v)
+        self.mode = self.cfg.loop.mode
+        self.command_mode = self.cfg.command_mode
+        self.Ts = self.cfg.loop.period
+        self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
+        self.sim = build_simulator(v)
+        self.max_steps = int(v['max_steps'])
+
+        self._lock = threading.RLock()
+        self.enabled = bool(v['start_enabled'])
+        self.latched = ''            # reason of the latched safe state ('' = none)
+        self.latched_at = None       # monotonic ns
+        self.trip_delay = None       # s from the last valid command to the trip
+        self.trips = 0
+        self.ignored_commands = 0
+        self.duplicate_commands = 0
+        self.commands = 0
+        self.impacts_pending = 0
+        self.resends = 0
+        self.finished = False
+        self._t_start = None
+
+        depth = v['qos_depth']
+        self.pub = self.create_publisher(JointState, c.STATE_TOPIC, c.loop_qos(depth))
+        self.clock_pub = self.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
+            if self.mode == 'lockstep' else None
+        self._cmd_sub = self.create_subscription(JointState, c.COMMAND_TOPIC,
+                                                 self._on_command, c.loop_qos(depth))
+        self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
+        self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
+        self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
+        self._setup_diagnostics(self.Ts)
+
+        self.k = 0                       # index of the state last published
+        self._state_sent_ns = None       # monotonic time state k was (first) sent
+        self._last_send_ns = None
+        self._last_cmd = None            # (stamp_ns, value, rx monotonic ns)
+        self._state_msg = None
+        self._sent_at: dict[int, int] = {}
+        self._started = False
+        self._watch_connection(self._missing)
+        if self.mode == 'lockstep':
+            self._timer = self.create_timer(min(0.01, v['lockstep.resend'] / 2),
+                                            self._lockstep_tick)
+        else:
+            self._rt = None
+            self._start_timer = self.create_timer(0.02, self._maybe_start_realtime)
+        self.get_logger().info(
+            f'{self.mode} plant at {self.cfg.loop.rate_hz:g} Hz, {self.command_mode} '
+            f'commands, K={self.cfg.plant.stiffness:g} n={self.cfg.plant.transmission_ratio:g}'
+            f', coupling {v["coupling.type"]}, enabled={self.enabled}')
+
+    # -- parameters ---------------------------------------------------------------------
+    def _validate(self, flat, changed):
+        SystemConfig.from_flat(flat)
+        if not hasattr(self, 'params'):
+            build_simulator(flat)                # dry run at start-up
+        bad = changed - set(TUNABLE)
+        if hasattr(self, 'params') and bad:      # read-only ones are refused by rclpy
+            raise RejectedChange(f'{sorted(bad)} cannot change at run time')
+
+    def _missing(self):
+        need = self.params.values['lockstep.wait_subscribers'] if self.mode == 'lockstep' \
+            else 0
+        if self.pub.get_subscription_count() < need:
+            return f'{need} subscribers of plant/state'
+        if self._cmd_sub.get_publisher_count() < 1:
+            return 'a publisher of controller/command'
+        return None
+
+    # -- safety -------------------------------------------------------------------------
+    def _latch(self, reason: str, last_cmd_rx_ns=None):
+        with self._lock:
+            if self.latched:
+                return
+            now = time.monotonic_ns()
+            self.latched = reason
+            self.latched_at = now
+            self.trips += 1
+            if last_cmd_rx_ns is not None:
+                self.trip_delay = (now - last_cmd_rx_ns) * 1e-9
+            self.sim.safe_state()
+        self.get_logger().error(f'SAFE STATE (latched until plant/enable true): {reason}')
+
+    def _applied_command(self, cmd_value):
+        """The command the plant really applies: the controller's or the safe one."""
+        if self.enabled and not self.latched and cmd_value is not None:
+            return cmd_value
+        return 0.0                                   # zero torque / zero velocity
+
+    def _on_enable(self, req, res):
+        with self._lock:
+            if req.data:
+                was = self.latched
+                self.latched = ''
+                self.latched_at = None
+                self.enabled = True
+                self.sim.enable()
+                self._last_cmd = None            # re-arm the watchdog on the next command
+                if self.mode == 'lockstep':
+                    self._state_sent_ns = time.monotonic_ns()
+                res.message = 'enabled' + (f' (cleared: {was})' if was else '')
+            else:
+                self.enabled = False
+                self.sim.safe_state()
+                res.message = 'disabled: safe state'
+        res.success = True
+        self.get_logger().info(f'plant/enable {req.data}: {res.message}')
+        return res
+
+    def _on_estop(self, req, res):
+        self._latch('estop')
+        res.success = True
+        res.message = 'safe state latched (estop); plant/enable true to clear'
+        return res
+
+    def _on_impact(self, req, res):
+        with self._lock:
+            self.impacts_pending += 1
+        res.success = True
+        res.message = 'impact queued for the next integration step'
+        return res
+
+    # -- common step ----------------------------------------------------------------------
+    def _measure(self, stamp_ns: int) -> JointState:
+        m = self.sim.measure()
+        s = c.PlantState(stamp_ns, m.th_m, m.th_e, m.w_m, m.w_e, m.tau_m, m.tau_s)
+        if abs(m.th_e - m.th_m) > self.params.values['safety.max_deflection']:
+            self._latch(f'deflection {abs(m.th_e - m.th_m):.4g} rad > safety.max_deflection')
+        return c.make_state(s)
+
+    def _integrate(self, value):
+        with self._lock:
+            if self.impacts_pending:
+                self.impacts_pending -= 1
+                v = self.params.values
+                self.sim.impact(v['impact.torque'], v['impact.duration'])
+            applied = self._applied_command(value)
+            self.sim.step(applied)
+
+    def _publish_state(self, msg):
+        self._state_msg = msg
+        now = time.monotonic_ns()
+        if self.mode == 'realtime':
+            self._sent_at[c.stamp_to_ns(msg.header.stamp)] = now
+            if len(self._sent_at) > 256:
+                for key in sorted(self._sent_at)[:-128]:
+                    del self._sent_at[key]
+        self._last_send_ns = now
+        self.stats.tick(now)
+        self.pub.publish(msg)
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=msg.header.stamp))
+
+    def _finish(self):
+        self.finished = True
+        dt = (time.monotonic_ns() - self._t_start) * 1e-9 if self._t_start else float('nan')
+        self.get_logger().info(f'finished: {self.k} steps in {dt:.3f} s '
+                               f'({self.k / dt if dt > 0 else float("nan"):.1f} steps/s)')
+        if self.params.values['exit_when_done']:
+            import rclpy
+            rclpy.try_shutdown(context=self.context)
+
+    # -- lockstep -----------------------------------------------------------------------
+    def _lockstep_tick(self):
+        self.params.take_staged()
+        v = self.params.values
+        now = time.monotonic_ns()
+        if not self._started:
+            if self.connected:
+                self._started = True
+                self._t_start = now
+                self._state_sent_ns = now
+                self._publish_state(self._measure(0))
+            return
+        if self.finished:
+            return
+        waited = (now - self._state_sent_ns) * 1e-9
+        limit = v['lockstep.start_timeout'] if self.k == 0 and self.commands == 0 \
+            else v['lockstep.timeout']
+        if waited > limit and not self.latched:
+            self._latch(f'lockstep: no command for state {self.k} (stamp '
+                        f'{self.k * self.Ts:.6f} s) within {limit:g} s')
+        if (now - self._last_send_ns) * 1e-9 > v['lockstep.resend']:
+            self.resends += 1
+            self._publish_state(self._state_msg)
+
+    def _on_command(self, msg: JointState):
+        rx = time.monotonic_ns()
+        cmd, why = c.parse_command(msg, self.command_mode)
+        if cmd is None:
+            self.rejected_msgs(c.COMMAND_TOPIC, why)
+            return
+        if self.mode == 'realtime':
+            sent = self._sent_at.get(cmd.stamp_ns)
+            if sent is not None:
+                self.stats.latency((rx - sent) * 1e-9)
+            self._last_cmd = (cmd.stamp_ns, cmd.value, rx)
+            self.commands += 1
+            if self.latched or not self.enabled:
+                self.ignored_commands += 1
+            return
+        if not self._started or self.finished:
+            return
+        if cmd.stamp_ns != c.step_stamp_ns(self.k, self.period_ns):
+            self.duplicate_commands += 1                  # an answer to a re-sent state
+            return
+        self.commands += 1
+        if self.latched or not self.enabled:
+            self.ignored_commands += 1
+        self.stats.latency((rx - self._last_send_ns) * 1e-9)
+        self.params.take_staged()                          # cycle boundary
+        self._integrate(cmd.value)
+        self.k += 1
+        self._state_sent_ns = time.monotonic_ns()
+        if self.max_steps and self.k >= self.max_steps:
+            self._publish_state(self._measure(c.step_stamp_ns(self.k, self.period_ns)))
+            self._finish()
+            return
+        self._publish_state(self._measure(c.step_stamp_ns(self.k, self.period_ns)))
+
+    # -- realtime -------------------------------------------------------------------------
+    def _maybe_start_realtime(self):
+        if self._rt is not None:
+            return
+        self._start_timer.cancel()
+        self._sys0 = time.time_ns()
+        self._t_start = time.monotonic_ns()
+        self._rt = RealtimeLoop(self.period_ns, self._rt_step, name='plant-rt',
+                                on_error=self._rt_error)
+        self._rt.start()
+
+    def _rt_error(self, exc):
+        self.get_logger().fatal(f'real-time loop died: {exc!r}; safe state')
+        with self._lock:
+            self.sim.safe_state()
+            self.latched = f'real-time loop error: {exc!r}'
+
+    def _rt_step(self, k: int, deadline_ns: int):
+        if self.finished:
+            return
+        self.params.take_staged()                          # cycle boundary
+        v = self.params.values
+        now = time.monotonic_ns()
+        last = self._last_cmd
+        value = None
+        if k > 0:
+            timeout_ns = v['watchdog.timeout'] * 1e9
+            if last is not None:
+                age_rx = now - last[2]
+                stamp_age = (self._sys0 + (k - 1) * self.period_ns) - last[0]
+                if not self.latched and self.enabled and (age_rx > timeout_ns
+                                                          or stamp_age > timeout_ns):
+                    self._latch(f'watchdog: last command {age_rx * 1e-6:.2f} ms ago '
+                                f'(stamp {stamp_age * 1e-6:.2f} ms old) > '
+                                f'{v["watchdog.timeout"] * 1e3:g} ms', last[2])
+                else:
+                    value = last[1]
+            self._integrate(value)
+            self.missed = self._rt.missed
+            self.stats.missed = self._rt.missed
+        self.k = k
+        self._publish_state(self._measure(self._sys0 + k * self.period_ns))
+        if self.max_steps and k >= self.max_steps:
+            self._finish()
+
+    # -- diagnostics / shutdown -------------------------------------------------------------
+    def report(self):
+        values = {'mode': self.mode, 'command_mode': self.command_mode, 'step': self.k,
+                  'enabled': self.enabled, 'safe_state': bool(self.latched) or not self.enabled,
+                  'latched': self.latched or 'no', 'watchdog_trips': self.trips,
+                  'commands': self.commands, 'ignored_commands': self.ignored_commands,
+                  'duplicate_commands': self.duplicate_commands, 'resent_states': self.resends,
+                  'finished': self.finished}
+        if self.trip_delay is not None:
+            values['watchdog_trip_delay_ms'] = 1e3 * self.trip_delay
+        if self.latched:
+            return ERROR, f'safe state: {self.latched}', values
+        if not self.enabled:
+            return WARN, 'disabled (safe state)', values
+        return OK, 'running', values
+
+    def shutdown(self):
+        if getattr(self, '_rt', None) is not None:
+            self._rt.stop()
+        with self._lock:
+            self.sim.safe_state()
+
+
+def main(args=None):
+    from sea_vsic_ros.nodes.timing import run_node
+    run_node(lambda: PlantSimNode(), args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,242 @@
+"""Bring-up of the three-node suite as separate processes (there is no ``ros2 launch``
+on this machine; on a Jazzy install the equivalent is three ``ros2 run`` lines).
+
+Python API (used by the tests, the benchmarks and the experiments)::
+
+    from sea_vsic_ros.bringup import Bringup
+
+    with Bringup(['config/table_7_1.yaml'],            # ROS 2 params files, in order
+                 overrides={'plant_sim': {'max_steps': 5000}},   # -p name:=value per node
+                 env=os.environ | {'ROS_DOMAIN_ID': '150'},
+                 log_dir='/tmp/run1') as b:            # each node's output -> <node>.log
+        b.wait_connected(timeout=30)                   # every node saw its peers
+        ...                                            # topics / services / parameters
+        b.wait_exit('plant_sim', timeout=60)           # e.g. after max_steps
+    # leaving the block stops all nodes: SIGINT, then SIGTERM, then SIGKILL
+
+Other members: ``start()``, ``stop(timeout=5)`` (returns each node's exit code),
+``kill(node, sig=signal.SIGKILL)``, ``pid(node)``, ``running(node)``, ``log(node)``
+(the captured output so far), ``command_lines()`` (the exact argv of each node),
+``ros2_run_lines()`` (the equivalent ``ros2 run`` lines for a Jazzy install).
+
+Nodes and executables (``NODES``): plant_sim -> sea_plant_sim/plant_sim,
+reference_generator -> sea_vsic_ros/reference_generator, vsic_controller ->
+sea_vsic_ros/vsic_controller, all in namespace ``/sea`` by default; each is started as
+``install/<pkg>/lib/<pkg>/<exe> --ros-args -r __ns:=/sea --params-file F ... -p k:=v``.
+"Connected" means every node logged its ``connected:`` line, which it does once its
+publishers and subscriptions have matched those of its peers on DDS.
+
+Console script: ``bringup config/table_7_1.yaml [--set node:name=value ...]
+[--nodes plant_sim,vsic_controller] [--duration S]`` runs until Ctrl-C (or S seconds)
+and prints the ``ros2 run`` lines it stands for.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from typing import Iterable, Mapping
+
+NODES = {
+    'plant_sim': ('sea_plant_sim', 'plant_sim'),
+    'reference_generator': ('sea_vsic_ros', 'reference_generator'),
+    'vsic_controller': ('sea_vsic_ros', 'vsic_controller'),
+}
+READY_MARK = 'connected:'
+
+
+def _repo_root() -> str:
+    here = os.path.dirname(os.path.realpath(__file__))
+    # src/sea_vsic_ros/sea_vsic_ros/bringup.py -> repo root
+    return os.path.realpath(os.path.join(here, '..', '..', '..'))
+
+
+def executable(package: str, exe: str) -> str:
+    """``<prefix>/lib/<package>/<exe>`` as ``ros2 run`` resolves it (ament index)."""
+    try:
+        from ament_index_python.packages import get_package_prefix
+        prefix = get_package_prefix(package)
+    except Exception:
+        prefix = os.path.join(os.environ.get('SEA_VSIC_ROOT', _repo_root()), 'install',
+                              package)
+    path = os.path.join(prefix, 'lib', package, exe)
+    if not os.access(path, os.X_OK):
+        raise FileNotFoundError(f'{path}: not built (run scripts/setup.sh)')
+    return path
+
+
+def _value(v) -> str:
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+class Bringup:
+    def __init__(self, params_files: str | Iterable[str] = (), *,
+                 nodes: Iterable[str] = tuple(NODES), namespace: str = '/sea',
+                 overrides: Mapping[str, Mapping[str, object]] | None = None,
+                 env: Mapping[str, str] | None = None, log_dir: str | None = None,
+                 extra_ros_args: Iterable[str] = ()):
+        if isinstance(params_files, (str, os.PathLike)):
+            params_files = [params_files]
+        self.params_files = [os.path.abspath(p) for p in params_files]
+        for p in self.params_files:
+            if not os.path.isfile(p):
+                raise FileNotFoundError(p)
+        self.nodes = list(nodes)
+        unknown = [n for n in self.nodes if n not in NODES]
+        if unknown:
+            raise ValueError(f'unknown node(s) {unknown}; known: {list(NODES)}')
+        self.namespace = namespace
+        self.overrides = {k: dict(v) for k, v in (overrides or {}).items()}
+        self.env = dict(os.environ if env is None else env)
+        self.env.setdefault('PYTHONUNBUFFERED', '1')
+        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'   # never leave the machine
+        self.log_dir = log_dir or tempfile.mkdtemp(prefix='sea_bringup_')
+        os.makedirs(self.log_dir, exist_ok=True)
+        self.extra_ros_args = list(extra_ros_args)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self._logs: dict[str, object] = {}
+
+    # -- command lines ------------------------------------------------------------------
+    def ros_args(self, node: str) -> list[str]:
+        args = ['--ros-args', '-r', f'__ns:={self.namespace}']
+        for p in self.params_files:
+            args += ['--params-file', p]
+        for k, v in self.overrides.get(node, {}).items():
+            args += ['-p', f'{k}:={_value(v)}']
+        return args + self.extra_ros_args
+
+    def command_lines(self) -> dict[str, list[str]]:
+        return {n: [executable(*NODES[n])] + self.ros_args(n) for n in self.nodes}
+
+    def ros2_run_lines(self) -> list[str]:
+        return [' '.join(['ros2', 'run', *NODES[n]] + self.ros_args(n)) for n in self.nodes]
+
+    # -- life cycle -----------------------------------------------------------------------
+    def start(self) -> 'Bringup':
+        for node, argv in self.command_lines().items():
+            log = open(self.log_path(node), 'wb')
+            self._logs[node] = log
+            self.procs[node] = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT,
+                                                env=self.env, start_new_session=True)
+        return self
+
+    def log_path(self, node: str) -> str:
+        return os.path.join(self.log_dir, f'{node}.log')
+
+    def log(self, node: str) -> str:
+        try:
+            with open(self.log_path(node), encoding='utf-8', errors='replace') as fh:
+                return fh.read()
+        except FileNotFoundError:
+            return ''
+
+    def wait_connected(self, timeout: float = 30.0) -> None:
+        """Block until every node logged ``connected:``; raise with the logs otherwise."""
+        deadline = time.monotonic() + timeout
+        waiting = set(self.nodes)
+        while waiting:
+            for node in list(waiting):
+                if READY_MARK in self.log(node):
+                    waiting.discard(node)
+                elif self.procs[node].poll() is not None:
+                    raise RuntimeError(f'{node} exited with {self.procs[node].returncode}:\n'
+                                       + self.log(node)[-3000:])
+            if waiting and time.monotonic() > deadline:
+                raise TimeoutError(f'not connected after {timeout} s: {sorted(waiting)}\n'
+                                   + '\n'.join(f'--- {n}\n{self.log(n)[-1500:]}'
+                                               for n in sorted(waiting)))
+            if waiting:
+                time.sleep(0.05)
+
+    def pid(self, node: str) -> int:
+        return self.procs[node].pid
+
+    def running(self, node: str) -> bool:
+        return node in self.procs and self.procs[node].poll() is None
+
+    def kill(self, node: str, sig: int = signal.SIGKILL) -> None:
+        self.procs[node].send_signal(sig)
+
+    def wait_exit(self, node: str, timeout: float) -> int:
+        return self.procs[node].wait(timeout)
+
+    def stop(self, timeout: float = 5.0) -> dict[str, int]:
+        """SIGINT to all; after ``timeout`` SIGTERM; after another ``timeout`` SIGKILL."""
+        codes = {}
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            alive = [n for n, p in self.procs.items() if p.poll() is None]
+            if not alive:
+                break
+            for n in alive:
+                try:
+                    self.procs[n].send_signal(sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + timeout
+            for n in alive:
+                try:
+                    self.procs[n].wait(max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for n, p in self.procs.items():
+            codes[n] = p.poll()
+        for fh in self._logs.values():
+            fh.close()
+        return codes
+
+    def __enter__(self) -> 'Bringup':
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n\n')[0])
+    ap.add_argument('params_files', nargs='+', help='ROS 2 params files (later wins)')
+    ap.add_argument('--nodes', default=','.join(NODES), help='comma-separated node names')
+    ap.add_argument('--namespace', default='/sea')
+    ap.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
+                    help='parameter override, e.g. plant_sim:loop.mode=realtime')
+    ap.add_argument('--duration', type=float, default=0.0, help='seconds (0 = until Ctrl-C)')
+    ap.add_argument('--log-dir', default=None)
+    a = ap.parse_args(argv)
+    overrides: dict[str, dict] = {}
+    for item in a.set:
+        node, _, kv = item.partition(':')
+        name, _, value = kv.partition('=')
+        if not (node and name and _):
+            ap.error(f'--set {item!r}: expected NODE:NAME=VALUE')
+        overrides.setdefault(node, {})[name] = value
+    b = Bringup(a.params_files, nodes=a.nodes.split(','), namespace=a.namespace,
+                overrides=overrides, log_dir=a.log_dir)
+    print('equivalent on a Jazzy install:')
+    for line in b.ros2_run_lines():
+        print('  ' + line)
+    stop = []
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    b.start()
+    try:
+        b.wait_connected()
+        print(f'connected; logs in {b.log_dir}', flush=True)
+        t_end = time.monotonic() + a.duration if a.duration > 0 else float('inf')
+        while not stop and time.monotonic() < t_end and all(b.running(n) for n in b.nodes):
+            time.sleep(0.1)
+    finally:
+        codes = b.stop()
+        print('exit codes:', codes)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

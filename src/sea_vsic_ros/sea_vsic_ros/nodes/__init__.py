@@ -1,0 +1,12 @@
+"""ROS 2 node shells of sea_vsic and the helpers they share.
+
+* :mod:`.contract` - topics, services, QoS and message builders/validators (the plant-side
+  contract shared by ``plant_sim`` and the EtherCAT bridge);
+* :mod:`.params` - ParamSpec / ParameterManager (descriptors, validation, staging);
+* :mod:`.guard` - passivity guard and peer-parameter tracking;
+* :mod:`.diagnostics` - LoopStats and the 1 Hz /diagnostics publisher;
+* :mod:`.timing` - RealtimeLoop (absolute deadlines) and ``run_node``;
+* :mod:`.loopnode` - LoopNode, the base class of the loop nodes;
+* :mod:`.core_adapter` - flat parameters -> core objects;
+* :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables.
+"""

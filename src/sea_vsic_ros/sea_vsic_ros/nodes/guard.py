@@ -1,0 +1,190 @@
+"""Passivity guard and peer-parameter tracking (ARCHITECTURE.md section 4).
+
+The combined closed loop depends on the controller's parameters (C_t, C_m, F, plant)
+AND the reference generator's (Z_d). Each of the two nodes therefore tracks the other's
+parameters: a GetParameters call when the peer appears, then the standard
+``/parameter_events`` stream. The guard evaluates the analysis library's exact
+(necessary-and-sufficient) test on the combined ``SystemConfig`` -- continuous by default,
+the sampled loop at ``loop.rate_hz`` with ``passivity_model: sampled``.
+
+No passivity math lives here: ``sea_vsic_ros.analysis`` owns it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Iterable
+
+from rcl_interfaces.msg import ParameterEvent, ParameterType
+from rcl_interfaces.srv import GetParameters
+from rclpy.qos import qos_profile_parameter_events
+
+from ..config import ConfigError, SystemConfig
+from .params import RejectedChange
+
+
+def parameter_value(pv) -> Any:
+    """rcl_interfaces/ParameterValue -> Python value (None if not set)."""
+    t = pv.type
+    if t == ParameterType.PARAMETER_DOUBLE:
+        return pv.double_value
+    if t == ParameterType.PARAMETER_INTEGER:
+        return pv.integer_value
+    if t == ParameterType.PARAMETER_BOOL:
+        return pv.bool_value
+    if t == ParameterType.PARAMETER_STRING:
+        return pv.string_value
+    return None
+
+
+class PeerParameters:
+    """The peer node's values of ``names``: GetParameters once, then /parameter_events.
+
+    ``values`` is None until the first complete GetParameters answer. ``on_change`` is
+    called (on the executor) whenever a tracked value changes.
+    """
+
+    def __init__(self, node, peer_fqn: str, names: Iterable[str],
+                 on_change: Callable[[dict], None] | None = None, retry_s: float = 0.2):
+        self._node = node
+        self.peer = peer_fqn
+        self.names = tuple(names)
+        self.values: dict[str, Any] | None = None
+        self._on_change = on_change
+        self._event_updated: set[str] = set()
+        self._pending_events: dict[str, Any] = {}
+        self._future = None
+        self._client = node.create_client(GetParameters, f'{peer_fqn}/get_parameters')
+        self._sub = node.create_subscription(ParameterEvent, '/parameter_events',
+                                             self._on_event, qos_profile_parameter_events)
+        self._timer = node.create_timer(retry_s, self._poll)
+
+    @property
+    def known(self) -> bool:
+        return self.values is not None
+
+    def _poll(self):
+        if self.values is not None:
+            self._timer.cancel()
+            return
+        if self._future is not None and not self._future.done():
+            return
+        if not self._client.service_is_ready():
+            return
+        self._future = self._client.call_async(GetParameters.Request(names=list(self.names)))
+        self._future.add_done_callback(self._on_response)
+
+    def _on_response(self, future):
+        try:
+            res = future.result()
+        except Exception:  # pragma: no cover - retried by the timer
+            return
+        if res is None or len(res.values) != len(self.names):
+            return
+        values = {n: parameter_value(v) for n, v in zip(self.names, res.values)}
+        if any(v is None for v in values.values()):
+            return  # peer not fully declared yet; retry
+        values.update(self._pending_events)  # events seen meanwhile are newer
+        self.values = values
+        self._timer.cancel()
+        if self._on_change:
+            self._on_change(dict(values))
+
+    def _on_event(self, msg: ParameterEvent):
+        if msg.node != self.peer:
+            return
+        changed = {}
+        for p in list(msg.new_parameters) + list(msg.changed_parameters):
+            if p.name in self.names:
+                changed[p.name] = parameter_value(p.value)
+        if not changed:
+            return
+        if self.values is None:
+            self._pending_events.update(changed)
+            return
+        self.values.update(changed)
+        if self._on_change:
+            self._on_change(dict(self.values))
+
+
+def _analysis():
+    from .. import analysis  # the issue-3 library
+    return analysis
+
+
+def _fmt(x) -> str:
+    if x is None or (isinstance(x, float) and math.isinf(x)):
+        return 'unbounded'
+    return f'{x:.6g}'
+
+
+class PassivityGuard:
+    """``check(flat, changed)`` raises RejectedChange under ``enforce`` for a change that
+    makes the combined loop non-passive; ``verdict`` holds the last evaluation.
+
+    The reason names the violated bound and the passive range of the first changed
+    tunable parameter, e.g. ``passivity guard (continuous): environment.stiffness=900
+    violates <bound>; largest passive value of environment.stiffness is 410.2 (passive
+    range [0, 410.2] with the other parameters fixed)``.
+    """
+
+    def __init__(self, tunable: Iterable[str]):
+        self.tunable = tuple(tunable)
+        self.verdict: dict[str, Any] = {'passive': None, 'violated': None, 'margin': None,
+                                        'model': None}
+
+    def evaluate(self, cfg: SystemConfig):
+        res = _analysis().check_passivity(cfg, model=cfg.passivity_model)
+        self.verdict = {'passive': bool(res.passive), 'violated': res.violated,
+                        'margin': float(res.margin), 'model': cfg.passivity_model}
+        return res
+
+    def check(self, cfg: SystemConfig, changed: Iterable[str], logger=None):
+        """Evaluate ``cfg``; raise RejectedChange if enforced and not passive."""
+        mode = cfg.passivity_guard
+        if mode == 'off':
+            self.verdict = {'passive': None, 'violated': None, 'margin': None,
+                            'model': cfg.passivity_model}
+            return
+        res = self.evaluate(cfg)
+        if res.passive:
+            return
+        reason = self.reason(cfg, changed, res)
+        if mode == 'enforce':
+            raise RejectedChange(reason)
+        if logger is not None:
+            logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
+
+    def reason(self, cfg: SystemConfig, changed: Iterable[str], res) -> str:
+        flat = cfg.to_flat()
+        head = (f'passivity guard ({cfg.passivity_model} model): the coupled loop would be '
+                f'non-passive, violated bound: {res.violated} (margin {_fmt(res.margin)})')
+        for name in changed:
+            if name not in self.tunable:
+                continue
+            value = flat.get(name)
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                continue
+            try:
+                lo, hi = _analysis().passive_range(cfg, name, model=cfg.passivity_model)
+            except Exception as exc:  # structure without a searchable range
+                return f'{head}; {name}={_fmt(value)} (no passive range: {exc})'
+            side = ''
+            if hi is not None and value > hi:
+                side = f'; largest passive value of {name} is {_fmt(hi)}'
+            elif lo is not None and value < lo:
+                side = f'; smallest passive value of {name} is {_fmt(lo)}'
+            return (f'{head}; {name}={_fmt(value)}{side} (passive range '
+                    f'[{_fmt(lo)}, {_fmt(hi)}] with the other parameters fixed)')
+        return head
+
+
+def combined_config(own: dict, peer: dict | None) -> SystemConfig:
+    """SystemConfig of this node's flat values plus the peer's (peer wins for its names)."""
+    flat = dict(own)
+    if peer:
+        flat.update(peer)
+    try:
+        return SystemConfig.from_flat(flat)
+    except ConfigError:
+        raise

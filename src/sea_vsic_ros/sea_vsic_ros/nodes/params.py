@@ -1,0 +1,283 @@
+"""Declared parameters with descriptors, validated and staged for a cycle boundary.
+
+``ParamSpec`` describes one ROS parameter (type, default, range, unit, read-only).
+``ParameterManager`` owns a node's parameters:
+
+1. it registers the on-set-parameters callback BEFORE declaring anything, so values
+   from a params file go through the same checks as run-time changes;
+2. integer values in a params file for a double parameter (``kp: 10``) are accepted as
+   doubles (rclpy would otherwise refuse to start);
+3. after declaration the whole set is validated once by the node's ``validate`` hook
+   (cross-parameter rules); a bad file is a clear exception at start-up;
+4. at run time each SetParameters / SetParametersAtomically request is checked against
+   the *accepted* values (descriptor type/range by rclpy, then the node's ``validate``:
+   model rules, passivity guard); a rejection carries a reason and changes nothing;
+5. accepted values are staged; the loop calls ``take_staged()`` at a cycle boundary and
+   applies the whole staged set at once, so a cycle never sees half of a request.
+
+rclpy semantics worth knowing: SetParameters validates and applies each name on its own
+(so one bad name does not block the others); SetParametersAtomically is all-or-nothing.
+Either way everything accepted between two cycles takes effect at the same cycle.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Sequence
+
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                ParameterType, SetParametersResult)
+from rclpy.parameter import Parameter
+
+_TYPES = {
+    'double': ParameterType.PARAMETER_DOUBLE,
+    'int': ParameterType.PARAMETER_INTEGER,
+    'bool': ParameterType.PARAMETER_BOOL,
+    'string': ParameterType.PARAMETER_STRING,
+    'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
+BIG = 1.0e9  # finite stand-in for "unbounded" in descriptor ranges (NaN/inf are refused)
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter. ``unit`` and ``symbol`` go into the description."""
+
+    name: str
+    default: Any
+    kind: str                      # 'double' | 'int' | 'bool' | 'string'
+    description: str
+    unit: str = '-'
+    lo: float | None = None        # inclusive range for double/int
+    hi: float | None = None
+    choices: tuple[str, ...] = ()  # for strings
+    read_only: bool = False
+
+    def descriptor(self) -> ParameterDescriptor:
+        text = self.description
+        if self.unit and self.unit != '-':
+            text += f' [{self.unit}]'
+        if self.choices:
+            text += f'; one of {", ".join(self.choices)}'
+        if self.read_only:
+            text += '; read-only (restart the node to change)'
+        d = ParameterDescriptor(type=_TYPES[self.kind], description=text,
+                                read_only=self.read_only)
+        if self.choices:
+            d.additional_constraints = 'one of: ' + ', '.join(self.choices)
+        if self.kind == 'double':
+            d.floating_point_range = [FloatingPointRange(
+                from_value=float(-BIG if self.lo is None else self.lo),
+                to_value=float(BIG if self.hi is None else self.hi), step=0.0)]
+        elif self.kind == 'int' and (self.lo is not None or self.hi is not None):
+            d.integer_range = [IntegerRange(
+                from_value=int(-2**62 if self.lo is None else self.lo),
+                to_value=int(2**62 if self.hi is None else self.hi), step=1)]
+        return d
+
+
+def replace_spec(specs: Sequence[ParamSpec], name: str, **changes) -> list[ParamSpec]:
+    import dataclasses
+    return [dataclasses.replace(s, **changes) if s.name == name else s for s in specs]
+
+
+class RejectedChange(Exception):
+    """Raised by a validate hook; its message is the rejection reason sent to the caller."""
+
+
+Validator = Callable[[dict, frozenset], None]
+
+
+class ParameterManager:
+    """Parameters of one node: declare, validate, stage, apply at a cycle boundary.
+
+    ``validate(candidate_flat, changed_names)`` raises RejectedChange(reason) or any
+    ValueError (ConfigError) to refuse; it is called with the full candidate set.
+    """
+
+    def __init__(self, node, specs: Iterable[ParamSpec], validate: Validator):
+        self._node = node
+        self.specs = {s.name: s for s in specs}
+        self._validate = validate
+        self._lock = threading.Lock()
+        self._declaring = True
+        self._staged: dict[str, Any] = {}
+        self.rejected = 0
+        self.last_rejection = ''
+        self.accepted_changes = 0
+        # 1. callback first, so file values cannot bypass it
+        node.add_on_set_parameters_callback(self._on_set)
+        # 2. ints in files for doubles
+        overrides = getattr(node, '_parameter_overrides', {})
+        for name, spec in self.specs.items():
+            p = overrides.get(name)
+            if p is not None and spec.kind == 'double' and p.type_ == Parameter.Type.INTEGER:
+                overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(p.value))
+        # 3. declare
+        node.declare_parameters('', [(s.name, s.default, s.descriptor())
+                                     for s in self.specs.values()])
+        self._accepted = {name: node.get_parameter(name).value for name in self.specs}
+        self._declaring = False
+        self._validate(dict(self._accepted), frozenset(self.specs))  # whole-file check
+        self._applied = dict(self._accepted)
+
+    # -- values ------------------------------------------------------------------------
+    @property
+    def values(self) -> dict[str, Any]:
+        """The values in effect in the loop (applied at the last cycle boundary)."""
+        return dict(self._applied)
+
+    @property
+    def accepted(self) -> dict[str, Any]:
+        with self._lock:
+            return dict(self._accepted)
+
+    def take_staged(self) -> dict[str, Any] | None:
+        """At a cycle boundary: the accepted-but-unapplied changes (or None), now applied."""
+        if not self._staged:
+            return None
+        with self._lock:
+            staged, self._staged = self._staged, {}
+            self._applied.update(staged)
+        return staged
+
+    def revalidate(self) -> str | None:
+        """Check the accepted set again (e.g. after a peer changed); reason or None."""
+        try:
+            self._validate(self.accepted, frozenset())
+        except (RejectedChange, ValueError) as exc:
+            return str(exc)
+        return None
+
+    # -- callback ----------------------------------------------------------------------
+    def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        if self._declaring:
+            # per-name checks are the descriptors' (already applied by rclpy);
+            # cross-name rules run once on the whole declared set
+            for p in params:
+                if p.type_ == Parameter.Type.DOUBLE and not math.isfinite(p.value):
+                    return SetParametersResult(successful=False,
+                                               reason=f'{p.name}: must be finite')
+            return SetParametersResult(successful=True)
+        changes = {}
+        for p in params:
+            if p.name not in self.specs:
+                return self._reject(f'{p.name}: not a parameter of this node')
+            if p.type_ == Parameter.Type.DOUBLE and not math.isfinite(p.value):
+                return self._reject(f'{p.name}: must be finite, got {p.value}')
+            spec = self.specs[p.name]
+            if spec.choices and p.value not in spec.choices:
+                return self._reject(f'{p.name}: expected one of {list(spec.choices)}, '
+                                    f'got {p.value!r}')
+            changes[p.name] = p.value
+        with self._lock:
+            candidate = dict(self._accepted)
+        candidate.update(changes)
+        try:
+            self._validate(candidate, frozenset(changes))
+        except (RejectedChange, ValueError) as exc:
+            return self._reject(str(exc))
+        with self._lock:
+            self._accepted.update(changes)
+            self._staged.update(changes)
+            self.accepted_changes += 1
+        return SetParametersResult(successful=True)
+
+    def _reject(self, reason: str) -> SetParametersResult:
+        self.rejected += 1
+        self.last_rejection = reason
+        self._node.get_logger().warning(f'parameter change rejected: {reason}')
+        return SetParametersResult(successful=False, reason=reason)
+
+
+# -- the schema of the shared model (ARCHITECTURE.md section 4) --------------------------
+def _d(name, default, desc, unit, lo=None, hi=None, read_only=False):
+    return ParamSpec(name, float(default), 'double', desc, unit, lo, hi, read_only=read_only)
+
+
+def _s(name, default, desc, choices, read_only=False):
+    return ParamSpec(name, default, 'string', desc, '-', choices=tuple(choices),
+                     read_only=read_only)
+
+
+def plant_specs(cfg) -> list[ParamSpec]:
+    """plant.* (shared through ``/**``): read-only, a different plant needs a restart."""
+    p = cfg.plant
+    return [
+        _d('plant.stiffness', p.stiffness, 'K, spring stiffness', 'Nm/rad', 0.0, BIG, True),
+        _d('plant.inertia', p.inertia, 'J, motor inertia, motor side', 'kg m^2', 0.0, BIG,
+           True),
+        _d('plant.damping', p.damping, 'B, motor viscous damping, motor side', 'Nms/rad',
+           0.0, BIG, True),
+        _d('plant.transmission_ratio', p.transmission_ratio,
+           'n, transmission ratio (1 for the numerical tables, 38.1 for the pedal)', '-',
+           0.0, BIG, True),
+    ]
+
+
+def loop_specs(cfg) -> list[ParamSpec]:
+    from ..config import LOOP_MODES
+    return [
+        _d('loop.rate_hz', cfg.loop.rate_hz, '1/Ts, loop rate', 'Hz', 1.0, 1.0e6, True),
+        _s('loop.mode', cfg.loop.mode, 'timing mode (ARCHITECTURE.md section 5)',
+           LOOP_MODES, True),
+    ]
+
+
+def controller_specs(cfg) -> list[ParamSpec]:
+    from ..config import (COMMAND_MODES, MOTION_CONTROLLER_TYPES, TORQUE_CONTROLLER_TYPES)
+    t, m = cfg.torque_controller, cfg.motion_controller
+    return [
+        _s('torque_controller.type', t.type, 'C_t structure: P, IR (integral with '
+           'roll-off), lead/lag, PI, I', TORQUE_CONTROLLER_TYPES),
+        _d('torque_controller.kp', t.kp, 'Pt, torque-loop proportional gain, motor side',
+           'rad/(s Nm)'),
+        _d('torque_controller.ki', t.ki, 'It, torque-loop integral gain (pi/i: rad/(s^2 Nm)'
+           '; ir: gain of It wc/(s+wc), rad/(s Nm))', 'see description'),
+        _d('torque_controller.eta', t.eta, 'eta, lead/lag zero-to-pole ratio (eta<1 lead, '
+           'eta>1 lag)', '-', 0.0, BIG),
+        _d('torque_controller.cutoff', t.cutoff, 'wa (lead/lag pole) or wc (IR roll-off)',
+           'rad/s', 0.0, BIG),
+        _s('motion_controller.type', m.type, 'C_m structure: P or PI', MOTION_CONTROLLER_TYPES),
+        _d('motion_controller.kp', m.kp, 'Pm, motion-loop proportional gain, motor side',
+           'Nms/rad'),
+        _d('motion_controller.ki', m.ki, 'Im, motion-loop integral gain, motor side',
+           'Nm/rad'),
+        _d('velocity_filter.cutoff', cfg.velocity_filter.cutoff,
+           'wc of the velocity-feedback low-pass F = wc/(s+wc); 0 = no filter', 'rad/s',
+           0.0, BIG),
+        _s('command_mode', cfg.command_mode, 'torque: the controller closes the motion loop '
+           'and sends tau_m; velocity: the drive does and the controller sends w_ref',
+           COMMAND_MODES, True),
+    ]
+
+
+def environment_specs(cfg) -> list[ParamSpec]:
+    from ..config import ENVIRONMENT_TYPES
+    e = cfg.environment
+    return [
+        _s('environment.type', e.type, 'Z_d, the virtual environment', ENVIRONMENT_TYPES),
+        _d('environment.stiffness', e.stiffness, 'Kref, virtual stiffness', 'Nm/rad'),
+        _d('environment.damping', e.damping, 'Bref, virtual damping', 'Nms/rad'),
+        _d('environment.mass', e.mass, 'Mref, virtual mass', 'kg m^2'),
+        _d('environment.cutoff', e.cutoff, 'wa, roll-off G = wa/(s+wa) of damping and mass '
+           '(0 = none where causal)', 'rad/s', 0.0, BIG),
+        ParamSpec('environment.filter_stiffness', bool(e.filter_stiffness), 'bool',
+                  'G_k = G: roll the stiffness off too (Thm. 5.1)'),
+    ]
+
+
+def guard_specs(cfg) -> list[ParamSpec]:
+    from ..config import GUARD_MODES, PASSIVITY_MODELS
+    return [
+        _s('passivity_guard', cfg.passivity_guard, 'enforce: reject changes that make the '
+           'closed loop non-passive; warn: accept and report; off', GUARD_MODES),
+        _s('passivity_model', cfg.passivity_model, 'which exact test the guard uses: the '
+           'continuous loop or the sampled loop at loop.rate_hz', PASSIVITY_MODELS),
+    ]
+
+
+def spec_defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    return {s.name: s.default for s in specs}

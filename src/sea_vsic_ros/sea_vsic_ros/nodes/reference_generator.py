@@ -1,0 +1,188 @@
+"""``reference_generator``: the virtual environment (VE) as a ROS 2 node.
+
+Subscribes ``plant/state``, publishes ``reference/torque``: tau_d(k) = Z_d applied to the
+measured end-effector angle th_e(k), stamped with the state's stamp (both timing modes
+answer every state at once; the controller decides what is late).
+
+VE parameters (Kref = environment.stiffness, Bref = environment.damping, Mref =
+environment.mass, wa = environment.cutoff, G_k = environment.filter_stiffness, and
+environment.type) are tunable at run time; the passivity guard checks each change against
+the controller's current gains (tracked from the ``vsic_controller`` node) with the
+analysis library's exact test, and the accepted set is applied at the next cycle boundary
+through the core's bumpless ``reconfigure``.
+"""
+
+from __future__ import annotations
+
+import time
+
+from sensor_msgs.msg import JointState
+
+from ..config import SystemConfig
+from . import contract as c
+from .core_adapter import build_reference, reference_specs
+from .diagnostics import ERROR, OK, WARN
+from .guard import PassivityGuard, PeerParameters, combined_config
+from .loopnode import LoopNode, common_specs
+from .params import (ParamSpec, RejectedChange, environment_specs, guard_specs, loop_specs,
+                     plant_specs)
+
+#: the controller's parameters the guard needs
+PEER_NAMES = ('torque_controller.type', 'torque_controller.kp', 'torque_controller.ki',
+              'torque_controller.eta', 'torque_controller.cutoff', 'motion_controller.type',
+              'motion_controller.kp', 'motion_controller.ki', 'velocity_filter.cutoff',
+              'command_mode')
+TUNABLE = ('environment.stiffness', 'environment.damping', 'environment.mass',
+           'environment.cutoff')
+GUARDED = TUNABLE + ('environment.type', 'environment.filter_stiffness', 'passivity_guard',
+                     'passivity_model')
+
+
+def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
+    cfg = cfg or SystemConfig()
+    return (plant_specs(cfg) + loop_specs(cfg) + environment_specs(cfg) + guard_specs(cfg)
+            + reference_specs() + common_specs() + [
+                ParamSpec('peer_node', c.CONTROLLER_NODE, 'string', 'the VSIC controller '
+                          'whose gains the passivity guard uses (relative names resolve in '
+                          'this node\'s namespace)', read_only=True),
+            ])
+
+
+class ReferenceGeneratorNode(LoopNode):
+    def __init__(self, **kwargs):
+        super().__init__(c.REFERENCE_NODE, **kwargs)
+        self.guard = PassivityGuard(TUNABLE)
+        self.peer = None
+        self._setup_parameters(specs(), self._validate)
+        v = self.params.values
+        self.cfg = SystemConfig.from_flat(v)
+        self.mode = self.cfg.loop.mode
+        self.core = build_reference(self.cfg, v['bumpless_time_constant'])
+        self._startup_checked = self.cfg.passivity_guard == 'off'
+        self.startup_fault = ''
+        peer = v['peer_node']
+        if not peer.startswith('/'):
+            peer = f'{self.get_namespace().rstrip("/")}/{peer}'
+        self.peer = PeerParameters(self, peer, PEER_NAMES, self._on_peer_change)
+        depth = v['qos_depth']
+        self.pub = self.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
+        self._state_sub = self.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
+                                                   c.loop_qos(depth))
+        self._setup_diagnostics(self.cfg.loop.period)
+        self._watch_connection(self._missing)
+        self.references = 0
+        self.refused = 0
+        self.faults = 0
+        self.applied_changes = 0
+        self.last_refusal = ''
+        self.get_logger().info(
+            f'{self.mode} VE {self.cfg.environment.type} at {self.cfg.loop.rate_hz:g} Hz, '
+            f'guard={self.cfg.passivity_guard}/{self.cfg.passivity_model}, peer {peer}')
+
+    def params_ready(self) -> bool:
+        return hasattr(self, 'params')
+
+    def _validate(self, flat: dict, changed: frozenset):
+        cfg = SystemConfig.from_flat(flat)
+        build_reference(cfg, flat['bumpless_time_constant'])   # dry run
+        if not self.params_ready():
+            return
+        if cfg.passivity_guard == 'off' or not (changed & set(GUARDED)):
+            return
+        if self.peer is None or not self.peer.known:
+            if cfg.passivity_guard == 'enforce':
+                raise RejectedChange('passivity guard: the controller\'s gains are not '
+                                     'known yet, cannot check the change')
+            return
+        self.guard.check(combined_config(flat, self.peer.values), sorted(changed),
+                         self.get_logger())
+
+    def _missing(self) -> str | None:
+        if self.pub.get_subscription_count() < 1:
+            return 'a subscriber of reference/torque (controller)'
+        if self._state_sub.get_publisher_count() < 1:
+            return 'a publisher of plant/state'
+        if not self._startup_checked:
+            return "the controller's parameters (passivity guard)"
+        return None
+
+    def _on_peer_change(self, peer_values: dict):
+        cfg = combined_config(self.params.accepted, peer_values)
+        if cfg.passivity_guard == 'off':
+            self._startup_checked = True
+            return
+        try:
+            res = self.guard.evaluate(cfg)
+        except Exception as exc:
+            self.get_logger().error(f'passivity evaluation failed: {exc}')
+            return
+        if not self._startup_checked:
+            self._startup_checked = True
+            if not res.passive and cfg.passivity_guard == 'enforce':
+                self.startup_fault = (f'start-up configuration is non-passive with the '
+                                      f'controller ({res.violated}); refusing to output '
+                                      f'under passivity_guard=enforce')
+                self.get_logger().error(self.startup_fault)
+
+    def _apply_staged(self):
+        staged = self.params.take_staged()
+        if not staged:
+            return
+        cfg = SystemConfig.from_flat(self.params.values)
+        self.core.reconfigure(cfg.environment)
+        self.cfg = cfg
+        self.applied_changes += 1
+        self.get_logger().info(f'applied at cycle boundary: {staged}')
+
+    def _on_state(self, msg: JointState):
+        t_in = time.monotonic_ns()
+        s, why = c.parse_state(msg)
+        if s is None:
+            self.rejected_msgs(c.STATE_TOPIC, why)
+            return
+        self.stats.tick(t_in)
+        self._apply_staged()                      # cycle boundary
+        if self.startup_fault:
+            self.refused += 1
+            self.last_refusal = self.startup_fault
+            return
+        if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
+            self.refused += 1
+            self.last_refusal = 'waiting for the controller\'s parameters (guard)'
+            return
+        tau_d = self.core.step(s.th_e)
+        if not (tau_d == tau_d) or tau_d in (float('inf'), float('-inf')):
+            self.faults += 1
+            self.refused += 1
+            self.last_refusal = 'non-finite tau_d'
+            return
+        self.pub.publish(c.make_reference(s.stamp_ns, tau_d))
+        self.references += 1
+        self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def report(self):
+        g = self.guard.verdict
+        values = {'mode': self.mode, 'environment': self.cfg.environment.type,
+                  'references': self.references, 'refused_outputs': self.refused,
+                  'faults': self.faults, 'applied_parameter_sets': self.applied_changes,
+                  'passivity_guard': self.cfg.passivity_guard,
+                  'passivity_model': self.cfg.passivity_model,
+                  'passive': g['passive'], 'violated_bound': g['violated'],
+                  'passivity_margin': g['margin'],
+                  'peer_parameters_known': bool(self.peer and self.peer.known)}
+        if self.last_refusal:
+            values['last_refusal'] = self.last_refusal
+        if self.startup_fault:
+            return ERROR, self.startup_fault, values
+        if g['passive'] is False:
+            return WARN, f'non-passive: {g["violated"]}', values
+        return OK, 'running', values
+
+
+def main(args=None):
+    from .timing import run_node
+    run_node(lambda: ReferenceGeneratorNode(), args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,139 @@
+"""Timing helpers: a dedicated real-time loop thread with absolute deadlines, and the
+node entry point (executor choice, clean shutdown on SIGINT/SIGTERM).
+
+Why a thread with absolute deadlines rather than an rclpy timer: on a loaded 2-core
+machine rclpy timers at 1 kHz skip ticks and drift (ARCHITECTURE.md section 5); a loop
+that sleeps to ``t0 + k*Ts`` (time.monotonic_ns) never accumulates drift and catches
+up after a late wake-up, and it measures itself.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+import time
+from typing import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+EXECUTORS = ('events', 'single')
+
+
+class RealtimeLoop:
+    """Calls ``step(k, deadline_ns)`` every ``period_ns`` on its own thread.
+
+    Deadlines are absolute (``t0 + k*period``, monotonic clock). A late cycle runs at
+    once (catch-up); if the loop falls more than ``max_backlog`` periods behind it drops
+    the backlog, counts the dropped cycles in ``missed`` and re-anchors.
+    Sleep is coarse ``time.sleep`` to ``spin_margin_ns`` before the deadline and then a
+    short yield-spin, which gives sub-100 us wake-up error without burning a core.
+    """
+
+    def __init__(self, period_ns: int, step: Callable[[int, int], None], *,
+                 name: str = 'rt-loop', max_backlog: int = 20,
+                 spin_margin_ns: int = 150_000, on_error: Callable[[BaseException], None]
+                 | None = None):
+        self.period_ns = int(period_ns)
+        self._step = step
+        self._stop = threading.Event()
+        self.max_backlog = max_backlog
+        self.spin_margin_ns = spin_margin_ns
+        self.missed = 0
+        self.k = 0
+        self._on_error = on_error
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def stop(self, timeout: float = 1.0):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def _run(self):
+        t0 = time.monotonic_ns()
+        k = 0
+        try:
+            while not self._stop.is_set():
+                deadline = t0 + k * self.period_ns
+                now = time.monotonic_ns()
+                if now < deadline:
+                    coarse = deadline - now - self.spin_margin_ns
+                    if coarse > 0:
+                        time.sleep(coarse * 1e-9)
+                    while time.monotonic_ns() < deadline:
+                        time.sleep(0)
+                elif now - deadline > self.max_backlog * self.period_ns:
+                    behind = (now - deadline) // self.period_ns
+                    self.missed += int(behind)
+                    k += int(behind)
+                    deadline = t0 + k * self.period_ns
+                self.k = k
+                self._step(k, deadline)
+                k += 1
+        except BaseException as exc:  # surface it; the node decides what safe means
+            if self._on_error is not None:
+                self._on_error(exc)
+            else:
+                raise
+
+
+def make_executor(kind: str, context=None):
+    """'events': rclpy.experimental.EventsExecutor; 'single': SingleThreadedExecutor."""
+    if kind == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor(context=context)
+    if kind == 'single':
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f'executor: expected one of {EXECUTORS}, got {kind!r}')
+
+
+def run_node(node_factory: Callable[[], object], args=None, executor: str | None = None):
+    """Entry point body shared by the node executables.
+
+    Initialises rclpy, builds the node, spins it with the executor named by the node's
+    ``executor`` parameter (or ``executor``), and on SIGINT/SIGTERM calls the node's
+    ``shutdown()`` (which puts a plant into its safe state) before destroying it.
+    """
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    node = None
+    stop = threading.Event()
+
+    spinning = threading.Event()
+
+    def _handler(signum, frame):
+        stop.set()
+        if spinning.is_set():          # during construction: just flag it
+            try:
+                rclpy.try_shutdown()
+            except Exception:  # pragma: no cover
+                pass
+
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    try:
+        node = node_factory()
+        if stop.is_set():
+            return
+        kind = executor or node.get_parameter('executor').value
+        ex = make_executor(kind)
+        ex.add_node(node)
+        spinning.set()
+        if stop.is_set():
+            return
+        try:
+            # spin_once in a loop for both: EventsExecutor.spin() of these Jazzy wheels
+            # never fires timers and ignores shutdown (measured; spin_once works)
+            while rclpy.ok() and not stop.is_set():
+                ex.spin_once(timeout_sec=0.1)
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        if node is not None:
+            try:
+                node.shutdown()
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()

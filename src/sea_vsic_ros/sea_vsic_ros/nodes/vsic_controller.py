@@ -1,0 +1,289 @@
+"""``vsic_controller``: the VSIC loop as a ROS 2 node (thin shell over the core).
+
+Subscribes ``plant/state`` and ``reference/torque``, publishes ``controller/command``
+(ARCHITECTURE.md section 3). Every state is answered with one command stamped with the
+state's stamp:
+
+* lockstep: the command for state k is computed once state k AND tau_d(k) are both in;
+* realtime: each state is answered at once with the freshest tau_d; a tau_d older than
+  the state is counted as *late*, gaps in the tau_d stamps as *lost*, and a tau_d older
+  than ``input_timeout`` is *stale*: the controller then refuses to output (the plant's
+  watchdog takes the safe state).
+
+The controller refuses to output while its inputs are stale, when the core flags a fault
+(non-finite result), or when the start-up configuration is non-passive under
+``passivity_guard: enforce``. Parameter changes are validated (model rules, limits,
+passivity guard against the reference generator's current VE) and applied together at
+the next cycle boundary through the core's bumpless ``reconfigure``.
+
+Thesis symbols: Pt = torque_controller.kp, It = torque_controller.ki, eta, wa/wc =
+torque_controller.cutoff, Pm/Im = motion_controller.kp/ki, wc = velocity_filter.cutoff.
+"""
+
+from __future__ import annotations
+
+import time
+
+from sensor_msgs.msg import JointState
+
+from ..config import SystemConfig
+from . import contract as c
+from .core_adapter import build_controller, controller_limit_specs, controller_limits
+from .diagnostics import ERROR, OK, WARN
+from .guard import PassivityGuard, PeerParameters, combined_config
+from .loopnode import LoopNode, common_specs
+from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
+                     plant_specs)
+
+#: the reference generator's parameters the guard needs
+PEER_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
+              'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
+TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
+           'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
+           'velocity_filter.cutoff')
+#: names whose change is a structural change of the controller
+STRUCTURAL = ('torque_controller.type', 'motion_controller.type')
+
+
+def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
+    cfg = cfg or SystemConfig()
+    return (plant_specs(cfg) + loop_specs(cfg) + controller_specs(cfg) + guard_specs(cfg)
+            + controller_limit_specs() + common_specs() + [
+                ParamSpec('input_timeout', 0.005, 'double', 'realtime: a tau_d older than '
+                          'this (relative to the state it should answer) is stale and the '
+                          'controller refuses to output', 's', 0.0, 10.0),
+                ParamSpec('peer_node', c.REFERENCE_NODE, 'string', 'the reference generator '
+                          'whose VE parameters the passivity guard uses (relative names '
+                          'resolve in this node\'s namespace)', read_only=True),
+            ])
+
+
+class VSICControllerNode(LoopNode):
+    def __init__(self, **kwargs):
+        super().__init__(c.CONTROLLER_NODE, **kwargs)
+        self.guard = PassivityGuard(TUNABLE)
+        self.peer = None
+        self._setup_parameters(specs(), self._validate)
+        v = self.params.values
+        self.cfg = SystemConfig.from_flat(v)
+        self.mode = self.cfg.loop.mode
+        self.command_mode = self.cfg.command_mode
+        self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
+        self.core = build_controller(self.cfg, controller_limits(v))
+        self.startup_fault = ''
+        self._startup_checked = self.cfg.passivity_guard == 'off'
+        peer = v['peer_node']
+        if not peer.startswith('/'):
+            ns = self.get_namespace().rstrip('/')
+            peer = f'{ns}/{peer}'
+        self.peer = PeerParameters(self, peer, PEER_NAMES, self._on_peer_change)
+
+        depth = v['qos_depth']
+        self.pub = self.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
+        self._state_sub = self.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
+                                                   c.loop_qos(depth))
+        self._ref_sub = self.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
+                                 c.loop_qos(depth))
+        self._setup_diagnostics(self.cfg.loop.period)
+        self._watch_connection(self._missing)
+        self._refs: dict[int, float] = {}
+        self._pending_state: c.PlantState | None = None
+        self._last_ref: tuple[int, float] | None = None
+        self.late_refs = 0
+        self.lost_refs = 0
+        self.stale = 0
+        self.refused = 0
+        self.faults = 0
+        self.saturated = 0
+        self.commands = 0
+        self.applied_changes = 0
+        self.last_refusal = ''
+        self.last_stamp_ns = None
+        self.get_logger().info(
+            f'{self.mode} {self.command_mode}-mode VSIC: C_t={self.cfg.torque_controller.type} '
+            f'C_m={self.cfg.motion_controller.type} at {self.cfg.loop.rate_hz:g} Hz, '
+            f'guard={self.cfg.passivity_guard}/{self.cfg.passivity_model}, peer {peer}')
+
+    # -- parameters ---------------------------------------------------------------------
+    def _validate(self, flat: dict, changed: frozenset):
+        cfg = SystemConfig.from_flat(flat)            # model rules (ConfigError)
+        limits = controller_limits(flat)
+        build_controller(cfg, limits)                 # dry run: discretisation checks
+        if not self.params_ready():
+            return                                    # start-up: checked once peer is known
+        if changed & set(STRUCTURAL) and not self._structural_allowed():
+            raise RejectedChange('structural change refused: ' + ', '.join(
+                sorted(changed & set(STRUCTURAL))) + ' can only be changed by a restart')
+        guarded = changed & (set(TUNABLE) | set(STRUCTURAL) | {'passivity_guard',
+                                                                'passivity_model'})
+        if cfg.passivity_guard == 'off' or not guarded:
+            return
+        if self.peer is None or not self.peer.known:
+            if cfg.passivity_guard == 'enforce':
+                raise RejectedChange('passivity guard: the reference generator\'s VE '
+                                     'parameters are not known yet, cannot check the change')
+            return
+        self.guard.check(combined_config(flat, self.peer.values), sorted(changed),
+                         self.get_logger())
+
+    def params_ready(self) -> bool:
+        return hasattr(self, 'params')
+
+    def _structural_allowed(self) -> bool:
+        from .core_adapter import STRUCTURAL_CHANGE_BETWEEN_CYCLES
+        return STRUCTURAL_CHANGE_BETWEEN_CYCLES
+
+    def _missing(self) -> str | None:
+        if self.pub.get_subscription_count() < 1:
+            return 'a subscriber of controller/command (plant)'
+        if self._state_sub.get_publisher_count() < 1:
+            return 'a publisher of plant/state'
+        if self._ref_sub.get_publisher_count() < 1:
+            return 'a publisher of reference/torque'
+        if not self._startup_checked:
+            return "the reference generator's parameters (passivity guard)"
+        return None
+
+    def _on_peer_change(self, peer_values: dict):
+        cfg = combined_config(self.params.accepted, peer_values)
+        if cfg.passivity_guard == 'off':
+            self._startup_checked = True
+            return
+        try:
+            res = self.guard.evaluate(cfg)
+        except Exception as exc:
+            self.get_logger().error(f'passivity evaluation failed: {exc}')
+            return
+        if not self._startup_checked:
+            self._startup_checked = True
+            if not res.passive and cfg.passivity_guard == 'enforce':
+                self.startup_fault = (f'start-up configuration is non-passive with the '
+                                      f'peer VE ({res.violated}); refusing to output under '
+                                      f'passivity_guard=enforce')
+                self.get_logger().error(self.startup_fault)
+        elif not res.passive:
+            self.get_logger().warning(f'peer change made the loop non-passive: '
+                                      f'{res.violated}')
+
+    def _apply_staged(self):
+        staged = self.params.take_staged()
+        if not staged:
+            return
+        v = self.params.values
+        cfg = SystemConfig.from_flat(v)
+        self.core.reconfigure(cfg, controller_limits(v))
+        self.cfg = cfg
+        self.applied_changes += 1
+        self.get_logger().info(f'applied at cycle boundary: {staged}')
+
+    # -- loop ---------------------------------------------------------------------------
+    def _on_reference(self, msg: JointState):
+        ref, why = c.parse_reference(msg)
+        if ref is None:
+            self.rejected_msgs(c.REFERENCE_TOPIC, why)
+            return
+        stamp, tau_d = ref
+        if self._last_ref is not None and stamp > self._last_ref[0] + 1.5 * self.period_ns:
+            self.lost_refs += int(round((stamp - self._last_ref[0]) / self.period_ns)) - 1
+        if self._last_ref is None or stamp >= self._last_ref[0]:
+            self._last_ref = ref
+        if self.mode == 'lockstep':
+            self._refs[stamp] = tau_d
+            s = self._pending_state
+            if s is not None and s.stamp_ns == stamp:
+                self._pending_state = None
+                del self._refs[stamp]
+                self._answer(s, tau_d)
+            if len(self._refs) > 64:
+                for k in sorted(self._refs)[:-32]:
+                    del self._refs[k]
+
+    def _on_state(self, msg: JointState):
+        t_in = time.monotonic_ns()
+        s, why = c.parse_state(msg)
+        if s is None:
+            self.rejected_msgs(c.STATE_TOPIC, why)
+            return
+        self.stats.tick(t_in)
+        if self.mode == 'lockstep':
+            tau_d = self._refs.pop(s.stamp_ns, None)
+            if tau_d is None:
+                if self._pending_state is not None:   # the previous one never got its tau_d
+                    self.lost_refs += 1
+                self._pending_state = s
+                return
+            self._answer(s, tau_d, t_in)
+            return
+        # realtime: freshest tau_d
+        if self._last_ref is None:
+            self._refuse('no reference received yet')
+            return
+        ref_stamp, tau_d = self._last_ref
+        if ref_stamp < s.stamp_ns:
+            self.late_refs += 1
+            if (s.stamp_ns - ref_stamp) * 1e-9 > self.params.values['input_timeout']:
+                self.stale += 1
+                self._refuse(f'reference stale by {(s.stamp_ns - ref_stamp) * 1e-6:.3f} ms')
+                return
+        self._answer(s, tau_d, t_in)
+
+    def _refuse(self, why: str):
+        self.refused += 1
+        self.last_refusal = why
+
+    def _answer(self, s: c.PlantState, tau_d: float, t_in: int | None = None):
+        self._apply_staged()                              # cycle boundary
+        if self.startup_fault:
+            self._refuse(self.startup_fault)
+            return
+        if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
+            self._refuse('waiting for the reference generator\'s parameters (guard)')
+            return
+        out = self.core.step(s.th_m, s.th_e, tau_d)
+        if out.fault:
+            self.faults += 1
+            self._refuse(f'core fault: {out.fault}')
+            return
+        if out.saturated:
+            self.saturated += 1
+        self.pub.publish(c.make_command(c.Command(s.stamp_ns, self.command_mode,
+                                                  out.command)))
+        self.commands += 1
+        self.last_stamp_ns = s.stamp_ns
+        if t_in is not None:
+            self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def report(self):
+        g = self.guard.verdict
+        values = {
+            'mode': self.mode, 'command_mode': self.command_mode,
+            'torque_controller': self.cfg.torque_controller.type,
+            'motion_controller': self.cfg.motion_controller.type,
+            'commands': self.commands, 'refused_outputs': self.refused,
+            'stale_inputs': self.stale, 'late_references': self.late_refs,
+            'lost_references': self.lost_refs, 'core_faults': self.faults,
+            'saturated_cycles': self.saturated, 'applied_parameter_sets': self.applied_changes,
+            'passivity_guard': self.cfg.passivity_guard,
+            'passivity_model': self.cfg.passivity_model,
+            'passive': g['passive'], 'violated_bound': g['violated'],
+            'passivity_margin': g['margin'],
+            'peer_parameters_known': bool(self.peer and self.peer.known),
+        }
+        if self.last_refusal:
+            values['last_refusal'] = self.last_refusal
+        if self.startup_fault:
+            return ERROR, self.startup_fault, values
+        if self.stale or self.lost_refs or self.faults:
+            return WARN, 'stale/lost references or faults', values
+        if g['passive'] is False:
+            return WARN, f'non-passive: {g["violated"]}', values
+        return OK, 'running', values
+
+
+def main(args=None):
+    from .timing import run_node
+    run_node(lambda: VSICControllerNode(), args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,166 @@
+"""Shared helpers of the node integration tests: a recording/probing rclpy node that
+lives in the test process (the "fourth process" next to the three nodes)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterValue, ParameterType
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from sea_vsic_ros.nodes import contract as c
+
+NS = '/sea'
+
+
+def param_msg(name, value) -> ParameterMsg:
+    v = ParameterValue()
+    if isinstance(value, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
+    else:
+        raise TypeError(value)
+    return ParameterMsg(name=name, value=v)
+
+
+class Probe:
+    """rclpy node in its own context + spinning thread: records topics, calls services."""
+
+    def __init__(self, name='test_probe', record=(c.STATE_TOPIC, c.REFERENCE_TOPIC,
+                                                     c.COMMAND_TOPIC), depth=100000):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node(name, namespace=NS, context=self.context)
+        self.lock = threading.Lock()
+        self.msgs = {t: [] for t in record}
+        self.rx_times = {t: [] for t in record}
+        self.diagnostics = []
+        for t in record:
+            self.node.create_subscription(JointState, t, self._cb(t), c.loop_qos(depth))
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.pubs = {}
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.05)
+
+    def _cb(self, topic):
+        def cb(msg):
+            t = time.monotonic()
+            with self.lock:
+                self.msgs[topic].append(msg)
+                self.rx_times[topic].append(t)
+        return cb
+
+    def _on_diag(self, msg):
+        with self.lock:
+            for s in msg.status:
+                self.diagnostics.append((time.monotonic(), s))
+
+    def last_diagnostics(self, node_name: str) -> dict:
+        with self.lock:
+            for _, s in reversed(self.diagnostics):
+                if s.name.endswith('/' + node_name):
+                    d = {kv.key: kv.value for kv in s.values}
+                    d['_level'] = s.level
+                    d['_message'] = s.message
+                    return d
+        return {}
+
+    def wait_diagnostics(self, node_name, pred, timeout=10.0) -> dict:
+        t_end = time.monotonic() + timeout
+        d = {}
+        while time.monotonic() < t_end:
+            d = self.last_diagnostics(node_name)
+            if d and pred(d):
+                return d
+            time.sleep(0.1)
+        raise AssertionError(f'diagnostics of {node_name} never satisfied the condition; '
+                             f'last: {d}')
+
+    def count(self, topic) -> int:
+        with self.lock:
+            return len(self.msgs[topic])
+
+    def snapshot(self, topic) -> list:
+        with self.lock:
+            return list(self.msgs[topic])
+
+    def wait_for(self, pred, timeout, what='condition', poll=0.02):
+        t_end = time.monotonic() + timeout
+        while time.monotonic() < t_end:
+            if pred():
+                return
+            time.sleep(poll)
+        raise AssertionError(f'timeout after {timeout} s waiting for {what}')
+
+    def call(self, srv_type, name, request, timeout=10.0):
+        cli = self.node.create_client(srv_type, name)
+        try:
+            if not cli.wait_for_service(timeout_sec=timeout):
+                raise AssertionError(f'service {name} not available')
+            fut = cli.call_async(request)
+            t_end = time.monotonic() + timeout
+            while not fut.done():
+                if time.monotonic() > t_end:
+                    raise AssertionError(f'service {name} did not answer')
+                time.sleep(0.005)
+            return fut.result()
+        finally:
+            self.node.destroy_client(cli)
+
+    def set_parameters(self, node, **values):
+        """SetParameters (what `ros2 param set` calls): list of SetParametersResult."""
+        req = SetParameters.Request(parameters=[param_msg(k, v) for k, v in values.items()])
+        return self.call(SetParameters, f'{NS}/{node}/set_parameters', req).results
+
+    def set_parameters_atomically(self, node, **values):
+        req = SetParametersAtomically.Request(
+            parameters=[param_msg(k, v) for k, v in values.items()])
+        return self.call(SetParametersAtomically, f'{NS}/{node}/set_parameters_atomically',
+                         req).result
+
+    def set_parameters_raw(self, node, params: list[ParameterMsg]):
+        req = SetParameters.Request(parameters=params)
+        return self.call(SetParameters, f'{NS}/{node}/set_parameters', req).results
+
+    def get_parameters(self, node, *names):
+        from sea_vsic_ros.nodes.guard import parameter_value
+        res = self.call(GetParameters, f'{NS}/{node}/get_parameters',
+                        GetParameters.Request(names=list(names)))
+        return {n: parameter_value(v) for n, v in zip(names, res.values)}
+
+    def enable(self, on=True):
+        return self.call(SetBool, f'{NS}/{c.ENABLE_SERVICE}', SetBool.Request(data=on))
+
+    def trigger(self, name):
+        return self.call(Trigger, f'{NS}/{name}', Trigger.Request())
+
+    def publish(self, topic, msg):
+        if topic not in self.pubs:
+            self.pubs[topic] = self.node.create_publisher(JointState, topic, c.loop_qos(100))
+        self.pubs[topic].publish(msg)
+
+    def close(self):
+        self._stop = True
+        self.thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
