@@ -14,6 +14,7 @@ Public API (other packages call these names):
 from .rational import Rational  # noqa: F401
 from .model import impedance, impedance_from_blocks  # noqa: F401
 from .passivity import PassivityResult, positive_real  # noqa: F401
-from .api import (NoPassiveValue, check_passivity, passive_range, passive_values,  # noqa: F401
+from .api import (NoPassiveValue, check_passivity, passive_range, passive_ranges,  # noqa: F401
+                  passive_values,
                   rendered, tunable_parameters)
 from .sampled import check_passivity_sampled, sampled_impedance_freqresp  # noqa: F401

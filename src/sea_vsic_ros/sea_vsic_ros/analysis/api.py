@@ -19,7 +19,7 @@ from .model import (NUMERIC_PARAMETERS, block_tfs, impedance, impedance_coeffici
 from .passivity import PassivityResult, passive_batch, positive_real
 from .rational import Rational
 
-__all__ = ['check_passivity', 'passive_values', 'passive_range', 'rendered',
+__all__ = ['check_passivity', 'passive_values', 'passive_range', 'passive_ranges', 'rendered',
            'laurent_at_zero', 'NoPassiveValue', 'PARAMETER_DOMAINS', 'tunable_parameters']
 
 
@@ -138,9 +138,7 @@ DECADES = 6            # search bracket: x_ref * 10^-DECADES ... x_ref * 10^DECA
 _PER_DECADE = 8
 
 
-def _verdicts(cfg, name, values, model, sample_period, delay_samples):
-    if model == 'continuous':
-        return passive_values(cfg, **{name: values})
+def _sampled_verdicts(cfg, name, values, sample_period, delay_samples):
     from .sampled import check_passivity_sampled
     out = np.zeros(len(values), bool)
     for i, x in enumerate(values):
@@ -153,30 +151,7 @@ def _verdicts(cfg, name, values, model, sample_period, delay_samples):
     return out
 
 
-def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
-                  sample_period: float | None = None, delay_samples: int = 0,
-                  rtol: float = 1e-9) -> tuple[float | None, float | None]:
-    """Passive interval (lo, hi) of the flat parameter ``name``, all others fixed.
-
-    Search bracket: the parameter's domain (PARAMETER_DOMAINS: e.g. [0, inf) for
-    eta, (-inf, inf) for the VE values and gains) intersected with
-    ``x_ref * [10^-6, 10^6]`` on each sign (x_ref = |current value|, or a plant scale
-    when it is 0: K for stiffness, beta = B + Pm for damping, J for mass), sampled at
-    8 points per decade plus 0 and the current value; the verdicts of that grid select
-    the passive run that contains the current value (else the nearest one), whose edges
-    are then refined by vectorised multi-section on the exact test to ``rtol``.
-    ``None``: still passive at the bracket end on that side (unbounded, within 10^6
-    x_ref). A finite domain edge (0 for eta, cutoffs, K, J) is returned as that value.
-    Raises :class:`NoPassiveValue` if no grid value is passive.
-    """
-    if name not in NUMERIC_PARAMETERS:
-        raise KeyError(f'{name!r} is not a parameter of Z(s); one of '
-                       f'{", ".join(NUMERIC_PARAMETERS)}')
-    if model == 'sampled' and sample_period is None:
-        sample_period = cfg.loop.period
-    elif model not in ('continuous', 'sampled'):
-        raise ValueError(f"model must be 'continuous' or 'sampled', got {model!r}")
-    x0 = float(cfg.to_flat()[name])
+def _search_grid(cfg: SystemConfig, name: str, x0: float) -> np.ndarray:
     lo_dom, edge_ok = PARAMETER_DOMAINS[name]
     ref = abs(x0) if x0 != 0 else _reference_scale(cfg, name)
     mags = ref * np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1)
@@ -185,10 +160,120 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
         grid += [-mags, [0.0]]
     elif edge_ok:
         grid += [[lo_dom]]
-    xs = np.unique(np.concatenate([np.asarray(g, float) for g in grid]))
-    ok = _verdicts(cfg, name, xs, model, sample_period, delay_samples)
+    return np.unique(np.concatenate([np.asarray(g, float) for g in grid]))
+
+
+def passive_ranges(cfg: SystemConfig, name: str, rtol: float = 1e-7, sections: int = 31,
+                   **sweep) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised :func:`passive_range` (continuous model) along a sweep of other values.
+
+    ``passive_ranges(cfg, 'environment.mass', **{'environment.stiffness': Ks,
+    'environment.damping': Bs})`` -> (lo, hi) arrays of the broadcast sweep shape with
+    ``-inf``/``inf`` for unbounded sides and NaN where no grid value is passive. The
+    bracket, grid and run selection are those of :func:`passive_range` (current value
+    of ``name`` in ``cfg``); the edges of all sweep points are refined together by
+    ``sections``-section search (one vectorised exact test per round).
+    """
+    sweep = {k.replace('__', '.'): np.asarray(v, float) for k, v in sweep.items()}
+    shape = np.broadcast_shapes(*(v.shape for v in sweep.values())) if sweep else ()
+    flat = {k: np.broadcast_to(v, shape).reshape(-1) for k, v in sweep.items()}
+    npts = int(np.prod(shape)) if shape else 1
+    x0 = float(cfg.to_flat()[name])
+    lo_dom, edge_ok = PARAMETER_DOMAINS[name]
+    xs = _search_grid(cfg, name, x0)
+    m = len(xs)
+    ok = passive_values(cfg, **{name: xs[None, :]},
+                        **{k: v[:, None] for k, v in flat.items()}).reshape(npts, m)
+    lo = np.full(npts, np.nan)
+    hi = np.full(npts, np.nan)
+    i0 = int(np.argmin(np.abs(xs - x0)))
+    good_lo, bad_lo, good_hi, bad_hi = (np.full(npts, np.nan) for _ in range(4))
+    for r in range(npts):
+        row = ok[r]
+        if not row.any():
+            continue
+        i = i0
+        if not row[i]:
+            cand = np.flatnonzero(row)
+            i = int(cand[np.argmin(np.abs(xs[cand] - x0))])
+        a = i
+        while a > 0 and row[a - 1]:
+            a -= 1
+        b = i
+        while b < m - 1 and row[b + 1]:
+            b += 1
+        if a == 0:
+            lo[r] = -np.inf if lo_dom is None else lo_dom
+        else:
+            good_lo[r], bad_lo[r] = xs[a], xs[a - 1]
+        if b == m - 1:
+            hi[r] = np.inf
+        else:
+            good_hi[r], bad_hi[r] = xs[b], xs[b + 1]
+    good = np.concatenate((good_lo, good_hi))
+    bad = np.concatenate((bad_lo, bad_hi))
+    rep = {k: np.concatenate((v, v)) for k, v in flat.items()}
+    frac = np.linspace(0.0, 1.0, sections + 2)[1:-1]
+    active = np.isfinite(good)
+    atol = rtol * (abs(x0) if x0 != 0 else _reference_scale(cfg, name))
+    for _ in range(40):
+        width = np.abs(bad - good)
+        active &= width > np.maximum(rtol * np.maximum(np.abs(good), np.abs(bad)), atol)
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        t = good[idx, None] + (bad[idx] - good[idx])[:, None] * frac[None, :]
+        v = passive_values(cfg, **{name: t}, **{k: a[idx, None] for k, a in rep.items()})
+        # first failing section in each row
+        first_bad = np.where(~v, np.arange(sections)[None, :], sections).min(axis=1)
+        has_good = first_bad > 0
+        ng = np.where(has_good, t[np.arange(idx.size), np.maximum(first_bad - 1, 0)],
+                      good[idx])
+        nb = np.where(first_bad < sections,
+                      t[np.arange(idx.size), np.minimum(first_bad, sections - 1)], bad[idx])
+        good[idx], bad[idx] = ng, nb
+    lo = np.where(np.isfinite(good[:npts]), good[:npts], lo)
+    hi = np.where(np.isfinite(good[npts:]), good[npts:], hi)
+    return lo.reshape(shape), hi.reshape(shape)
+
+
+def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
+                  sample_period: float | None = None, delay_samples: int = 0,
+                  rtol: float = 1e-7) -> tuple[float | None, float | None]:
+    """Passive interval (lo, hi) of the flat parameter ``name``, all others fixed.
+
+    Search bracket: the parameter's domain (PARAMETER_DOMAINS: [0, inf) for eta and
+    B, (0, inf) for K, J, n and cutoffs, (-inf, inf) for the VE values and the gains)
+    intersected with ``x_ref * [10^-6, 10^6]`` on each sign (x_ref = |current value|,
+    or a plant scale when it is 0: K for stiffness, beta = B + Pm for damping, J for
+    mass), sampled at 8 points per decade plus 0 and the current value. The run of
+    passive grid values that contains the current value (else the nearest passive run)
+    is selected and its edges refined by vectorised multi-section on the exact test to
+    ``rtol`` (relative). ``None``: still passive at the bracket end on that side
+    (unbounded within 10^6 x_ref). A finite domain edge reached while passive (0 for
+    eta, B, cutoffs) is returned as that value. Raises :class:`NoPassiveValue` if no
+    grid value is passive. Typical cost: ~10-20 ms (continuous); the sampled model
+    tests points one by one (~1-3 s).
+    """
+    if name not in NUMERIC_PARAMETERS:
+        raise KeyError(f'{name!r} is not a parameter of Z(s); one of '
+                       f'{", ".join(NUMERIC_PARAMETERS)}')
+    if model == 'continuous':
+        lo, hi = passive_ranges(cfg, name, rtol=rtol)
+        lo, hi = float(lo), float(hi)
+        if math.isnan(lo):
+            raise NoPassiveValue(f'no passive value of {name} in the search bracket')
+        return (None if lo == -math.inf else lo), (None if hi == math.inf else hi)
+    if model != 'sampled':
+        raise ValueError(f"model must be 'continuous' or 'sampled', got {model!r}")
+    ts = cfg.loop.period if sample_period is None else sample_period
+    x0 = float(cfg.to_flat()[name])
+    lo_dom, edge_ok = PARAMETER_DOMAINS[name]
+    xs = _search_grid(cfg, name, x0)
+    ok = _sampled_verdicts(cfg, name, xs, ts, delay_samples)
     if not np.any(ok):
-        raise NoPassiveValue(f'no passive value of {name} in [{xs[0]:.3g}, {xs[-1]:.3g}]')
+        raise NoPassiveValue(f'no passive value of {name} in [{xs[0]:.3g}, {xs[-1]:.3g}] '
+                             f'(sampled, Ts={ts:g} s)')
     i0 = int(np.argmin(np.abs(xs - x0)))
     if not ok[i0]:
         cand = np.flatnonzero(ok)
@@ -200,26 +285,21 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
     while b < len(xs) - 1 and ok[b + 1]:
         b += 1
 
+    atol = 1e-6 * (abs(x0) if x0 != 0 else _reference_scale(cfg, name))
+
     def refine(good, bad):
-        # multi-section: 15 interior points per round, all in one vectorised call
-        for _ in range(30):
-            if abs(bad - good) <= rtol * max(abs(good), abs(bad), 1e-300):
+        for _ in range(40):
+            if abs(bad - good) <= max(max(rtol, 1e-6) * max(abs(good), abs(bad)), atol):
                 break
-            t = np.linspace(good, bad, 17)[1:-1]
-            v = _verdicts(cfg, name, t, model, sample_period, delay_samples)
+            t = np.linspace(good, bad, 9)[1:-1]
+            v = _sampled_verdicts(cfg, name, t, ts, delay_samples)
             k = np.flatnonzero(~v)
             j = k[0] if k.size else len(t)
             good = t[j - 1] if j > 0 else good
             bad = t[j] if j < len(t) else bad
         return float(good)
 
-    if a == 0:
-        lo = None if lo_dom is None else float(lo_dom if edge_ok or xs[0] == lo_dom
-                                               else lo_dom)
-        if lo_dom is None:
-            lo = None
-    else:
-        lo = refine(xs[a], xs[a - 1])
+    lo = (None if lo_dom is None else float(lo_dom)) if a == 0 else refine(xs[a], xs[a - 1])
     hi = None if b == len(xs) - 1 else refine(xs[b], xs[b + 1])
     return lo, hi
 

@@ -61,10 +61,27 @@ _ENV_USES = {
 }
 
 
+_BASE_CACHE: dict = {}
+
+
+def _base_values(cfg: SystemConfig) -> dict:
+    """Numeric flat values of cfg (cached per frozen config: to_flat is slow)."""
+    try:
+        hit = _BASE_CACHE.get(cfg)
+    except TypeError:          # pragma: no cover - unhashable field values
+        hit = None
+    if hit is None:
+        flat = cfg.to_flat()
+        hit = {k: np.asarray(float(flat[k])) for k in NUMERIC_PARAMETERS}
+        if len(_BASE_CACHE) > 256:
+            _BASE_CACHE.clear()
+        _BASE_CACHE[cfg] = hit
+    return dict(hit)
+
+
 def numeric_values(cfg: SystemConfig, overrides: Mapping[str, object] | None = None) -> dict:
     """Flat numeric values of ``cfg`` (motor side), with optional array overrides."""
-    flat = cfg.to_flat()
-    vals = {k: np.asarray(float(flat[k])) for k in NUMERIC_PARAMETERS}
+    vals = _base_values(cfg)
     for k, v in (overrides or {}).items():
         if k not in vals:
             raise KeyError(f'{k!r} is not a numeric parameter of Z(s); '

@@ -320,7 +320,7 @@ def passive_batch(num, den, num2=None) -> tuple[np.ndarray, np.ndarray]:
     if np.any(den[:, -1] != 0.0):
         raise ValueError('passive_batch: den must carry the explicit port factor s')
     scale_d = np.max(np.abs(den1), axis=1)
-    lead_ok = np.abs(den1[:, 0]) > 1e-14 * scale_d
+    lead_ok = den1[:, 0] != 0.0
     irregular |= ~lead_ok
     den1c = np.where(lead_ok[:, None], den1, 1.0)
     d0 = den1[:, -1]
@@ -331,6 +331,8 @@ def passive_batch(num, den, num2=None) -> tuple[np.ndarray, np.ndarray]:
     stable = np.all(poles.real < -AXIS_TOL * pscale, axis=1)
     near_axis = np.any(np.abs(poles.real) <= 1e-7 * pscale, axis=1)
     irregular |= near_axis
+    # clearly unstable (a pole well inside the RHP): decided, whatever else is degenerate
+    clearly_unstable = lead_ok & np.any(poles.real > 1e-6 * pscale, axis=1)
     # (ii) pole at 0: residue num(0)/den1(0) >= 0 (num(0) == 0: s cancels)
     n0 = num[:, -1]
     res0_ok = np.where(np.abs(d0) > 0, n0 / np.where(d0 == 0, 1.0, d0) >= 0, False)
@@ -341,8 +343,10 @@ def passive_batch(num, den, num2=None) -> tuple[np.ndarray, np.ndarray]:
         h = h[:, :-1]
     while h.shape[1] > 1 and np.all(h[:, 0] == 0.0):
         h = h[:, 1:]
-    irregular |= (h[:, 0] == 0.0) | (h[:, -1] == 0.0)
-    hc = np.where(irregular[:, None], 1.0, h)
+    degenerate_h = (h[:, 0] == 0.0) | (h[:, -1] == 0.0)
+    irregular |= degenerate_h
+    irregular &= ~clearly_unstable
+    hc = np.where((irregular | degenerate_h | ~lead_ok)[:, None], 1.0, h)
     nonneg = _batch_nonneg(hc)
     passive = stable & res0_ok & nonneg & ~irregular
     return passive.reshape(shape), irregular.reshape(shape)

@@ -24,7 +24,13 @@ def _as_coeffs(p) -> np.ndarray:
 def bpolymul(a, b) -> np.ndarray:
     """Batched polynomial product, broadcasting over leading axes."""
     a, b = _as_coeffs(a), _as_coeffs(b)
+    if a.ndim == 1 and b.ndim == 1:
+        return np.convolve(a, b)
     n, m = a.shape[-1], b.shape[-1]
+    if n == 1:
+        return a * b
+    if m == 1:
+        return a * b
     shape = np.broadcast_shapes(a.shape[:-1], b.shape[:-1]) + (n + m - 1,)
     out = np.zeros(shape)
     for i in range(n):
