@@ -508,8 +508,12 @@ class CycleThread(threading.Thread):
     """Runs ``bridge.step()`` at the configured rate with absolute-deadline sleeps."""
 
     def __init__(self, bridge: EthercatBridge, on_sample: Callable[[PlantSample], None],
-                 *, clock: Callable[[], float] = time.perf_counter, rt_priority: int = 0):
+                 *, clock: Callable[[], float] = time.perf_counter, rt_priority: int = 0,
+                 bring_up: bool = False):
         super().__init__(name='ethercat-cycle', daemon=True)
+        self.do_bring_up = bring_up   # bring the bus up in this thread (at its priority)
+        self.ready = threading.Event()
+        self.bring_up_error: BaseException | None = None
         self.rt_priority = int(rt_priority)
         self.rt_status = 'off'   # what the thread got: off | SCHED_FIFO n | failed: why
         self.bridge = bridge
@@ -534,6 +538,14 @@ class CycleThread(threading.Thread):
 
     def run(self) -> None:
         self._set_priority()
+        if self.do_bring_up:
+            try:
+                self.bridge.bring_up()
+            except BaseException as exc:  # noqa: BLE001 - handed to the starter
+                self.bring_up_error = exc
+                self.ready.set()
+                return
+        self.ready.set()
         deadline = self.clock()
         while not self._stop_evt.is_set():
             deadline += self.period

@@ -133,14 +133,19 @@ class EthercatBridgeNode(LoopNode):
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
-        # bring-up last: from OP on, the slave's watchdog wants a cycle every few ms
-        self.bridge.bring_up()
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
         # it get the GIL back quickly from the executor thread
         sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
+        # bring-up runs in the cycle thread (at its priority): from OP on, the slave's
+        # process-data watchdog wants the cycle to follow without a gap
         self.cycle = CycleThread(self.bridge, self._on_sample,
-                                 rt_priority=int(v['ethercat.rt_priority']))
+                                 rt_priority=int(v['ethercat.rt_priority']), bring_up=True)
         self.cycle.start()
+        if not self.cycle.ready.wait(60.0):
+            raise RuntimeError('EtherCAT bring-up did not finish within 60 s')
+        if self.cycle.bring_up_error is not None:
+            raise self.cycle.bring_up_error
+        self.unpublished = 0
         self._watch_connection(lambda: None if self.count_publishers(c.COMMAND_TOPIC)
                                else f'a publisher of {c.COMMAND_TOPIC}')
         log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
@@ -155,6 +160,9 @@ class EthercatBridgeNode(LoopNode):
     # -- cycle thread -------------------------------------------------------------
     def _on_sample(self, s):
         self.stats.tick()
+        if not self.connected:   # no controller yet: keep the bus cycling, publish nothing
+            self.unpublished += 1
+            return
         self.state_pub.publish(c.make_state(c.PlantState(
             s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m, s.tau_s)))
 

@@ -1,0 +1,21 @@
+# Parameters of the ethercat_bridge node for the brake pedal (use after brake_pedal.yaml:
+#   --params-file config/brake_pedal.yaml --params-file config/ethercat/brake_pedal_ethercat.yaml).
+# On hardware the bridge owns the clock: every node runs in real time.
+/**:
+  ros__parameters:
+    loop: {rate_hz: 1000.0, mode: realtime}
+/**/ethercat_bridge:
+  ros__parameters:
+    ethercat:
+      interface: eth0                                    # the EtherCAT port of the PC
+      slave_config: config/ethercat/sea_pedal_drive.yaml
+      slave_position: 0
+      command_timeout: 0.02        # 20 missed cycles -> safe state
+      wkc_miss_limit: 3
+      al_check_period: 0.1
+      enable_timeout: 0.5
+      recovery_min_interval: 0.5
+      recovery_max_attempts: 6
+      reconfigure_attempts: 2
+      rt_priority: 80              # SCHED_FIFO for the cycle thread (root / CAP_SYS_NICE)
+    limits: {torque: 30.0, velocity: 50.0, deflection: 0.3}

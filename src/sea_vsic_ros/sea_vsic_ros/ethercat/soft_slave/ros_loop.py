@@ -1,0 +1,146 @@
+"""The full loop through ROS: ethercat_bridge node + vsic_controller + reference_generator.
+
+Run INSIDE a namespace made by ``netns.virtual_segment`` (root; DDS stays on the
+namespace's own loopback)::
+
+    ip netns exec NS python -m sea_vsic_ros.ethercat.soft_slave.ros_loop [--seconds S]
+
+Starts the soft slave (operator moving the pedal 0.05 rad at 0.5 Hz), the three nodes
+in real-time mode with config/brake_pedal.yaml (spring Kref = 100 Nm/rad) plus
+config/ethercat/brake_pedal_ethercat.yaml, enables the drive through ``plant/enable``,
+records ``plant/state``, then presses ``plant/estop``. Prints ``RESULT {json}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import threading
+import time
+
+from .netns import MASTER_IF
+from .scenarios import CFG, Slave, _config_dir
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument('--seconds', type=float, default=3.0)
+    ap.add_argument('--rt-priority', type=int, default=30)
+    ap.add_argument('--rate', type=float, default=1000.0, help='loop.rate_hz of all nodes')
+    ap.add_argument('--command-timeout', type=float, default=0.05)
+    args = ap.parse_args(argv)
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_srvs.srv import SetBool, Trigger
+
+    from ... import bringup as bu
+    from ...nodes import contract as c
+    # the bring-up helper of the node suite knows the simulator's nodes; the bridge is
+    # started the same way (install/sea_vsic_ros/lib/sea_vsic_ros/ethercat_bridge)
+    bu.NODES.setdefault('ethercat_bridge', ('sea_vsic_ros', 'ethercat_bridge'))
+    root = _config_dir().parent.parent
+    override = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
+    override.write(f"""/**:
+  ros__parameters:
+    loop: {{rate_hz: {args.rate}, mode: realtime}}
+/**/ethercat_bridge:
+  ros__parameters:
+    ethercat:
+      interface: {MASTER_IF}
+      slave_config: {CFG}
+      rt_priority: {args.rt_priority}
+      command_timeout: {args.command_timeout}
+""")
+    override.close()
+    slave = Slave(amplitude=0.05, frequency=0.5, rt_priority=args.rt_priority).start()
+    result = {}
+    try:
+        with bu.Bringup([root / 'config' / 'brake_pedal.yaml',
+                         root / 'config' / 'ethercat' / 'brake_pedal_ethercat.yaml',
+                         override.name],
+                        nodes=['ethercat_bridge', 'reference_generator', 'vsic_controller'],
+                        env=os.environ) as b:
+            b.wait_connected(timeout=60)
+            ctx = rclpy.Context()
+            rclpy.init(context=ctx)
+            node = rclpy.create_node('ros_loop_probe', namespace='/sea', context=ctx)
+            states, diags, lock = [], [], threading.Lock()
+
+            def on_state(msg):
+                with lock:
+                    states.append((time.monotonic(), msg.position[1], msg.effort[1],
+                                   msg.effort[0]))
+
+            def on_diag(msg):
+                for s in msg.status:
+                    if s.name.endswith('/ethercat_bridge'):
+                        with lock:
+                            diags.append((s.message, {kv.key: kv.value for kv in s.values}))
+
+            node.create_subscription(JointState, c.STATE_TOPIC, on_state, c.loop_qos(1000))
+            node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+            ex = SingleThreadedExecutor(context=ctx)
+            ex.add_node(node)
+            stop = threading.Event()
+            spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05)
+                                                    for _ in iter(stop.is_set, True)],
+                                    daemon=True)
+            spin.start()
+
+            def call(srv, name, req):
+                cli = node.create_client(srv, name)
+                assert cli.wait_for_service(timeout_sec=10), name
+                fut = cli.call_async(req)
+                t_end = time.monotonic() + 10
+                while not fut.done() and time.monotonic() < t_end:
+                    time.sleep(0.005)
+                return fut.result()
+
+            time.sleep(1.0)
+            r = call(SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True))
+            t_enable = time.monotonic()
+            result['enable'] = [r.success, r.message]
+            time.sleep(args.seconds)
+            t_estop = time.monotonic()
+            r = call(Trigger, c.ESTOP_SERVICE, Trigger.Request())
+            result['estop'] = [r.success, r.message]
+            time.sleep(1.5)
+            stop.set()
+            spin.join(2)
+            with lock:
+                rows = list(states)
+                dg = list(diags)
+            on = [x for x in rows if t_enable + 0.5 < x[0] < t_estop]
+            after = [x for x in rows if x[0] > t_estop + 0.1]
+            num = sum(th * ts for _, th, ts, _ in on)
+            den = sum(th * th for _, th, _, _ in on)
+            result.update({
+                'states': len(rows), 'states_enabled': len(on),
+                'state_rate_hz': len(on) / max(1e-9, (on[-1][0] - on[0][0])) if on else 0,
+                'kref': 100.0, 'slope_enabled': num / den if den else None,
+                'tau_m_peak_enabled': max(abs(x[3]) for x in on) if on else None,
+                'tau_m_max_after_estop': max(abs(x[3]) for x in after) if after else None,
+                'diag_message_enabled': next((m for m, _ in reversed(dg)
+                                              if 'operation_enabled' in m), None),
+                'diag_last': dg[-1] if dg else None,
+            })
+            ex.shutdown()
+            node.destroy_node()
+            rclpy.try_shutdown(context=ctx)
+            codes = b.stop()
+            result['exit_codes'] = codes
+            result['bridge_log_tail'] = b.log('ethercat_bridge')[-1500:]
+    finally:
+        slave.stop()
+        os.unlink(override.name)
+    print('RESULT ' + json.dumps(result, default=str), flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,44 @@
+"""Full loop through ROS (root): ethercat_bridge node + vsic_controller + reference_generator
+close the VSIC loop through the real pysoem master and the soft slave, inside a network
+namespace the test creates (DDS stays on its loopback; no EtherCAT frame leaves it).
+
+Run at 500 Hz: on this shared 2-core machine the three Python nodes plus the soft slave
+do not keep up with 1 kHz through DDS (state->command latency grows to tens of ms and the
+bridge's stale-command watchdog trips, as it should). The EtherCAT cycle alone holds
+1 kHz (benchmarks/bench_ethercat.py).
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sea_vsic_ros.ethercat.soft_slave.netns import in_netns, virtual_segment, why_unavailable
+
+pytestmark = [pytest.mark.root, pytest.mark.ros, pytest.mark.slow]
+REASON = why_unavailable()
+if REASON:
+    print(f'\n*** EtherCAT ROS loop test SKIPPED: {REASON} ***\n', file=sys.stderr)
+
+
+def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
+    if REASON:
+        pytest.skip(f'EtherCAT ROS loop test needs a private network namespace: {REASON}')
+    with virtual_segment('sv_ros') as ns:
+        argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.ros_loop',
+                '--rate', '500', '--seconds', '3', '--rt-priority', '30']
+        r = subprocess.run(in_netns(ns, argv), capture_output=True, text=True, timeout=150,
+                           env=ros_env)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
+    assert r.returncode == 0 and lines, f'{r.stdout[-3000:]}\n{r.stderr[-3000:]}'
+    res = json.loads(lines[-1][7:])
+    diag = res['diag_last'][1]
+    assert res['enable'][0], res['enable']
+    assert res['diag_message_enabled'] == 'drive operation_enabled'
+    # spring Kref = 100 Nm/rad of config/brake_pedal.yaml rendered at the pedal
+    assert res['slope_enabled'] == pytest.approx(res['kref'], rel=0.15), res
+    assert res['state_rate_hz'] == pytest.approx(500, rel=0.1)
+    assert res['estop'][0] and res['tau_m_max_after_estop'] == 0.0
+    assert diag['trips'] == "{'estop': 1}", diag        # nothing tripped before the estop
+    assert res['exit_codes']['ethercat_bridge'] == 0
