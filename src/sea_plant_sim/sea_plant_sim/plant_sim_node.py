@@ -74,6 +74,9 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('lockstep.wait_subscribers', 2, 'int', 'lockstep: start once plant/state '
                   'has this many subscribers (controller + reference generator)', lo=0,
                   hi=100, read_only=True),
+        ParamSpec('lockstep.start_delay', 0.0, 'double', 'lockstep: wait this long after '
+                  'connecting before the first state (lets recorders match every '
+                  'publisher)', 's', 0.0, 60.0, read_only=True),
         ParamSpec('max_steps', 0, 'int', 'stop after this many integration steps (0 = run '
                   'until stopped)', lo=0, hi=2**62, read_only=True),
         ParamSpec('exit_when_done', False, 'bool', 'exit the process after max_steps',
@@ -130,6 +133,7 @@ class PlantSimNode(LoopNode):
         self._state_msg = None
         self._sent_at: dict[int, int] = {}
         self._started = False
+        self._connected_at = None
         self._watch_connection(self._missing)
         if self.mode == 'lockstep':
             self._timer = self.create_timer(min(0.01, v['lockstep.resend'] / 2),
@@ -259,7 +263,10 @@ class PlantSimNode(LoopNode):
         v = self.params.values
         now = time.monotonic_ns()
         if not self._started:
-            if self.connected:
+            if self.connected and self._connected_at is None:
+                self._connected_at = now
+            if self.connected and (now - self._connected_at) * 1e-9 >= \
+                    v['lockstep.start_delay']:
                 self._started = True
                 self._t_start = now
                 self._state_sent_ns = now

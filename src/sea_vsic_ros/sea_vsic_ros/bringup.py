@@ -22,7 +22,9 @@ Other members: ``start()``, ``stop(timeout=5)`` (returns each node's exit code),
 Nodes and executables (``NODES``): plant_sim -> sea_plant_sim/plant_sim,
 reference_generator -> sea_vsic_ros/reference_generator, vsic_controller ->
 sea_vsic_ros/vsic_controller, all in namespace ``/sea`` by default; each is started as
-``install/<pkg>/lib/<pkg>/<exe> --ros-args -r __ns:=/sea --params-file F ... -p k:=v``.
+``install/<pkg>/lib/<pkg>/<exe> --ros-args -r __ns:=/sea --params-file F ...``; the
+overrides go into a last params file ``<log_dir>/<node>.overrides.yaml`` (a ``-p`` would
+lose against the node's own section of a params file).
 "Connected" means every node logged its ``connected:`` line, which it does once its
 publishers and subscriptions have matched those of its peers on DDS.
 
@@ -110,9 +112,22 @@ class Bringup:
         args = ['--ros-args', '-r', f'__ns:={self.namespace}']
         for p in self.params_files:
             args += ['--params-file', p]
-        for k, v in self.overrides.get(node, {}).items():
-            args += ['-p', f'{k}:={_value(v)}']
+        if self.overrides.get(node):
+            # not `-p name:=value`: rcl applies -p like a `/**` section, which a node's own
+            # section in a params file beats; a last params file with the node's own section
+            # wins over the earlier ones
+            args += ['--params-file', self._override_file(node)]
         return args + self.extra_ros_args
+
+    def _override_file(self, node: str) -> str:
+        import yaml
+        path = os.path.join(self.log_dir, f'{node}.overrides.yaml')
+        doc = {f'/**/{node}': {'ros__parameters': {
+            k: (v if not isinstance(v, tuple) else list(v))
+            for k, v in self.overrides[node].items()}}}
+        with open(path, 'w', encoding='utf-8') as fh:
+            yaml.safe_dump(doc, fh)
+        return path
 
     def command_lines(self) -> dict[str, list[str]]:
         return {n: [executable(*NODES[n])] + self.ros_args(n) for n in self.nodes}
@@ -216,7 +231,8 @@ def main(argv=None):
         name, _, value = kv.partition('=')
         if not (node and name and _):
             ap.error(f'--set {item!r}: expected NODE:NAME=VALUE')
-        overrides.setdefault(node, {})[name] = value
+        import yaml
+        overrides.setdefault(node, {})[name] = yaml.safe_load(value)
     b = Bringup(a.params_files, nodes=a.nodes.split(','), namespace=a.namespace,
                 overrides=overrides, log_dir=a.log_dir)
     print('equivalent on a Jazzy install:')

@@ -71,9 +71,13 @@ class ReferenceGeneratorNode(LoopNode):
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
+        self.duplicates = 0
+        self._last_stamp = None
+        self._last_msg = None
         self.refused = 0
         self.faults = 0
         self.applied_changes = 0
+        self.last_applied_stamp_ns = None
         self.last_refusal = ''
         self.get_logger().info(
             f'{self.mode} VE {self.cfg.environment.type} at {self.cfg.loop.rate_hz:g} Hz, '
@@ -124,7 +128,7 @@ class ReferenceGeneratorNode(LoopNode):
                                       f'under passivity_guard=enforce')
                 self.get_logger().error(self.startup_fault)
 
-    def _apply_staged(self):
+    def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
         if not staged:
             return
@@ -132,7 +136,9 @@ class ReferenceGeneratorNode(LoopNode):
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
         self.applied_changes += 1
-        self.get_logger().info(f'applied at cycle boundary: {staged}')
+        self.last_applied_stamp_ns = stamp_ns
+        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
+                               f'{staged}')
 
     def _on_state(self, msg: JointState):
         t_in = time.monotonic_ns()
@@ -140,8 +146,13 @@ class ReferenceGeneratorNode(LoopNode):
         if s is None:
             self.rejected_msgs(c.STATE_TOPIC, why)
             return
+        if s.stamp_ns == self._last_stamp:        # a re-sent state: same answer again
+            self.duplicates += 1
+            if self._last_msg is not None:
+                self.pub.publish(self._last_msg)
+            return
         self.stats.tick(t_in)
-        self._apply_staged()                      # cycle boundary
+        self._apply_staged(s.stamp_ns)            # cycle boundary
         if self.startup_fault:
             self.refused += 1
             self.last_refusal = self.startup_fault
@@ -156,14 +167,17 @@ class ReferenceGeneratorNode(LoopNode):
             self.refused += 1
             self.last_refusal = 'non-finite tau_d'
             return
-        self.pub.publish(c.make_reference(s.stamp_ns, tau_d))
+        self._last_stamp = s.stamp_ns
+        self._last_msg = c.make_reference(s.stamp_ns, tau_d)
+        self.pub.publish(self._last_msg)
         self.references += 1
         self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
 
     def report(self):
         g = self.guard.verdict
         values = {'mode': self.mode, 'environment': self.cfg.environment.type,
-                  'references': self.references, 'refused_outputs': self.refused,
+                  'references': self.references, 'duplicate_states': self.duplicates,
+                  'refused_outputs': self.refused,
                   'faults': self.faults, 'applied_parameter_sets': self.applied_changes,
                   'passivity_guard': self.cfg.passivity_guard,
                   'passivity_model': self.cfg.passivity_model,
@@ -172,6 +186,8 @@ class ReferenceGeneratorNode(LoopNode):
                   'peer_parameters_known': bool(self.peer and self.peer.known)}
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
+        if self.last_applied_stamp_ns is not None:
+            values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
         if self.startup_fault:
             return ERROR, self.startup_fault, values
         if g['passive'] is False:

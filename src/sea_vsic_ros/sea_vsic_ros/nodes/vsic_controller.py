@@ -97,8 +97,11 @@ class VSICControllerNode(LoopNode):
         self.saturated = 0
         self.commands = 0
         self.applied_changes = 0
+        self.last_applied_stamp_ns = None
         self.last_refusal = ''
         self.last_stamp_ns = None
+        self._last_msg = None
+        self.duplicates = 0
         self.get_logger().info(
             f'{self.mode} {self.command_mode}-mode VSIC: C_t={self.cfg.torque_controller.type} '
             f'C_m={self.cfg.motion_controller.type} at {self.cfg.loop.rate_hz:g} Hz, '
@@ -165,7 +168,7 @@ class VSICControllerNode(LoopNode):
             self.get_logger().warning(f'peer change made the loop non-passive: '
                                       f'{res.violated}')
 
-    def _apply_staged(self):
+    def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
         if not staged:
             return
@@ -174,7 +177,9 @@ class VSICControllerNode(LoopNode):
         self.core.reconfigure(cfg, controller_limits(v))
         self.cfg = cfg
         self.applied_changes += 1
-        self.get_logger().info(f'applied at cycle boundary: {staged}')
+        self.last_applied_stamp_ns = stamp_ns
+        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
+                               f'{staged}')
 
     # -- loop ---------------------------------------------------------------------------
     def _on_reference(self, msg: JointState):
@@ -188,6 +193,8 @@ class VSICControllerNode(LoopNode):
         if self._last_ref is None or stamp >= self._last_ref[0]:
             self._last_ref = ref
         if self.mode == 'lockstep':
+            if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
+                return                            # answer to a re-sent state: done already
             self._refs[stamp] = tau_d
             s = self._pending_state
             if s is not None and s.stamp_ns == stamp:
@@ -204,11 +211,17 @@ class VSICControllerNode(LoopNode):
         if s is None:
             self.rejected_msgs(c.STATE_TOPIC, why)
             return
+        if s.stamp_ns == self.last_stamp_ns:      # a re-sent state: same answer again
+            self.duplicates += 1
+            if self._last_msg is not None:
+                self.pub.publish(self._last_msg)
+            return
         self.stats.tick(t_in)
         if self.mode == 'lockstep':
             tau_d = self._refs.pop(s.stamp_ns, None)
             if tau_d is None:
-                if self._pending_state is not None:   # the previous one never got its tau_d
+                if self._pending_state is not None and \
+                        self._pending_state.stamp_ns != s.stamp_ns:   # never got its tau_d
                     self.lost_refs += 1
                 self._pending_state = s
                 return
@@ -232,7 +245,7 @@ class VSICControllerNode(LoopNode):
         self.last_refusal = why
 
     def _answer(self, s: c.PlantState, tau_d: float, t_in: int | None = None):
-        self._apply_staged()                              # cycle boundary
+        self._apply_staged(s.stamp_ns)                    # cycle boundary
         if self.startup_fault:
             self._refuse(self.startup_fault)
             return
@@ -246,8 +259,8 @@ class VSICControllerNode(LoopNode):
             return
         if out.saturated:
             self.saturated += 1
-        self.pub.publish(c.make_command(c.Command(s.stamp_ns, self.command_mode,
-                                                  out.command)))
+        self._last_msg = c.make_command(c.Command(s.stamp_ns, self.command_mode, out.command))
+        self.pub.publish(self._last_msg)
         self.commands += 1
         self.last_stamp_ns = s.stamp_ns
         if t_in is not None:
@@ -259,7 +272,8 @@ class VSICControllerNode(LoopNode):
             'mode': self.mode, 'command_mode': self.command_mode,
             'torque_controller': self.cfg.torque_controller.type,
             'motion_controller': self.cfg.motion_controller.type,
-            'commands': self.commands, 'refused_outputs': self.refused,
+            'commands': self.commands, 'duplicate_states': self.duplicates,
+            'refused_outputs': self.refused,
             'stale_inputs': self.stale, 'late_references': self.late_refs,
             'lost_references': self.lost_refs, 'core_faults': self.faults,
             'saturated_cycles': self.saturated, 'applied_parameter_sets': self.applied_changes,
@@ -271,6 +285,8 @@ class VSICControllerNode(LoopNode):
         }
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
+        if self.last_applied_stamp_ns is not None:
+            values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
         if self.startup_fault:
             return ERROR, self.startup_fault, values
         if self.stale or self.lost_refs or self.faults:

@@ -1,0 +1,71 @@
+"""Lockstep pipeline of the three nodes as real processes over DDS on loopback:
+the tau_s trajectory equals the core run directly (to 1e-9), and a second identical
+run gives identical message streams."""
+
+import os
+import sys
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from nodes_support import Probe  # noqa: E402
+
+from sea_vsic_ros.bringup import Bringup  # noqa: E402
+from sea_vsic_ros.nodes import contract as c  # noqa: E402
+from sea_vsic_ros.nodes.offline import run_lockstep  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
+STEPS = 1200
+OVERRIDES = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 'sine',
+                           'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
+                           'excitation.ramp_time': 0.1, 'max_steps': STEPS,
+                           'exit_when_done': True, 'lockstep.wait_subscribers': 3,
+                           'lockstep.start_delay': 1.0}}
+
+
+def dedupe(msgs):
+    """Messages by stamp (a re-sent state and its repeated answers appear once)."""
+    out = {}
+    for m in msgs:
+        out.setdefault(c.stamp_to_ns(m.header.stamp),
+                       (tuple(m.name), tuple(m.position), tuple(m.velocity), tuple(m.effort)))
+    return [(k, out[k]) for k in sorted(out)]
+
+
+def run_pipeline(ros_env, log_dir):
+    probe = Probe()
+    try:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(log_dir)) as b:
+            b.wait_connected(timeout=40)
+            assert b.wait_exit('plant_sim', timeout=50) == 0, b.log('plant_sim')
+            probe.wait_for(lambda: len(dedupe(probe.snapshot(c.STATE_TOPIC))) >= STEPS + 1,
+                           10, 'all states')
+            probe.wait_for(lambda: len(dedupe(probe.snapshot(c.COMMAND_TOPIC))) >= STEPS,
+                           10, 'all commands')
+        return {t: dedupe(probe.snapshot(t)) for t in probe.msgs}
+    finally:
+        probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_lockstep_spring_rendering_matches_core_and_repeats(ros_env, tmp_path):
+    first = run_pipeline(ros_env, tmp_path / 'run1')
+    states = first[c.STATE_TOPIC]
+    period = c.period_ns(1000.0)
+    assert [k for k, _ in states[:STEPS + 1]] == [k * period for k in range(STEPS + 1)]
+    tau_s = np.array([v[3][1] for _, v in states[:STEPS + 1]])
+    direct = run_lockstep(FILES, STEPS, OVERRIDES)
+    assert np.max(np.abs(direct['tau_s'])) > 0.5           # a real rendering, not zeros
+    np.testing.assert_allclose(tau_s, direct['tau_s'], rtol=0, atol=1e-9)
+    tau_d = np.array([v[3][0] for _, v in first[c.REFERENCE_TOPIC][:STEPS]])
+    np.testing.assert_allclose(tau_d, direct['tau_d'], rtol=0, atol=1e-9)
+    cmd = np.array([v[3][0] for _, v in first[c.COMMAND_TOPIC][:STEPS]])
+    np.testing.assert_allclose(cmd, direct['command'], rtol=0, atol=1e-9)
+
+    second = run_pipeline(ros_env, tmp_path / 'run2')
+    for topic in (c.STATE_TOPIC, c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
+        n = STEPS + 1 if topic == c.STATE_TOPIC else STEPS
+        assert first[topic][:n] == second[topic][:n], topic      # bit-identical streams
