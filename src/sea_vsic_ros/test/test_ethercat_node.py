@@ -1,0 +1,132 @@
+"""The ethercat_bridge node's ROS contract against the fake transport (no root, no network).
+
+plant/state is published once a controller/command publisher exists; plant/enable and
+plant/estop behave as on the simulator; malformed commands are counted and dropped;
+stale commands latch the safe state; diagnostics carry the cycle's own measurements.
+"""
+
+import threading
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from sea_vsic_ros.ethercat import cia402
+from sea_vsic_ros.ethercat.fake_transport import FakeTransport
+from sea_vsic_ros.nodes import contract as c
+from sea_vsic_ros.nodes.ethercat_bridge import EthercatBridgeNode
+
+pytestmark = pytest.mark.ros
+N = 38.1
+
+
+def _wait(pred, timeout, what):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        if pred():
+            return
+        time.sleep(0.01)
+    raise AssertionError(f'timeout waiting for {what}')
+
+
+@pytest.fixture
+def graph(ros_domain):
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    fake = FakeTransport()
+    node = EthercatBridgeNode(transport=fake, context=ctx, namespace='/sea',
+                              parameter_overrides=[
+                                  Parameter('ethercat.command_timeout', value=0.1)])
+    probe = rclpy.create_node('probe', namespace='/sea', context=ctx)
+    states, diags = [], []
+    probe.create_subscription(JointState, c.STATE_TOPIC, states.append, c.loop_qos(1000))
+    probe.create_subscription(DiagnosticArray, '/diagnostics',
+                              lambda m: diags.extend(s for s in m.status
+                                                     if s.name.endswith('ethercat_bridge')), 10)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(node)
+    ex.add_node(probe)
+    stop = threading.Event()
+    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02)
+                                            for _ in iter(stop.is_set, True)], daemon=True)
+    spin.start()
+    yield node, fake, probe, states, diags
+    stop.set()
+    spin.join(2)
+    node.shutdown()
+    ex.shutdown()
+    node.destroy_node()
+    probe.destroy_node()
+    rclpy.try_shutdown(context=ctx)
+
+
+def _call(probe, srv, name, req):
+    cli = probe.create_client(srv, name)
+    assert cli.wait_for_service(timeout_sec=5)
+    fut = cli.call_async(req)
+    _wait(fut.done, 5, name)
+    return fut.result()
+
+
+def test_bridge_node_contract(graph):
+    node, fake, probe, states, diags = graph
+    time.sleep(0.3)
+    assert not states                                  # no controller yet: nothing published
+    pub = probe.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(100))
+    _wait(lambda: len(states) > 50, 5, 'plant/state')
+    msg = states[-1]
+    assert list(msg.name) == ['motor', 'end_effector']
+    assert len(msg.position) == len(msg.velocity) == len(msg.effort) == 2
+    assert fake.al_state == 8 and node.bridge.latched  # OP, drive not enabled
+
+    sending = threading.Event()
+    sending.set()
+    alive = threading.Event()
+    alive.set()
+
+    def feed():
+        while alive.is_set():
+            if sending.is_set():
+                pub.publish(c.make_command(c.Command(time.time_ns(), 'torque', 2.0)))
+            time.sleep(0.005)
+    feeder = threading.Thread(target=feed, daemon=True)
+    feeder.start()
+    try:
+        r = _call(probe, SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True))
+        assert r.success, r.message
+        _wait(lambda: cia402.decode_statusword(fake.drive.od.get(0x6041))
+              is cia402.DriveState.OPERATION_ENABLED, 3, 'operation enabled')
+        _wait(lambda: fake.drive.od.get(0x6071) == round(2.0 / N * 2000), 2, 'torque')
+        bad = JointState()
+        bad.name = ['wrong']
+        bad.effort = [1.0]
+        pub.publish(bad)
+        _wait(lambda: node.rejected_msgs.total >= 1, 2, 'rejected command')
+        sending.clear()                                 # controller goes quiet
+        _wait(lambda: node.bridge.latched, 2, 'stale-command latch')
+        assert node.bridge.trip_reason.startswith('stale_command')
+        _wait(lambda: cia402.decode_statusword(fake.drive.od.get(0x6041))
+              is cia402.DriveState.SWITCH_ON_DISABLED, 2, 'drive disabled')
+        sending.set()
+        time.sleep(0.3)                                 # commands again: still latched
+        assert node.bridge.latched and fake.drive.od.get(0x6071) == 0
+        assert _call(probe, SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True)).success
+        _wait(lambda: not node.bridge.latched and fake.drive.od.get(0x6071) != 0, 3, 'resume')
+        r = _call(probe, Trigger, c.ESTOP_SERVICE, Trigger.Request())
+        assert r.success
+        _wait(lambda: fake.drive.od.get(0x6071) == 0, 1, 'estop zero torque')
+        assert node.bridge.trips['estop'] == 1
+    finally:
+        alive.clear()
+        feeder.join(1)
+    _wait(lambda: len(diags) >= 1, 3, 'diagnostics')
+    values = {kv.key: kv.value for kv in diags[-1].values}
+    for key in ('period_p50_ms', 'period_p99_ms', 'wkc_misses', 'al_state', 'phase',
+                'trip_reason', 'rejected_messages'):
+        assert key in values, key
+    assert values['al_state'].startswith('OP')
