@@ -174,17 +174,23 @@ def _residue(num, den, p):
 
 def positive_real(z: Rational, want_margin: bool = True, model: str = 'continuous',
                   hidden: list | None = None) -> PassivityResult:
-    """Theorem 2.1 on a Rational Z(s) (cancels common factors first)."""
-    zm = z.minreal()
+    """Theorem 2.1 on a Rational Z(s).
+
+    Common factors s^k are cancelled exactly. Other common roots are NOT cancelled
+    numerically before the Re-part test (h only gains the factor |common(jw)|^2 >= 0,
+    while an approximate cancellation would perturb Re Z where it is nearly 0, e.g. at
+    high frequency): a pole in the open RHP is a violation whether or not a zero sits
+    on it (if it does, it is a hidden closed-loop mode), and an imaginary-axis pole
+    that coincides with a zero (relative 1e-6) is treated as cancelled.
+    """
+    zm = z.strip_s()
     num, den = zm.num, zm.den
     res = PassivityResult(True, None, 1.0, model=model, impedance=zm)
-    hidden = list(zm.cancelled) + list(hidden or [])
-    bad_hidden = [r for r in hidden if np.real(r) > AXIS_TOL * max(1.0, abs(r))]
+    bad_hidden = [r for r in (hidden or []) if np.real(r) > AXIS_TOL * max(1.0, abs(r))]
     if bad_hidden:
         r = max(bad_hidden, key=np.real)
         res.passive = False
-        res.violated = f'hidden closed-loop mode in the open RHP at s={complex(r):.4g} ' \
-                       f'(cancelled from Z)'
+        res.violated = f'hidden closed-loop mode in the open RHP at s={complex(r):.4g}'
         res.margin = -float(np.real(r) / abs(r))
         return res
     if not np.any(num):
@@ -203,14 +209,20 @@ def positive_real(z: Rational, want_margin: bool = True, model: str = 'continuou
     m0 = len(den) - 1 - np.flatnonzero(den)[-1]
     den_nz = den[:len(den) - m0]
     poles = np.roots(den_nz) if len(den_nz) > 1 else np.array([])
+    zeros = np.roots(num) if len(num) > 1 else np.array([])
     res.poles = np.concatenate((poles, np.zeros(m0)))
+
+    def cancelled(p):
+        return zeros.size and np.min(np.abs(zeros - p)) <= 1e-6 * max(1.0, abs(p))
+
     if poles.size:
         scale = np.maximum(1.0, np.abs(poles))
         rhp = poles[poles.real > AXIS_TOL * scale]
         if rhp.size:
             p = rhp[np.argmax(rhp.real)]
             res.passive = False
-            res.violated = f'pole in the open RHP at s={complex(p):.4g}'
+            res.violated = f'pole in the open RHP at s={complex(p):.4g}' + (
+                ' (a hidden mode: a zero cancels it in Z)' if cancelled(p) else '')
             res.margin = -float(p.real / abs(p))
             return res
         axis = poles[np.abs(poles.real) <= AXIS_TOL * scale]
@@ -231,6 +243,9 @@ def positive_real(z: Rational, want_margin: bool = True, model: str = 'continuou
             res.axis_poles = axis_list
             return res
     for p in axis:
+        if cancelled(p):
+            res.details.setdefault('cancelled_axis_poles', []).append(complex(p))
+            continue
         close = np.sum(np.abs(axis - p) <= 1e-6 * max(1.0, abs(p)))
         if close > 1 or (m0 and abs(p) <= 1e-9):
             res.passive, res.violated, res.margin = False, \

@@ -174,7 +174,7 @@ class Rational:
             return self
         return Rational(num, den, self.cancelled + [0.0] * k)
 
-    def minreal(self, tol: float = 1e-7) -> 'Rational':
+    def minreal(self, tol: float = 1e-10) -> 'Rational':
         """Cancel common roots of num and den (relative distance ``tol``).
 
         Exact common s^k first; then numerically coincident roots. Coefficients are only
