@@ -1,0 +1,224 @@
+"""``sea-passivity``: passivity verdict, rendered values and parameter bounds of a params file.
+
+    sea-passivity config/brake_pedal.yaml
+    sea-passivity config/table_7_1.yaml --json
+    sea-passivity config/table_7_1.yaml --model sampled --rate 10000 --delay 1
+    sea-passivity config/table_7_1.yaml --map environment.stiffness environment.damping kb.png
+
+The params file is a ROS 2 params YAML, the same the nodes load (``/**`` plus node
+sections; all sections are merged unless ``--node`` picks one). ``--json`` prints
+
+    {"passive": bool, "violated": str|null, "margin": float,
+     "rendered": {"stiffness": Kvir, "damping": Bvir, "mass": Mvir},
+     "bounds": {"<parameter>": [min, max], ...}}
+
+with the passive range of each tunable parameter of the structure, the others fixed
+(null where unbounded within the search bracket, [] where no value is passive).
+Bad input (unknown structure, negative inertia, NaN, unknown parameter) -> one line on
+stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from ..config import ConfigError, SystemConfig, load_params_yaml
+from .api import NoPassiveValue, check_passivity, passive_range, rendered, tunable_parameters
+from .model import NUMERIC_PARAMETERS
+
+EXIT_BAD_INPUT = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise _BadInput(message)
+
+
+class _BadInput(Exception):
+    pass
+
+
+def _parser():
+    p = _Parser(prog='sea-passivity', description=__doc__.split('\n')[0])
+    p.add_argument('params', help='ROS 2 params YAML (e.g. config/brake_pedal.yaml)')
+    p.add_argument('--node', default=None, help='node section to use (default: merge all)')
+    p.add_argument('--json', action='store_true', help='machine-readable output')
+    p.add_argument('--model', choices=('continuous', 'sampled'), default=None,
+                   help='passivity model (default: passivity_model of the file)')
+    p.add_argument('--rate', type=float, default=None,
+                   help='sample rate [Hz] for --model sampled (default loop.rate_hz)')
+    p.add_argument('--delay', type=int, default=0, choices=(0, 1),
+                   help='computational delay [samples] for the sampled model')
+    p.add_argument('--map', nargs=3, metavar=('X', 'Y', 'PNG'),
+                   help='write a PNG passivity map over parameters X and Y')
+    p.add_argument('--xlim', nargs=2, type=float, metavar=('LO', 'HI'))
+    p.add_argument('--ylim', nargs=2, type=float, metavar=('LO', 'HI'))
+    p.add_argument('--points', type=int, default=200, help='map resolution per axis')
+    p.add_argument('--no-bounds', action='store_true', help='skip the per-parameter bounds')
+    return p
+
+
+def _finite_or_none(x):
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+def analyse(cfg: SystemConfig, model: str, sample_period: float, delay: int,
+            bounds: bool = True) -> dict:
+    """The report as a dict (the --json schema)."""
+    res = check_passivity(cfg, model=model, sample_period=sample_period,
+                          delay_samples=delay)
+    rend = rendered(cfg)
+    out = {'passive': bool(res.passive), 'violated': res.violated,
+           'margin': float(res.margin),
+           'rendered': {k: _finite_or_none(v) for k, v in rend.items()},
+           'bounds': {}}
+    if bounds:
+        for name in tunable_parameters(cfg):
+            try:
+                lo, hi = passive_range(cfg, name, model=model, sample_period=sample_period,
+                                       delay_samples=delay)
+                out['bounds'][name] = [_finite_or_none(lo), _finite_or_none(hi)]
+            except NoPassiveValue:
+                out['bounds'][name] = []
+    return out
+
+
+def _axis(cfg, name, lim, model, ts, delay):
+    if lim is not None:
+        return np.linspace(lim[0], lim[1], 2)
+    x0 = float(cfg.to_flat()[name])
+    try:
+        lo, hi = passive_range(cfg, name, model=model, sample_period=ts, delay_samples=delay)
+    except NoPassiveValue:
+        lo = hi = None
+    span = [v for v in (lo, hi, x0) if v is not None]
+    a, b = min(span), max(span)
+    if lo is None:
+        a = a - max(abs(b - a), abs(x0), 1.0)
+    if hi is None:
+        b = b + max(abs(b - a), abs(x0), 1.0)
+    if a == b:
+        a, b = a - 1.0, b + 1.0
+    pad = 0.25 * (b - a)
+    lo_dom = {'plant.stiffness': 0, 'plant.inertia': 0, 'torque_controller.eta': 0,
+              'torque_controller.cutoff': 0, 'velocity_filter.cutoff': 0,
+              'environment.cutoff': 0, 'plant.damping': 0}.get(name)
+    a = a - pad
+    if lo_dom is not None:
+        a = max(a, lo_dom + 1e-9 * max(abs(b), 1.0))
+    return np.array([a, b + pad])
+
+
+def write_map(cfg: SystemConfig, x: str, y: str, png: str, model: str, ts: float,
+              delay: int, xlim=None, ylim=None, points: int = 200) -> dict:
+    """PNG of the passive region over (x, y), with the thesis closed-form boundary."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from .maps import closed_form_map, passive_map
+    for n in (x, y):
+        if n not in NUMERIC_PARAMETERS:
+            raise KeyError(f'{n!r} is not a map parameter; one of {", ".join(NUMERIC_PARAMETERS)}')
+    xa = _axis(cfg, x, xlim, model, ts, delay)
+    ya = _axis(cfg, y, ylim, model, ts, delay)
+    xs = np.linspace(xa[0], xa[-1], points)
+    ys = np.linspace(ya[0], ya[-1], points)
+    if model == 'continuous':
+        ok = passive_map(cfg, x, xs, y, ys)
+    else:
+        from .sampled import check_passivity_sampled
+        ok = np.zeros((len(ys), len(xs)), bool)
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                try:
+                    ok[i, j] = check_passivity_sampled(cfg.with_values(**{x: xv, y: yv}), ts,
+                                                       delay, want_margin=False).passive
+                except ValueError:
+                    ok[i, j] = False
+    fig, ax = plt.subplots(figsize=(6.4, 4.8), dpi=100)
+    ax.contourf(xs, ys, ok.astype(float), levels=[0.5, 1.5], colors=['#9ecae1'])
+    ax.contour(xs, ys, ok.astype(float), levels=[0.5], colors=['#08519c'], linewidths=1.5)
+    labels = [f'passive ({model}, exact test)']
+    closed = closed_form_map(cfg, x, xs, y, ys) if model == 'continuous' else None
+    agree = None
+    if closed is not None:
+        cname, cmap = closed
+        if np.any(cmap) and not np.all(cmap):
+            ax.contour(xs, ys, cmap.astype(float), levels=[0.5], colors=['#d62728'],
+                       linestyles='--', linewidths=1.2)
+        labels.append(f'{cname} closed form (dashed)')
+        agree = float(np.mean(cmap == ok))
+    x0, y0 = cfg.to_flat()[x], cfg.to_flat()[y]
+    ax.plot([x0], [y0], 'k+', ms=10)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title('; '.join(labels), fontsize=8)
+    fig.tight_layout()
+    fig.savefig(png)
+    plt.close(fig)
+    return dict(png=png, passive_fraction=float(ok.mean()), closed_form_agreement=agree)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        args = _parser().parse_args(argv)
+        flat = load_params_yaml(args.params, args.node)
+        for k, v in flat.items():
+            if isinstance(v, float) and not math.isfinite(v):
+                raise ConfigError(f'{k}: must be finite, got {v}')
+        cfg = SystemConfig.from_flat(flat)
+        model = args.model or cfg.passivity_model
+        if args.rate is not None and not (math.isfinite(args.rate) and args.rate > 0):
+            raise ConfigError(f'--rate must be > 0, got {args.rate}')
+        ts = 1.0 / args.rate if args.rate else cfg.loop.period
+        if args.points < 2:
+            raise ConfigError('--points must be >= 2')
+        report = analyse(cfg, model, ts, args.delay, bounds=not args.no_bounds)
+        if args.map:
+            report_map = write_map(cfg, args.map[0], args.map[1], args.map[2], model, ts,
+                                   args.delay, args.xlim, args.ylim, args.points)
+        else:
+            report_map = None
+    except (_BadInput, ConfigError, KeyError, ValueError, OSError) as exc:
+        msg = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+        print(f'sea-passivity: error: {msg}'.replace('\n', ' '), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if args.json:
+        print(json.dumps(report))
+        return 0
+    verdict = 'PASSIVE' if report['passive'] else 'NOT PASSIVE'
+    print(f'{verdict} ({model}{"" if model == "continuous" else f", Ts={ts:g} s, delay {args.delay}"})'
+          f'  margin {report["margin"]:.4g}')
+    if report['violated']:
+        print(f'  violated: {report["violated"]}')
+    r = report['rendered']
+    print(f'  rendered (low frequency): Kvir = {r["stiffness"]:.6g} Nm/rad, '
+          f'Bvir = {r["damping"]:.6g} Nms/rad, Mvir = {r["mass"]:.6g} kg m^2')
+    if report['bounds']:
+        print('  passive range of each tunable parameter (others fixed):')
+        flat_now = cfg.to_flat()
+        for name, b in report['bounds'].items():
+            if not b:
+                txt = 'no passive value'
+            else:
+                lo = '-inf' if b[0] is None else f'{b[0]:.6g}'
+                hi = '+inf' if b[1] is None else f'{b[1]:.6g}'
+                txt = f'[{lo}, {hi}]'
+            print(f'    {name:28s} = {flat_now[name]:<12.6g} passive for {txt}')
+    if report_map:
+        extra = '' if report_map['closed_form_agreement'] is None else \
+            f', closed form agrees on {100 * report_map["closed_form_agreement"]:.2f} % of the grid'
+        print(f'  map written to {report_map["png"]} (passive fraction '
+              f'{report_map["passive_fraction"]:.3f}{extra})')
+    return 0
+
+
+if __name__ == '__main__':  # pragma: no cover
+    sys.exit(main())

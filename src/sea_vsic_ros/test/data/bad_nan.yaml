@@ -1,0 +1,3 @@
+/**:
+  ros__parameters:
+    plant: {stiffness: .nan, inertia: 0.00052}

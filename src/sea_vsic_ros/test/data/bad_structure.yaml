@@ -1,0 +1,3 @@
+/**:
+  ros__parameters:
+    torque_controller: {type: pid, kp: 10.0}
