@@ -63,7 +63,7 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   read_only=True),
         ParamSpec('seed', 0, 'int', 'seed of the measurement-noise generator', lo=0,
                   hi=2**31 - 1, read_only=True),
-        ParamSpec('watchdog.timeout', 0.01, 'double', 'realtime: no fresh command for this '
+        ParamSpec('watchdog.timeout', 0.02, 'double', 'realtime: no fresh command for this '
                   'long -> safe state, latched until plant/enable', 's', 1e-4, 10.0),
         ParamSpec('lockstep.timeout', 2.0, 'double', 'lockstep: no command for the '
                   'current state within this time -> safe state + error', 's', 1e-3, 600.0),
@@ -120,7 +120,7 @@ class PlantSimNode(LoopNode):
         self.clock_pub = self.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
         self._cmd_sub = self.create_subscription(JointState, c.COMMAND_TOPIC,
-                                                 self._on_command, c.loop_qos(depth))
+                                                 self._on_command, c.input_qos(self.mode, depth))
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)

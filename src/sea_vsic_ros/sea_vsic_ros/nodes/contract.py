@@ -51,6 +51,17 @@ def loop_qos(depth: int = 100) -> QoSProfile:
                       durability=DurabilityPolicy.VOLATILE)
 
 
+def input_qos(mode: str, depth: int = 100) -> QoSProfile:
+    """Subscriptions of the loop topics: lockstep -> reliable keep-last ``depth`` (never
+    lose a step); realtime -> best-effort keep-last 1 (only the freshest sample matters;
+    a backlog would turn into latency). Both match the reliable publishers."""
+    if mode == 'realtime':
+        return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                          reliability=ReliabilityPolicy.BEST_EFFORT,
+                          durability=DurabilityPolicy.VOLATILE)
+    return loop_qos(depth)
+
+
 # -- stamps ----------------------------------------------------------------------------
 def stamp_to_ns(stamp: TimeMsg) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)

@@ -163,8 +163,13 @@ class EthercatBridgeNode(LoopNode):
         if not self.connected:   # no controller yet: keep the bus cycling, publish nothing
             self.unpublished += 1
             return
-        self.state_pub.publish(c.make_state(c.PlantState(
-            s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m, s.tau_s)))
+        msg = c.make_state(c.PlantState(s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m,
+                                        s.tau_s))
+        try:
+            self.state_pub.publish(msg)
+        except Exception:  # noqa: BLE001 - the context goes away first on SIGINT
+            if self.context.ok():
+                raise
 
     # -- executor callbacks ---------------------------------------------------------
     def _on_command(self, msg):

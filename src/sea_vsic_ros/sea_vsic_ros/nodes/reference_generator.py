@@ -67,7 +67,7 @@ class ReferenceGeneratorNode(LoopNode):
         depth = v['qos_depth']
         self.pub = self.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
         self._state_sub = self.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.loop_qos(depth))
+                                                   c.input_qos(self.mode, depth))
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
