@@ -5,7 +5,9 @@ namespace the test creates (DDS stays on its loopback; no EtherCAT frame leaves 
 Run at 500 Hz: on this shared 2-core machine the three Python nodes plus the soft slave
 do not keep up with 1 kHz through DDS (state->command latency grows to tens of ms and the
 bridge's stale-command watchdog trips, as it should). The EtherCAT cycle alone holds
-1 kHz (benchmarks/bench_ethercat.py).
+1 kHz (benchmarks/bench_ethercat.py). The stale-command timeout is 150 ms here: the DDS
+pipeline of the loaded box has occasional 50 ms stalls (the 50 ms default then trips
+the safe state; that path is tested in test_ethercat_node.py and test_ethercat_bridge.py).
 """
 
 import json
@@ -27,7 +29,8 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
         pytest.skip(f'EtherCAT ROS loop test needs a private network namespace: {REASON}')
     with virtual_segment('sv_ros') as ns:
         argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.ros_loop',
-                '--rate', '500', '--seconds', '3', '--rt-priority', '30']
+                '--rate', '500', '--seconds', '3', '--rt-priority', '30',
+                '--command-timeout', '0.15']
         r = subprocess.run(in_netns(ns, argv), capture_output=True, text=True, timeout=150,
                            env=ros_env)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]

@@ -26,6 +26,7 @@ import math
 import os
 import threading
 import time
+import traceback
 from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Callable
@@ -523,6 +524,7 @@ class CycleThread(threading.Thread):
         self._stop_evt = threading.Event()
         self.overruns = 0        # deadlines skipped because a cycle ran too long
         self.errors = 0
+        self.last_error = ''
 
     def stop(self) -> None:
         self._stop_evt.set()
@@ -555,6 +557,8 @@ class CycleThread(threading.Thread):
                     self.on_sample(sample)
             except Exception as exc:  # noqa: BLE001 - the cycle must survive and say so
                 self.errors += 1
+                self.last_error = ''.join(traceback.format_exception(exc))[-800:]
+                self.bridge.log(f'cycle exception: {self.last_error}')
                 self.bridge.trip(f'cycle_exception: {exc!r}')
             now = self.clock()
             if now < deadline:

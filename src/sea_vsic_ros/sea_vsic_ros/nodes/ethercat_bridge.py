@@ -136,6 +136,9 @@ class EthercatBridgeNode(LoopNode):
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
         # it get the GIL back quickly from the executor thread
         sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
+        self.unpublished = 0
+        self._watch_connection(lambda: None if self.count_publishers(c.COMMAND_TOPIC)
+                               else f'a publisher of {c.COMMAND_TOPIC}')
         # bring-up runs in the cycle thread (at its priority): from OP on, the slave's
         # process-data watchdog wants the cycle to follow without a gap
         self.cycle = CycleThread(self.bridge, self._on_sample,
@@ -145,9 +148,6 @@ class EthercatBridgeNode(LoopNode):
             raise RuntimeError('EtherCAT bring-up did not finish within 60 s')
         if self.cycle.bring_up_error is not None:
             raise self.cycle.bring_up_error
-        self.unpublished = 0
-        self._watch_connection(lambda: None if self.count_publishers(c.COMMAND_TOPIC)
-                               else f'a publisher of {c.COMMAND_TOPIC}')
         log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
                  f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
 
