@@ -14,7 +14,8 @@ from typing import Mapping
 import numpy as np
 
 from ..config import SystemConfig
-from .model import (NUMERIC_PARAMETERS, block_tfs, impedance, impedance_coefficients,
+from .model import (NUMERIC_PARAMETERS, block_tfs, clean_coefficients, impedance,
+                    impedance_coefficients,
                     numeric_values, output_side_values)
 from .passivity import PassivityResult, passive_batch, positive_real
 from .rational import Rational
@@ -48,8 +49,10 @@ def check_passivity(cfg: SystemConfig, model: str = 'continuous',
 
 def _scalar_point(cfg: SystemConfig, v: Mapping[str, np.ndarray]) -> Rational:
     ct, cm, f, zd = block_tfs(cfg, v)
-    num, den, _ = impedance_coefficients(v['plant.inertia'], v['plant.damping'],
-                                         v['plant.stiffness'], ct, cm, f, zd)
+    if not np.any(zd[0]):
+        zd = (np.zeros(1), np.ones(1))
+    num, den = clean_coefficients(v['plant.inertia'], v['plant.damping'],
+                                  v['plant.stiffness'], ct, cm, f, zd)
     return Rational(num, den)
 
 

@@ -217,6 +217,25 @@ def impedance_coefficients(J, B, K, ct, cm, f, zd):
     return num, den, num2
 
 
+#: coefficients below this fraction of their |term| bound are exact cancellations
+ROUNDOFF_TOL = 1e-12
+
+
+def clean_coefficients(J, B, K, ct, cm, f, zd):
+    """(num, den) with round-off residues of exact cancellations set to 0.
+
+    The same products with every coefficient replaced by its magnitude bound the
+    round-off of each coefficient; e.g. Bref = -beta/alpha makes the constant term
+    K (beta + alpha Bref) wa^2 vanish exactly, which floating point leaves at ~1e-13.
+    """
+    num, den, _ = impedance_coefficients(J, B, K, ct, cm, f, zd)
+    ab = [tuple(np.abs(np.asarray(x, dtype=float)) for x in blk) for blk in (ct, cm, f, zd)]
+    bn, bd, _ = impedance_coefficients(np.abs(J), np.abs(B), np.abs(K), *ab)
+    num = np.where(np.abs(num) <= ROUNDOFF_TOL * bn, 0.0, num)
+    den = np.where(np.abs(den) <= ROUNDOFF_TOL * bd, 0.0, den)
+    return num, den
+
+
 def impedance_from_blocks(J: float, B: float, K: float, ct=(1.0, 1.0), cm=(1.0, 1.0),
                           f=(1.0, 1.0), zd=(0.0, 1.0), minimal: bool = True) -> Rational:
     """Z(s) from explicit polynomial blocks (b, a), highest power first, output side.
@@ -228,7 +247,9 @@ def impedance_from_blocks(J: float, B: float, K: float, ct=(1.0, 1.0), cm=(1.0, 
     """
     blocks = [tuple(np.atleast_1d(np.asarray(x, dtype=float)) for x in blk)
               for blk in (ct, cm, f, zd)]
-    num, den, _ = impedance_coefficients(float(J), float(B), float(K), *blocks)
+    if not np.any(blocks[3][0]):            # Zd = 0: its filter poles cancel exactly
+        blocks[3] = (np.zeros(1), np.ones(1))
+    num, den = clean_coefficients(float(J), float(B), float(K), *blocks)
     z = Rational(num, den)
     return z.minreal() if minimal else z
 
@@ -241,7 +262,9 @@ def impedance(cfg: SystemConfig, minimal: bool = True) -> Rational:
     """
     v = output_side_values(numeric_values(cfg))
     ct, cm, f, zd = block_tfs(cfg, v)
-    num, den, _ = impedance_coefficients(v['plant.inertia'], v['plant.damping'],
-                                         v['plant.stiffness'], ct, cm, f, zd)
+    if not np.any(zd[0]):                   # Zd = 0: its filter poles cancel exactly
+        zd = (np.zeros(1), np.ones(1))
+    num, den = clean_coefficients(v['plant.inertia'], v['plant.damping'],
+                                  v['plant.stiffness'], ct, cm, f, zd)
     z = Rational(num, den)
     return z.minreal() if minimal else z
