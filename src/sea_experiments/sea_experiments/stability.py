@@ -24,9 +24,12 @@ Criterion (``classify_response``)
 
     A single spike cannot flip the verdict: it raises one window's RMS, and the slope is
     fitted through all windows. ``min_decay_rate`` sets how slow a decay still counts as
-    stable (default 0.5 1/s: the amplitude must at least halve in ~1.4 s); a marginally
-    passive rendering (Re Z ~ 0 at the coupled frequency) decays at sigma ~ 0, which is
-    therefore classified unstable, the conservative side of the boundary.
+    stable (default 0.05 1/s); a marginally passive rendering (Re Z ~ 0 at the coupled
+    frequency) decays at sigma ~ 0, which is therefore classified unstable, the
+    conservative side of the boundary. Heavy coupled inertias decay slowly even when
+    passive (sigma ~ Bvir / 2M), so the threshold must stay well below that: with the
+    brake pedal and a 1 kg m^2 inertia, 0.5 1/s would call passive points unstable and
+    move the spring boundary ~9 % low; 0.05 1/s keeps it within ~4 % (batch simulator).
 
 Boundary extraction (``extract_boundaries``): on a grid classified along the bound
 axis y for each value of the sweep axis x, the boundary is the midpoint between the
@@ -53,11 +56,11 @@ UNSTABLE = 'unstable'
 
 @dataclass(frozen=True)
 class StabilityCriterion:
-    window: float = 0.2            # s, length of one energy window
+    window: float = 0.25           # s, length of one energy window
     skip: float = 0.05             # s after the impact before the first window
     noise_floor: float = 1e-3      # RMS below which a window is at rest (signal units)
     limit: float = math.inf        # |x| above which the response has diverged
-    min_decay_rate: float = 0.5    # 1/s, slowest amplitude decay still counted as stable
+    min_decay_rate: float = 0.05   # 1/s, slowest amplitude decay still counted as stable
     settle_windows: int = 2        # trailing windows at rest -> settled (stable)
     min_windows: int = 4           # windows needed for a verdict
 

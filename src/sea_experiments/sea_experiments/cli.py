@@ -1,0 +1,293 @@
+"""Console scripts: coupled_stability, chirp_excitation, system_id, sea_vsic_demo.
+
+    coupled_stability config/experiments/fig4_6_leadlag_kvir_eta.yaml [--backend batch|ros]
+    chirp_excitation  config/experiments/fig4_7_leadlag_chirp.yaml    [--backend ros|batch]
+    system_id         config/experiments/ch8_1_system_id.yaml
+    sea_vsic_demo                                   # the main job, no arguments
+
+Each writes one folder under ``--out`` (default runs/): bag(s), summary.json, PNG plots,
+report.md. The experiment file is validated completely before anything starts.
+``--plant external`` runs against a plant that is not the simulator (e.g. the EtherCAT
+bridge, started by the operator): only the controller and the reference generator are
+brought up, and the steps only a person can do are prompted or skipped with a message.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .experiment_spec import ExperimentSpecError, load_experiment
+
+
+class Progress:
+    def __init__(self):
+        self.t0 = time.monotonic()
+
+    def __call__(self, msg: str):
+        print(f'[{time.monotonic() - self.t0:6.1f} s] {msg}', flush=True)
+
+
+def _repo_root() -> Path:
+    return Path(os.environ.get('SEA_VSIC_ROOT', Path.cwd()))
+
+
+def _load(path: str, kind: str):
+    try:
+        spec = load_experiment(path, root=_repo_root())
+    except ExperimentSpecError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        raise SystemExit(2)
+    if spec.kind != kind:
+        print(f'error: {path} is a {spec.kind!r} experiment, this command runs {kind!r}',
+              file=sys.stderr)
+        raise SystemExit(2)
+    return spec
+
+
+def _env(domain):
+    from .ros_runner import suite_env
+    return suite_env(domain)
+
+
+def _fmt(v, nd=2):
+    return 'n/a' if v is None or (isinstance(v, float) and not math.isfinite(v)) else f'{v:.{nd}f}'
+
+
+# -- coupled stability ------------------------------------------------------------------
+
+def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None):
+    from . import coupled, report
+    folder = folder or report.run_folder(out_root, spec.name)
+    progress(f'coupled stability {spec.name} ({backend} backend) -> {folder}')
+    if backend == 'batch':
+        results = coupled.run_batch(spec, progress=progress, sampled_theory=sampled_theory)
+    else:
+        results = coupled.run_ros(spec, folder, env, progress=progress,
+                                  sampled_theory=sampled_theory)
+    cs = spec.coupled_stability
+    images, lines = [], []
+    for i, r in enumerate(results):
+        bounds = coupled.score(r, spec)
+        title = f'{spec.name} {spec.thesis} ({backend})' + (
+            f'\n{cs.series.parameter} = {r.series_value:g}' if cs.series else '')
+        hi = [math.nan if v is None else v for v in r.theory_hi]
+        lo = [math.nan if v is None else v for v in r.theory_lo]
+        images.append(report.plot_stability_map(folder, cs.x.parameter, cs.y.parameter,
+                                                r.x_values, r.y_values, r.stable,
+                                                r.x_values, lo, hi, title, i, bounds))
+        for key, e in r.errors.items():
+            lines.append(f'- {"series " + format(r.series_value, "g") + ", " if cs.series else ""}'
+                         f'{key}: average boundary error {_fmt(e["mean_error_pct"])} % over '
+                         f'{len(e["error_pct"])} column(s) (grid resolution +-'
+                         f'{_fmt(max(e["resolution_pct"]) if e["resolution_pct"] else None)} %)')
+    summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
+               'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
+               'environments': {'type': cs.environment_type,
+                                'values': list(cs.environment_values)},
+               'criterion': coupled.criterion_of(spec).__dict__,
+               'maps': [r.as_dict() for r in results]}
+    bags = sorted(p.name for p in (folder / 'bags').glob('*')) if (folder / 'bags').exists() else []
+    report.write_summary(folder, summary)
+    report.write_markdown(folder, f'Coupled stability: {spec.name}', [
+        ('Set-up', f'{spec.description}\n\nThesis: {spec.thesis}. Backend: {backend}. '
+                   f'Environments: {cs.environment_type} {list(cs.environment_values)}; '
+                   f'impact {cs.impact_torque:g} Nm for {cs.impact_duration:g} s; '
+                   f'record {cs.record:g} s.\n\nCriterion: oscillation energy of tau_s in '
+                   f'windows after the impact; stable if it decays faster than '
+                   f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.stability).'),
+        ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
+        ('Files', 'summary.json (all verdicts, decay rates, bounds)' +
+         (f'; bags: {", ".join(bags)}' if bags else '')),
+        ('Notes', '\n'.join(f'- {n}' for n in spec.notes) or '-')], images)
+    for ln in lines:
+        progress(ln[2:])
+    return folder, summary
+
+
+def coupled_stability_main(argv=None):
+    ap = argparse.ArgumentParser(prog='coupled_stability', description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument('experiment')
+    ap.add_argument('--backend', choices=['ros', 'batch'])
+    ap.add_argument('--out', default='runs')
+    ap.add_argument('--domain', type=int)
+    ap.add_argument('--sampled-theory', action='store_true',
+                    help='also compare with the sampled-loop passive range (slower)')
+    a = ap.parse_args(argv)
+    spec = _load(a.experiment, 'coupled_stability')
+    folder, _ = run_coupled(spec, a.out, a.backend or spec.backend, _env(a.domain), Progress(),
+                            a.sampled_theory)
+    print(f'report: {folder / "report.md"}')
+    return 0
+
+
+# -- excitation ---------------------------------------------------------------------------
+
+def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='sim'):
+    from . import excitation as X
+    from . import report
+    from .ros_runner import Suite, hardware_step, write_params_file
+    folder = folder or report.run_folder(out_root, spec.name)
+    ex = spec.excitation
+    cases = ex.cases or ()
+    todo = [(c.label, spec.base_config.with_values(**c.system)) for c in cases] or \
+        [('base', spec.base_config)]
+    progress(f'excitation {spec.name}: {ex.signal} {len(todo)} case(s), '
+             f'{X.duration(ex):.1f} s each ({backend}) -> {folder}')
+    results, bag_summaries = [], {}
+    for label, cfg in todo:
+        slug = report._slug(label)
+        if backend == 'batch':
+            data = X.simulate_offline(ex, cfg)
+        else:
+            plant_params = X.excitation_parameters(ex) if plant == 'sim' else None
+            pf = write_params_file(folder / 'params' / f'{slug}.yaml', cfg,
+                                   plant_sim=plant_params)
+            nodes = None if plant == 'sim' else ('vsic_controller', 'reference_generator')
+            with Suite(pf, folder / 'logs' / slug, env, bag_path=folder / 'bags' / slug,
+                       nodes=nodes) as suite:
+                if plant != 'sim':
+                    if not hardware_step(f'couple the pedal to the external motion source and '
+                                         f'start the {ex.signal} ({X.duration(ex):.1f} s)'):
+                        raise SystemExit('excitation needs an external motion source on '
+                                         'hardware; skipped')
+                T = X.duration(ex)
+                last = [0.0]
+
+                def tick(t, T=T, label=label):
+                    if t - last[0] >= 5.0:
+                        last[0] = t
+                        progress(f'  {label}: sim time {t:5.1f} / {T:.1f} s')
+                suite.wait_sim_time(T, timeout=None, progress=tick)   # stalls abort
+                data = suite.probe.arrays(0.0, T)
+            bag_summaries[label] = suite.bag_summary
+        r = X.analyse(label, data, ex, cfg)
+        results.append(r)
+        e = r.error_sampled
+        progress(f'  {label}: {len(r.omega)} points, |Z| error mean {e.mean_magnitude_error_pct:.2f} % '
+                 f'max {e.max_magnitude_error_pct:.2f} %, phase error max '
+                 f'{e.max_abs_phase_error_deg:.2f} deg, min R^2 {r.quality.min():.4f}, '
+                 f'NRMSE {r.nrmse_pct:.1f} %')
+    images = [report.plot_bode(folder, r, spec.name) for r in results]
+    summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
+               'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
+               'excitation': ex.__dict__ | {'cases': [c.__dict__ for c in cases]},
+               'results': [r.as_dict() for r in results], 'bags': bag_summaries}
+    report.write_summary(folder, summary)
+    table = ['| case | points | mean abs(Z) error % | max abs(Z) error % | max phase error deg | '
+             'min R^2 | NRMSE % |', '|---|---|---|---|---|---|---|']
+    for r in results:
+        e = r.error_sampled
+        table.append(f'| {r.label} | {len(r.omega)} | {e.mean_magnitude_error_pct:.2f} | '
+                     f'{e.max_magnitude_error_pct:.2f} | {e.max_abs_phase_error_deg:.2f} | '
+                     f'{r.quality.min():.4f} | {r.nrmse_pct:.1f} |')
+    bag_lines = [f'- {k}: received {v.get("received")}, written {v.get("written")}, '
+                 f'dropped {v.get("dropped")}' for k, v in bag_summaries.items() if v]
+    report.write_markdown(folder, f'Excitation: {spec.name}', [
+        ('Set-up', f'{spec.description}\n\nThesis: {spec.thesis}. {ex.signal}, amplitude '
+                   f'{ex.amplitude:g} rad, backend {backend}. Z(jw) = tau_s / w_e by '
+                   f'least-squares sine fits of tau_s and th_e per window; the model is the '
+                   f'analysis library\'s sampled-loop Z1(jw) at {spec.base_config.loop.rate_hz:g} Hz '
+                   f'(the continuous Z(jw) is in summary.json).'),
+        ('Results', '\n'.join(table)),
+        ('Bags', '\n'.join(bag_lines) or '-'),
+        ('Notes', '\n'.join(f'- {n}' for n in spec.notes) or '-')], images)
+    return folder, summary
+
+
+def chirp_excitation_main(argv=None):
+    ap = argparse.ArgumentParser(prog='chirp_excitation')
+    ap.add_argument('experiment')
+    ap.add_argument('--backend', choices=['ros', 'batch'], default='ros')
+    ap.add_argument('--plant', choices=['sim', 'external'], default='sim')
+    ap.add_argument('--out', default='runs')
+    ap.add_argument('--domain', type=int)
+    a = ap.parse_args(argv)
+    spec = _load(a.experiment, 'excitation')
+    folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(), plant=a.plant)
+    print(f'report: {folder / "report.md"}')
+    return 0
+
+
+# -- the main job -----------------------------------------------------------------------------
+
+DEMO_CHIRP = {
+    'name': 'demo_pedal_spring_chirp', 'kind': 'excitation', 'thesis': 'ch. 4.5 / 8.3',
+    'description': 'Brake pedal (ch. 8.1 parameters), P-P VSIC rendering a 100 Nm/rad '
+                   'spring, end effector on an ideal motion source, logarithmic chirp.',
+    'system': {'torque_controller.type': 'p', 'torque_controller.kp': 10.0,
+               'environment.type': 'spring', 'environment.stiffness': 100.0},
+    'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 1.0,
+                   'omega_end': 15.5, 'duration': 40.0, 'method': 'logarithmic',
+                   'settle_time': 2.0, 'cycles_per_window': 2},
+    'notes': ['The thesis chirp starts at 0.1 rad/s; one period there is 63 s, so the demo '
+              'starts at 1 rad/s to stay within its time budget '
+              '(config/experiments/fig4_7_leadlag_chirp.yaml runs the full sweep).'],
+}
+DEMO_MAP = {
+    'name': 'demo_pedal_spring_map', 'kind': 'coupled_stability', 'thesis': 'ch. 3.3 / 8.2',
+    'description': 'Brake pedal P-P spring rendering: passive Kref range at two Pt gains, '
+                   'coupled to inertias of 0.01 and 0.1 kg m^2, 2 Nm impact.',
+    'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
+               'passivity_guard': 'warn'},
+    'coupled_stability': {
+        'x': {'parameter': 'torque_controller.kp', 'values': [5.0, 10.0]},
+        'y': {'parameter': 'environment.stiffness', 'values': [250.0, 260.0, 270.0, 280.0]},
+        'environments': {'type': 'inertia', 'values': [0.01, 0.1]},
+        'impact': {'torque': 2.0, 'duration': 0.01}, 'settle': 0.1, 'record': 1.6},
+}
+
+
+def demo_main(argv=None):
+    """The main job: simulated pedal + controller + reference generator, a chirp of
+    brake-pedal spring rendering and a small coupled-stability map, one report folder."""
+    ap = argparse.ArgumentParser(prog='sea_vsic_demo', description=demo_main.__doc__)
+    ap.add_argument('--out', default='runs')
+    ap.add_argument('--domain', type=int)
+    a = ap.parse_args(argv)
+    from . import report
+    from .experiment_spec import parse_experiment
+    progress = Progress()
+    env = _env(a.domain)
+    root = report.run_folder(a.out, 'sea_vsic_demo')
+    progress(f'sea_vsic_demo -> {root}')
+    chirp = parse_experiment(DEMO_CHIRP, 'sea_vsic_demo:chirp')
+    cmap = parse_experiment(DEMO_MAP, 'sea_vsic_demo:map')
+    (root / 'chirp').mkdir()
+    (root / 'stability').mkdir()
+    progress('1/2 chirp excitation over ROS (simulated pedal, lockstep 1 kHz)')
+    _, s1 = run_excitation(chirp, root, 'ros', env, progress, folder=root / 'chirp')
+    progress('2/2 coupled-stability map over ROS (SetParameters, guard warn, plant/impact)')
+    _, s2 = run_coupled(cmap, root, 'ros', env, progress, folder=root / 'stability')
+    r = s1['results'][0]
+    errs = [m['boundary_errors'] for m in s2['maps']]
+    lines = [f'- chirp: |Z| error mean {r["error_vs_sampled_model"]["mean_magnitude_error_pct"]:.2f} %,'
+             f' max phase error {r["error_vs_sampled_model"]["max_abs_phase_error_deg"]:.2f} deg, '
+             f'tracking NRMSE {r["torque_tracking_nrmse_pct"]:.1f} % (chirp/report.md)']
+    for e in errs:
+        for k, v in e.items():
+            lines.append(f'- map {k}: average boundary error {_fmt(v["mean_error_pct"])} % '
+                         f'(stability/report.md)')
+    report.write_summary(root, {'chirp': s1, 'coupled_stability': s2,
+                                'elapsed_s': time.monotonic() - progress.t0})
+    report.write_markdown(root, 'sea_vsic demo', [
+        ('What ran', 'plant_sim (brake pedal, lockstep 1 kHz) + vsic_controller + '
+                     'reference_generator + bag_recorder, as processes; the experiments '
+                     'talk to them only through topics, parameters and services.'),
+        ('Figures', '\n'.join(lines))],
+        [Path('chirp') / p.name for p in sorted((root / 'chirp').glob('*.png'))] +
+        [Path('stability') / p.name for p in sorted((root / 'stability').glob('*.png'))])
+    progress(f'done in {time.monotonic() - progress.t0:.0f} s: {root / "report.md"}')
+    return 0
+
+
+if __name__ == '__main__':  # pragma: no cover
+    sys.exit(demo_main())

@@ -1,0 +1,268 @@
+"""Coupled-stability maps (thesis ch. 3.3 Figs. 3.7/3.8, 4.5.2 Fig. 4.6, 8.2 Figs. 8.1-8.4).
+
+For every grid point the rendering is coupled to each of the most destabilising
+environments of the spec (inertias for spring/damper rendering, springs for mass
+rendering), the pedal receives an impact and the post-impact spring torque tau_s is
+classified by ``stability.classify_response`` (growth/persistence of oscillation
+energy over windows). A point is stable only if it is stable with every environment.
+The map's boundary is compared with the analysis library's passive range of the y
+parameter at each x (``passive_range``; continuous model, and the sampled model at
+the loop rate when requested), as the average boundary error of ch. 8.2.
+
+Backends: ``batch`` runs all points of one environment at once on
+``sea_plant_sim.model.BatchSimulator`` (fresh state per point); ``ros`` drives the
+node suite (``ros_runner``): gains through SetParameters with the guard in ``warn``
+mode, the environment through the simulator's ``coupling.*`` parameters (a restart per
+environment, as changing what is bolted to a pedal is), the impact through
+``plant/impact``; after an unstable point the suite is restarted so the next point
+starts from rest.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sea_vsic_ros.config import SystemConfig
+
+from .experiment_spec import ExperimentSpec
+from .stability import (StabilityCriterion, StabilityVerdict, boundary_error, classify_response,
+                        combine_environments, extract_boundaries)
+
+CONTROLLER_PREFIXES = ('torque_controller.', 'motion_controller.', 'velocity_filter.')
+REFERENCE_PREFIXES = ('environment.',)
+
+
+def criterion_of(spec: ExperimentSpec) -> StabilityCriterion:
+    crit = spec.coupled_stability.criterion
+    return StabilityCriterion(**{k: (int(v) if k in ('settle_windows', 'min_windows')
+                                     else float(v)) for k, v in crit.items()})
+
+
+def environments_of(spec: ExperimentSpec):
+    from sea_plant_sim.model import Inertia, Spring
+    cs = spec.coupled_stability
+    make = Inertia if cs.environment_type == 'inertia' else Spring
+    return [make(float(v)) for v in cs.environment_values]
+
+
+@dataclass
+class MapResult:
+    series_value: float | None
+    x_values: list
+    y_values: list
+    verdicts: list                      # [i][j] StabilityVerdict (combined over environments)
+    per_environment: list = field(default_factory=list)   # [e][i][j] verdict strings
+    theory_lo: list = field(default_factory=list)
+    theory_hi: list = field(default_factory=list)
+    theory_sampled_lo: list = field(default_factory=list)
+    theory_sampled_hi: list = field(default_factory=list)
+    errors: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+    @property
+    def stable(self) -> np.ndarray:
+        return np.array([[v.stable for v in row] for row in self.verdicts], bool)
+
+    def as_dict(self) -> dict:
+        return {'series_value': self.series_value, 'x': self.x_values, 'y': self.y_values,
+                'stable': self.stable.tolist(),
+                'verdicts': [[v.as_dict() for v in row] for row in self.verdicts],
+                'per_environment': self.per_environment,
+                'theory_continuous': {'lower': self.theory_lo, 'upper': self.theory_hi},
+                'theory_sampled': {'lower': self.theory_sampled_lo,
+                                   'upper': self.theory_sampled_hi},
+                'boundary_errors': self.errors, 'seconds': self.seconds}
+
+
+def _series_base(spec: ExperimentSpec, s) -> SystemConfig:
+    cs = spec.coupled_stability
+    base = spec.base_config
+    return base.with_values(**{cs.series.parameter: s}) if cs.series else base
+
+
+def theory(spec: ExperimentSpec, base: SystemConfig, sampled: bool = False):
+    """(lo, hi) lists of the passive range of y at every x (None = unbounded/none)."""
+    from sea_vsic_ros.analysis import NoPassiveValue, passive_range
+    cs = spec.coupled_stability
+    y_mid = float(np.median(cs.y.values))
+    lo, hi = [], []
+    for x in cs.x.values:
+        cfg = base.with_values(**{cs.x.parameter: x, cs.y.parameter: y_mid})
+        try:
+            a, b = passive_range(cfg, cs.y.parameter, model='sampled' if sampled else 'continuous')
+        except NoPassiveValue:
+            a = b = math.nan
+        lo.append(a)
+        hi.append(b)
+    return lo, hi
+
+
+def score(result: MapResult, spec: ExperimentSpec):
+    cs = spec.coupled_stability
+    bounds = extract_boundaries(cs.x.values, cs.y.values, result.stable)
+    sides = ('lower', 'upper') if cs.bound_side == 'both' else (cs.bound_side,)
+    out = {}
+    for label, lo, hi in (('continuous', result.theory_lo, result.theory_hi),
+                          ('sampled', result.theory_sampled_lo, result.theory_sampled_hi)):
+        if not lo:
+            continue
+        table = dict(zip(cs.x.values, zip(lo, hi)))
+
+        def th(x, table=table):
+            a, b = table[x]
+            return (None if a is None or (isinstance(a, float) and math.isnan(a)) else a,
+                    None if b is None or (isinstance(b, float) and math.isnan(b)) else b)
+        for side in sides:
+            out[f'{label}_{side}'] = boundary_error(bounds, th, side).as_dict()
+    result.errors = out
+    return bounds
+
+
+def run_batch(spec: ExperimentSpec, *, progress=None, sampled_theory: bool = False,
+              options=None) -> list[MapResult]:
+    """The whole map on the batch simulator (one BatchSimulator per environment)."""
+    from sea_plant_sim.model import BatchSimulator
+    cs = spec.coupled_stability
+    crit = criterion_of(spec)
+    envs = environments_of(spec)
+    results = []
+    for s in (cs.series.values if cs.series else (None,)):
+        t_start = time.monotonic()
+        base = _series_base(spec, s)
+        cfgs = [base.with_values(**{cs.x.parameter: x, cs.y.parameter: y})
+                for x in cs.x.values for y in cs.y.values]
+        nx, ny = len(cs.x.values), len(cs.y.values)
+        per_env_verdicts = []
+        for e_i, env in enumerate(envs):
+            sim = BatchSimulator(cfgs, options, environments=[env] * len(cfgs))
+            Ts = sim.Ts
+            n_settle = int(round(cs.settle / Ts))
+            n_rec = int(round(cs.record / Ts))
+            sim.run(n_settle, record=())
+            sim.impact(cs.impact_torque, cs.impact_duration)
+            rec = sim.run(n_rec, record=('tau_s',))
+            t = np.arange(n_rec) * Ts
+            diverged = np.asarray(sim.diverged, bool)
+            vs = []
+            for p in range(len(cfgs)):
+                if diverged[p]:
+                    vs.append(StabilityVerdict('unstable', 'diverged', math.nan, math.nan))
+                else:
+                    vs.append(classify_response(t, rec['tau_s'][p], 0.0, crit))
+            per_env_verdicts.append(vs)
+            if progress:
+                progress(f'series {s} environment {e_i + 1}/{len(envs)} done')
+        verdicts = [[combine_environments([pv[i * ny + j] for pv in per_env_verdicts])
+                     for j in range(ny)] for i in range(nx)]
+        res = MapResult(s, list(cs.x.values), list(cs.y.values), verdicts,
+                        [[[pv[i * ny + j].verdict for j in range(ny)] for i in range(nx)]
+                         for pv in per_env_verdicts])
+        res.theory_lo, res.theory_hi = theory(spec, base)
+        if sampled_theory:
+            res.theory_sampled_lo, res.theory_sampled_hi = theory(spec, base, sampled=True)
+        score(res, spec)
+        res.seconds = time.monotonic() - t_start
+        results.append(res)
+    return results
+
+
+def _split(values: dict):
+    ctl = {k: v for k, v in values.items() if k.startswith(CONTROLLER_PREFIXES)}
+    ref = {k: v for k, v in values.items() if k.startswith(REFERENCE_PREFIXES)}
+    other = {k: v for k, v in values.items() if k not in ctl and k not in ref}
+    return ctl, ref, other
+
+
+def _safe_state_seen(tau_m: np.ndarray, run: int = 20) -> bool:
+    """The plant applied exactly zero torque for ``run`` consecutive samples (safe state)."""
+    z = np.asarray(tau_m) == 0.0
+    if not z.any():
+        return False
+    best = cur = 0
+    for v in z:
+        cur = cur + 1 if v else 0
+        best = max(best, cur)
+    return best >= run
+
+
+def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
+            sampled_theory: bool = False, record_bag: bool = True) -> list[MapResult]:
+    """The map over ROS against the node suite (see module doc)."""
+    from .ros_runner import ExperimentAborted, Suite, write_params_file
+    cs = spec.coupled_stability
+    crit = criterion_of(spec)
+    results = []
+    log = progress or (lambda m: None)
+    for s_i, s in enumerate(cs.series.values if cs.series else (None,)):
+        t_start = time.monotonic()
+        base = _series_base(spec, s).with_values(passivity_guard='warn')
+        nx, ny = len(cs.x.values), len(cs.y.values)
+        per_env = []
+        for e_i, ev in enumerate(cs.environment_values):
+            coupling = ({'coupling.type': 'inertia', 'coupling.mass': float(ev)}
+                        if cs.environment_type == 'inertia' else
+                        {'coupling.type': 'spring', 'coupling.stiffness': float(ev)})
+            plant = dict(coupling, **{'impact.torque': cs.impact_torque,
+                                      'impact.duration': cs.impact_duration})
+            verdicts = [[None] * ny for _ in range(nx)]
+            suite = None
+            n_start = 0
+            try:
+                for i, x in enumerate(cs.x.values):
+                    for j, y in enumerate(cs.y.values):
+                        point = {cs.x.parameter: x, cs.y.parameter: y}
+                        if suite is None:
+                            n_start += 1
+                            cfg0 = base.with_values(**point)
+                            tag = f's{s_i}_e{e_i}_{n_start}'
+                            pf = write_params_file(run_dir / 'params' / f'{tag}.yaml', cfg0,
+                                                   plant_sim=plant)
+                            suite = Suite(pf, run_dir / 'logs' / tag, env,
+                                          bag_path=(run_dir / 'bags' / tag) if record_bag
+                                          else None).start()
+                            suite.wait_sim_time(0.05)
+                        else:
+                            ctl, ref, other = _split(point)
+                            if other:
+                                raise ValueError(f'{sorted(other)} cannot change at run time')
+                            for node, vals in (('vsic_controller', ctl),
+                                               ('reference_generator', ref)):
+                                if vals:
+                                    res = suite.probe.set_parameters(node, vals)
+                                    bad = [r for r in res if not r[1]]
+                                    if bad:
+                                        log(f'  {node} rejected {bad}')
+                        t_set = suite.probe.sim_time()
+                        suite.wait_sim_time(t_set + cs.settle)
+                        t_imp = suite.probe.impact()
+                        suite.wait_sim_time(t_imp + cs.record)
+                        a = suite.probe.arrays(t_imp, t_imp + cs.record)
+                        v = classify_response(a['t'], a['tau_s'], t_imp, crit,
+                                              aborted=_safe_state_seen(a['tau_m']))
+                        verdicts[i][j] = v
+                        log(f'  env {cs.environment_type} {ev:g}: {cs.x.parameter}={x:g} '
+                            f'{cs.y.parameter}={y:g} -> {v.verdict} ({v.reason})')
+                        if not v.stable:           # restart from rest for the next point
+                            suite.close()
+                            suite = None
+            finally:
+                if suite is not None:
+                    suite.close()
+            per_env.append(verdicts)
+        verdicts = [[combine_environments([pe[i][j] for pe in per_env]) for j in range(ny)]
+                    for i in range(nx)]
+        res = MapResult(s, list(cs.x.values), list(cs.y.values), verdicts,
+                        [[[pe[i][j].verdict for j in range(ny)] for i in range(nx)]
+                         for pe in per_env])
+        res.theory_lo, res.theory_hi = theory(spec, _series_base(spec, s))
+        if sampled_theory:
+            res.theory_sampled_lo, res.theory_sampled_hi = theory(spec, _series_base(spec, s),
+                                                                  sampled=True)
+        score(res, spec)
+        res.seconds = time.monotonic() - t_start
+        results.append(res)
+    return results

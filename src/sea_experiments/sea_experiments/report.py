@@ -1,0 +1,149 @@
+"""Run folders: one per experiment run, with the bag, a JSON summary, PNG plots
+(matplotlib Agg) and a short markdown report.
+
+    runs/<name>_<UTC stamp>/
+        bag/                  rosbag2 bag (mcap) + bag.counts.json
+        summary.json          every number of the run (machine-readable)
+        bode_<case>.png       measured Z(jw) vs the analysis library's Z(jw), magnitude+phase
+        stability_<i>.png     classified grid with the analysis bounds overlaid
+        report.md             what ran, the figures, where the files are
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import time
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+
+def run_folder(root: str | Path, name: str) -> Path:
+    stamp = time.strftime('%Y%m%dT%H%M%SZ', time.gmtime())
+    path = Path(root) / f'{name}_{stamp}'
+    i = 1
+    while path.exists():
+        path = Path(root) / f'{name}_{stamp}_{i}'
+        i += 1
+    path.mkdir(parents=True)
+    return path
+
+
+def _slug(s: str) -> str:
+    return re.sub(r'[^a-z0-9]+', '_', s.lower()).strip('_') or 'case'
+
+
+def _plt():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {str(k): _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _jsonable(o.tolist())
+    if isinstance(o, (np.floating, float)):
+        f = float(o)
+        return f if math.isfinite(f) else None
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, complex):
+        return {'re': o.real, 'im': o.imag}
+    return o
+
+
+def write_summary(folder: Path, summary: dict) -> Path:
+    p = Path(folder) / 'summary.json'
+    p.write_text(json.dumps(_jsonable(summary), indent=2))
+    return p
+
+
+def plot_bode(folder: Path, result, title: str = '') -> Path:
+    """Measured points (with fit quality) vs the sampled and continuous model curves."""
+    from sea_vsic_ros.analysis import impedance, sampled_impedance_freqresp
+    plt = _plt()
+    w = np.asarray(result.omega)
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    wd = np.geomspace(w.min() / 1.5, w.max() * 1.5, 300)
+    cfg = getattr(result, 'cfg', None)
+    if cfg is not None:
+        zs = sampled_impedance_freqresp(cfg, wd, cfg.loop.period, 0)
+        zc = impedance(cfg).freqresp(wd)
+        ax1.loglog(wd, np.abs(zs), 'C0-', label=f'analysis Z1(jw), sampled {cfg.loop.rate_hz:g} Hz')
+        ax1.loglog(wd, np.abs(zc), 'C1--', label='analysis Z(jw), continuous')
+        ax2.semilogx(wd, np.degrees(np.angle(zs)), 'C0-')
+        ax2.semilogx(wd, np.degrees(np.angle(zc)), 'C1--')
+    sc = ax1.scatter(w, np.abs(result.measured), c=result.quality, cmap='viridis_r', vmin=0.9,
+                     vmax=1.0, zorder=3, label='measured tau_s / w_e')
+    ax2.scatter(w, np.degrees(np.angle(result.measured)), c=result.quality, cmap='viridis_r',
+                vmin=0.9, vmax=1.0, zorder=3)
+    fig.colorbar(sc, ax=[ax1, ax2], label='fit quality min R^2')
+    ax1.set_ylabel('|Z| [Nms/rad]')
+    ax2.set_ylabel('phase [deg]')
+    ax2.set_xlabel('w [rad/s]')
+    e = result.error_sampled
+    ax1.set_title(f'{title} {result.label}\nmean |Z| error {e.mean_magnitude_error_pct:.2f} %, '
+                  f'max phase error {e.max_abs_phase_error_deg:.2f} deg, '
+                  f'NRMSE {result.nrmse_pct:.1f} %', fontsize=9)
+    ax1.legend(fontsize=8)
+    ax1.grid(True, which='both', alpha=0.3)
+    ax2.grid(True, which='both', alpha=0.3)
+    p = Path(folder) / f'bode_{_slug(result.label)}.png'
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_stability_map(folder: Path, x_name: str, y_name: str, x_values, y_values,
+                       stable: np.ndarray, theory_x, theory_lo, theory_hi, title: str,
+                       index: int = 0, boundaries=None) -> Path:
+    """'o' coupled stability observed, '*' not observed (thesis notation), bounds as lines."""
+    plt = _plt()
+    X, Y = np.meshgrid(np.asarray(x_values, float), np.asarray(y_values, float), indexing='ij')
+    s = np.asarray(stable, bool)
+    fig, ax = plt.subplots(figsize=(6.5, 5))
+    ax.plot(X[s], Y[s], 'o', mfc='none', mec='C2', label='coupled stability observed')
+    ax.plot(X[~s], Y[~s], '*', color='C3', label='coupled stability not observed')
+    tx = np.asarray(theory_x, float)
+    for arr, lab, st in ((theory_hi, 'analysis upper bound', 'k-'),
+                         (theory_lo, 'analysis lower bound', 'k--')):
+        a = np.asarray(arr, float)
+        if np.any(np.isfinite(a)):
+            ax.plot(tx, a, st, label=lab)
+    if boundaries:
+        bx = [b.x for b in boundaries if b.upper is not None]
+        by = [b.upper for b in boundaries if b.upper is not None]
+        if bx:
+            ax.plot(bx, by, 's:', color='C0', ms=4, label='experimental boundary')
+    ax.set_xlabel(x_name)
+    ax.set_ylabel(y_name)
+    ax.set_ylim(min(Y.min(), 0) - 0.05 * np.ptp(Y), Y.max() + 0.1 * np.ptp(Y))
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8, loc='best')
+    ax.grid(True, alpha=0.3)
+    p = Path(folder) / f'stability_{index}.png'
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def write_markdown(folder: Path, title: str, sections: Sequence[tuple[str, str]],
+                   images: Sequence[Path] = ()) -> Path:
+    lines = [f'# {title}', '']
+    for head, body in sections:
+        lines += [f'## {head}', '', body.rstrip(), '']
+    if images:
+        lines += ['## Plots', '']
+        lines += [f'![{Path(i).stem}]({Path(i).name})' for i in images]
+        lines.append('')
+    p = Path(folder) / 'report.md'
+    p.write_text('\n'.join(lines))
+    return p

@@ -1,0 +1,407 @@
+"""Running experiments against the node suite over ROS (simulator or real pedal).
+
+The experiment drives the other nodes only through topics, parameters and services:
+
+* ``params_file``: the ROS 2 params file of one run (``/**`` shared plant/loop values,
+  per-node sections) written from a validated ``SystemConfig``;
+* ``SuiteProbe``: an rclpy node in its own context and spinning thread that records
+  plant/state, reference/torque and controller/command (stamp-indexed), sets parameters
+  through the standard SetParameters service and calls plant/impact, plant/enable,
+  plant/estop;
+* ``Suite``: bring-up of plant_sim + vsic_controller + reference_generator
+  (``sea_vsic_ros.bringup``) plus the ``bag_recorder`` as processes; a watchdog that
+  aborts the experiment when a node disappears or the state stream stalls, leaving
+  the plant in its safe state (estop) and the partial bag closed (SIGINT to the
+  recorder).
+
+On hardware (``plant`` = the EtherCAT bridge) the same probe and recorder are used;
+the steps only a person can do (coupling an external motion source, a human impact)
+are prompted (``hardware_step``) or skipped with a message.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from sea_vsic_ros.config import SystemConfig
+
+NODE_SECTIONS = {
+    'vsic_controller': ('torque_controller.', 'motion_controller.', 'velocity_filter.',
+                        'passivity_guard', 'passivity_model'),
+    'reference_generator': ('environment.', 'passivity_guard', 'passivity_model'),
+}
+SHARED = ('plant.', 'loop.', 'command_mode')
+
+
+class ExperimentAborted(RuntimeError):
+    """A node disappeared or stopped answering; the plant was put in its safe state."""
+
+
+def _nest(flat: Mapping[str, Any]) -> dict:
+    out: dict = {}
+    for k, v in flat.items():
+        d = out
+        parts = k.split('.')
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = v
+    return out
+
+
+def node_parameters(cfg: SystemConfig) -> dict[str, dict[str, Any]]:
+    """Flat parameters of ``cfg`` split into the sections each node declares."""
+    flat = cfg.to_flat()
+    shared = {k: v for k, v in flat.items() if k.startswith(SHARED)}
+    per = {n: {k: v for k, v in flat.items() if k.startswith(p)}
+           for n, p in NODE_SECTIONS.items()}
+    return {'/**': shared, **per}
+
+
+def write_params_file(path: str | Path, cfg: SystemConfig,
+                      plant_sim: Mapping[str, Any] | None = None,
+                      controller_extra: Mapping[str, Any] | None = None) -> Path:
+    """ROS 2 params file for the three nodes from one configuration."""
+    import yaml
+    sections = node_parameters(cfg)
+    if controller_extra:
+        sections['vsic_controller'].update(controller_extra)
+    if plant_sim:
+        sections['plant_sim'] = dict(plant_sim)
+    doc = {}
+    for name, flat in sections.items():
+        key = name if name == '/**' else f'/**/{name}'
+        doc[key] = {'ros__parameters': _nest(flat)}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def _param_msg(name, value):
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    v = ParameterValue()
+    if isinstance(value, bool):
+        v.type, v.bool_value = ParameterType.PARAMETER_BOOL, value
+    elif isinstance(value, int):
+        v.type, v.integer_value = ParameterType.PARAMETER_INTEGER, value
+    elif isinstance(value, float):
+        v.type, v.double_value = ParameterType.PARAMETER_DOUBLE, value
+    elif isinstance(value, str):
+        v.type, v.string_value = ParameterType.PARAMETER_STRING, value
+    else:
+        raise TypeError(f'{name}: unsupported parameter value {value!r}')
+    return Parameter(name=name, value=v)
+
+
+class SuiteProbe:
+    """The experiment's own rclpy node: records the loop topics, sets parameters, calls
+    the plant services. Own context, spun on a thread."""
+
+    def __init__(self, namespace: str = '/sea', name: str = 'experiment',
+                 domain_id: int | None = None):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from rclpy.node import Node
+        from sensor_msgs.msg import JointState
+        from std_srvs.srv import SetBool, Trigger
+        from rcl_interfaces.srv import SetParameters
+        from sea_vsic_ros.nodes import contract as c
+
+        self.c = c
+        self.ns = '/' + namespace.strip('/')
+        self.context = rclpy.Context()
+        if domain_id is None:
+            domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+        rclpy.init(context=self.context, domain_id=int(domain_id),
+                   signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+        self.node = Node(name, namespace=self.ns, context=self.context)
+        self.lock = threading.Lock()
+        self.state: dict[int, tuple] = {}
+        self.reference: dict[int, float] = {}
+        self.command: dict[int, tuple] = {}
+        self.created = time.monotonic()
+        self.last_rx = None              # monotonic time of the last plant/state
+        self.latest_stamp_ns = -1
+        qos = c.loop_qos(10000)
+        self.node.create_subscription(JointState, c.STATE_TOPIC, self._on_state, qos)
+        self.node.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_ref, qos)
+        self.set_clients = {
+            n: self.node.create_client(SetParameters, f'{self.ns}/{n}/set_parameters')
+            for n in ('vsic_controller', 'reference_generator', 'plant_sim')}
+        self.impact_client = self.node.create_client(Trigger, c.IMPACT_SERVICE)
+        self.estop_client = self.node.create_client(Trigger, c.ESTOP_SERVICE)
+        self.enable_client = self.node.create_client(SetBool, c.ENABLE_SERVICE)
+        self._Trigger, self._SetBool, self._SetParameters = Trigger, SetBool, SetParameters
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        while not self._stop and self.context.ok():
+            try:
+                self.executor.spin_once(timeout_sec=0.05)
+            except Exception:  # noqa: BLE001 - context shut down under us
+                if self._stop:
+                    return
+                raise
+
+    def _on_state(self, msg):
+        if len(msg.position) != 2 or len(msg.effort) != 2:
+            return
+        k = self.c.stamp_to_ns(msg.header.stamp)
+        with self.lock:
+            self.state[k] = (msg.position[0], msg.position[1], msg.velocity[0] if msg.velocity
+                             else np.nan, msg.velocity[1] if len(msg.velocity) > 1 else np.nan,
+                             msg.effort[0], msg.effort[1])
+            self.latest_stamp_ns = max(self.latest_stamp_ns, k)
+            self.last_rx = time.monotonic()
+
+    def _on_ref(self, msg):
+        if len(msg.effort) == 1:
+            with self.lock:
+                self.reference[self.c.stamp_to_ns(msg.header.stamp)] = msg.effort[0]
+
+    def _on_cmd(self, msg):
+        with self.lock:
+            self.command[self.c.stamp_to_ns(msg.header.stamp)] = (
+                msg.effort[0] if msg.effort else np.nan,
+                msg.velocity[0] if msg.velocity else np.nan)
+
+    # -- data ---------------------------------------------------------------------------
+    def sim_time(self) -> float:
+        with self.lock:
+            return self.latest_stamp_ns * 1e-9
+
+    def arrays(self, t0: float = -np.inf, t1: float = np.inf) -> dict[str, np.ndarray]:
+        """State (and matching tau_d) samples with t0 <= stamp <= t1, ordered by stamp."""
+        with self.lock:
+            keys = sorted(k for k in self.state if t0 <= k * 1e-9 <= t1)
+            st = np.array([self.state[k] for k in keys]).reshape(-1, 6)
+            ref = np.array([self.reference.get(k, np.nan) for k in keys])
+        t = np.array(keys, float) * 1e-9
+        return {'t': t, 'th_m': st[:, 0], 'th_e': st[:, 1], 'w_m': st[:, 2], 'w_e': st[:, 3],
+                'tau_m': st[:, 4], 'tau_s': st[:, 5], 'tau_d': ref}
+
+    def clear(self):
+        with self.lock:
+            self.state.clear()
+            self.reference.clear()
+            self.command.clear()
+
+    # -- services -----------------------------------------------------------------------
+    def _call(self, client, request, timeout):
+        if not client.wait_for_service(timeout_sec=timeout):
+            raise ExperimentAborted(f'service {client.srv_name} not available')
+        fut = client.call_async(request)
+        end = time.monotonic() + timeout
+        while not fut.done():
+            if time.monotonic() > end:
+                raise ExperimentAborted(f'service {client.srv_name} did not answer in {timeout} s')
+            time.sleep(0.002)
+        return fut.result()
+
+    def set_parameters(self, node: str, values: Mapping[str, Any], timeout: float = 10.0):
+        """SetParameters on ``node``; returns [(name, successful, reason)]."""
+        req = self._SetParameters.Request()
+        req.parameters = [_param_msg(k, v) for k, v in values.items()]
+        res = self._call(self.set_clients[node], req, timeout)
+        return [(k, r.successful, r.reason) for k, r in zip(values, res.results)]
+
+    def impact(self, timeout: float = 5.0) -> float:
+        """plant/impact; returns the sim time at which it was queued."""
+        res = self._call(self.impact_client, self._Trigger.Request(), timeout)
+        if not res.success:
+            raise ExperimentAborted(f'plant/impact refused: {res.message}')
+        return self.sim_time()
+
+    def enable(self, on: bool = True, timeout: float = 5.0) -> str:
+        req = self._SetBool.Request()
+        req.data = bool(on)
+        return self._call(self.enable_client, req, timeout).message
+
+    def estop(self, timeout: float = 2.0) -> str:
+        return self._call(self.estop_client, self._Trigger.Request(), timeout).message
+
+    def close(self):
+        self._stop = True
+        self.thread.join(2.0)
+        self.node.destroy_node()
+        import rclpy
+        rclpy.try_shutdown(context=self.context)
+
+
+class Recorder:
+    """The bag_recorder as a process; ``stop()`` closes the bag (SIGINT)."""
+
+    def __init__(self, bag_path: Path, env: Mapping[str, str], namespace: str = '/sea',
+                 storage: str = 'mcap'):
+        self.path = Path(bag_path)
+        self.proc = subprocess.Popen(
+            [sys.executable, '-m', 'sea_experiments.bag_recorder', '--ros-args', '-p',
+             f'output:={self.path}', '-p', f'storage:={storage}', '-p', f'namespace:={namespace}'],
+            env=dict(env), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            start_new_session=True)
+        self._lines: list[str] = []
+        for _ in range(50):
+            line = self.proc.stdout.readline()
+            if not line:
+                break
+            self._lines.append(line)
+            if line.startswith('bag_recorder: recording'):
+                break
+        else:
+            raise RuntimeError('bag_recorder did not start:\n' + ''.join(self._lines))
+        if self.proc.poll() is not None:
+            raise RuntimeError('bag_recorder exited:\n' + ''.join(self._lines))
+
+    def stop(self, timeout: float = 30.0) -> dict:
+        import json
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            out, _ = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            out, _ = self.proc.communicate()
+        for line in (''.join(self._lines) + out).splitlines():
+            if line.startswith('bag_recorder summary: '):
+                return json.loads(line.split(': ', 1)[1])
+        return {'error': 'recorder gave no summary', 'output': out[-2000:]}
+
+
+class Suite:
+    """plant_sim + vsic_controller + reference_generator (+ recorder) for one run."""
+
+    def __init__(self, params_file: Path, log_dir: Path, env: Mapping[str, str], *,
+                 bag_path: Path | None = None, namespace: str = '/sea',
+                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None):
+        from sea_vsic_ros.bringup import NODES, Bringup
+        self.env = dict(env)
+        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
+                               log_dir=str(log_dir), nodes=nodes or tuple(NODES))
+        self.bag_path = bag_path
+        self.namespace = namespace
+        self.stall_timeout = stall_timeout
+        self.start_timeout = start_timeout
+        self.recorder: Recorder | None = None
+        self.probe: SuiteProbe | None = None
+        self.bag_summary: dict | None = None
+        self.aborted: str | None = None
+
+    def start(self, timeout: float = 90.0) -> 'Suite':
+        self.probe = SuiteProbe(self.namespace, domain_id=int(self.env['ROS_DOMAIN_ID']))
+        if self.bag_path is not None:
+            self.recorder = Recorder(self.bag_path, self.env, self.namespace)
+        self.bringup.start()
+        try:
+            self.bringup.wait_connected(timeout)
+        except Exception as exc:
+            self.abort(f'bring-up failed: {exc}')
+            raise ExperimentAborted(f'bring-up failed: {exc}') from exc
+        return self
+
+    def check(self):
+        """Raise ExperimentAborted (after making the plant safe) if the suite broke."""
+        for n in self.bringup.nodes:
+            if not self.bringup.running(n):
+                self.abort(f'node {n} disappeared (exit code {self.bringup.procs[n].poll()})')
+        if self.probe:
+            now = time.monotonic()
+            if self.probe.last_rx is None:
+                if now - self.probe.created > self.start_timeout:
+                    self.abort(f'no plant/state within {self.start_timeout:g} s of start')
+            elif now - self.probe.last_rx > self.stall_timeout:
+                self.abort(f'no plant/state for {self.stall_timeout:g} s')
+
+    def abort(self, reason: str):
+        self.aborted = reason
+        if self.probe is not None and self.bringup.running('plant_sim'):
+            try:
+                self.probe.estop()
+            except Exception:  # noqa: BLE001 - best effort, the plant's watchdog also trips
+                pass
+        self.close()
+        raise ExperimentAborted(reason + ' -> plant safe state requested, bag closed')
+
+    def wait_sim_time(self, t: float, timeout: float | None = None, progress=None):
+        """Block until plant/state reached sim time t (checking the suite meanwhile)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.probe.sim_time() < t:
+            self.check()
+            if end is not None and time.monotonic() > end:
+                self.abort(f'sim time {t:g} s not reached within {timeout:g} s')
+            if progress:
+                progress(self.probe.sim_time())
+            time.sleep(0.02)
+
+    def close(self):
+        if self.recorder is not None and self.bag_summary is None:
+            self.bag_summary = self.recorder.stop()
+        if self.probe is not None:
+            self.probe.close()
+            self.probe = None
+        self.bringup.stop()
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def hardware_step(message: str, interactive: bool | None = None) -> bool:
+    """A step only a person can do. Prompt on a terminal; otherwise skip with a message.
+    Returns True if the operator confirmed."""
+    interactive = sys.stdin.isatty() if interactive is None else interactive
+    if not interactive:
+        print(f'[hardware step skipped, no operator] {message}', flush=True)
+        return False
+    input(f'[hardware step] {message} -- press Enter when done ')
+    return True
+
+
+_DOMAIN_LOCKS: list = []
+
+
+def lock_free_domain(domains=range(110, 200)) -> int:
+    """A ROS_DOMAIN_ID nobody else on this machine holds (the lock-file scheme of the
+    repo's conftest.py), held until this process exits."""
+    import fcntl
+    import tempfile
+    lock_dir = os.path.join(tempfile.gettempdir(), 'sea_vsic_domains')
+    os.makedirs(lock_dir, exist_ok=True)
+    start = os.getpid() % len(domains)
+    for i in range(len(domains)):
+        d = domains[(start + i) % len(domains)]
+        fh = open(os.path.join(lock_dir, f'{d}.lock'), 'w')
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        _DOMAIN_LOCKS.append(fh)
+        return d
+    raise RuntimeError('no free ROS_DOMAIN_ID')
+
+
+def suite_env(domain: int | None = None) -> dict:
+    """Environment for the suite's processes: LOCALHOST discovery and a domain of the
+    experiment's own (``domain``, else a locked free one), so that two experiments (or
+    tests) on one machine never see each other's nodes."""
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain if domain is not None else lock_free_domain())
+    env['PYTHONUNBUFFERED'] = '1'
+    return env
