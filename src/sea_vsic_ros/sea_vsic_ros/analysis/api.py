@@ -218,7 +218,7 @@ def passive_ranges(cfg: SystemConfig, name: str, rtol: float = 1e-7, sections: i
     rep = {k: np.concatenate((v, v)) for k, v in flat.items()}
     frac = np.linspace(0.0, 1.0, sections + 2)[1:-1]
     active = np.isfinite(good)
-    atol = rtol * (abs(x0) if x0 != 0 else _reference_scale(cfg, name))
+    atol = 1e-12 * (abs(x0) if x0 != 0 else _reference_scale(cfg, name))
     for _ in range(40):
         width = np.abs(bad - good)
         active &= width > np.maximum(rtol * np.maximum(np.abs(good), np.abs(bad)), atol)
