@@ -164,3 +164,15 @@ def test_own_replies_and_foreign_frames_are_ignored():
     assert reply[6] & 0x02                      # marked as processed
     assert esc.handle_frame(reply) is None
     assert esc.handle_frame(b'\xff' * 12 + b'\x08\x00' + bytes(46)) is None
+
+
+def test_netns_helper_says_why_it_cannot_run(monkeypatch):
+    from sea_vsic_ros.ethercat.soft_slave import netns
+    monkeypatch.setattr(netns.os, 'geteuid', lambda: 1000)
+    assert 'not root' in netns.why_unavailable()
+    with pytest.raises(netns.NetnsUnavailable, match='not root'):
+        with netns.virtual_segment():
+            pass
+    monkeypatch.setattr(netns.os, 'geteuid', lambda: 0)
+    monkeypatch.setattr(netns.shutil, 'which', lambda name: None)
+    assert 'iproute2' in netns.why_unavailable()

@@ -72,9 +72,9 @@ def main(argv=None) -> int:
             states, diags, lock = [], [], threading.Lock()
 
             def on_state(msg):
-                with lock:
-                    states.append((time.monotonic(), msg.position[1], msg.effort[1],
-                                   msg.effort[0]))
+                stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+                with lock:   # sample time (the bridge stamps with the wall clock)
+                    states.append((stamp, msg.position[1], msg.effort[1], msg.effort[0]))
 
             def on_diag(msg):
                 for s in msg.status:
@@ -103,10 +103,10 @@ def main(argv=None) -> int:
 
             time.sleep(1.0)
             r = call(SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True))
-            t_enable = time.monotonic()
+            t_enable = time.time()
             result['enable'] = [r.success, r.message]
             time.sleep(args.seconds)
-            t_estop = time.monotonic()
+            t_estop = time.time()
             r = call(Trigger, c.ESTOP_SERVICE, Trigger.Request())
             result['estop'] = [r.success, r.message]
             time.sleep(1.5)

@@ -165,10 +165,11 @@ def scenario_rendering(args) -> dict:
     from ...core.reference import ReferenceGenerator
     kref = 40.0
     cfg = SystemConfig().with_values(**{'environment.type': 'spring',
-                                        'environment.stiffness': kref})
+                                        'environment.stiffness': kref,
+                                        'command_mode': args.mode})
     slave = Slave(amplitude=0.08, frequency=0.5, rt_priority=args.rt_priority).start()
     try:
-        b = _bridge(CFG, command_timeout_s=0.02)
+        b = _bridge(CFG, command_timeout_s=0.02, command_mode=args.mode)
         b.bring_up()
         ctrl = VSICController(cfg, ControllerLimits(torque_limit=30.0))
         ref = ReferenceGenerator(cfg.environment, cfg.loop.period)
@@ -192,7 +193,7 @@ def scenario_rendering(args) -> dict:
         slope = lambda rows: (sum(a * c for a, c, *_ in rows) /  # noqa: E731
                               max(1e-12, sum(a * a for a, *_ in rows)))
         err = [abs(t_s - t_d) for _, t_s, t_d, _ in on]
-        res = {**en, 'kref': kref, 'K': 252.0, 'n_enabled': len(on),
+        res = {**en, 'mode': args.mode, 'kref': kref, 'K': 252.0, 'n_enabled': len(on),
                'slope_enabled': slope(on) if on else None,
                'slope_disabled': slope(off) if off else None,
                'tau_error_rms': math.sqrt(sum(e * e for e in err) / len(err)) if err else None,
@@ -320,6 +321,8 @@ def main(argv=None) -> int:
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--rt-priority', type=int, default=0,
                     help='SCHED_FIFO priority for the cycle thread and the slave (bench)')
+    ap.add_argument('--mode', choices=('torque', 'velocity'), default='torque',
+                    help='command mode of the rendering scenario (CST or CSV)')
     args = ap.parse_args(argv)
     RT['priority'] = args.rt_priority
     res = SCENARIOS[args.name](args)
