@@ -22,7 +22,9 @@ Let ``x = w Ts / 2`` for a corner frequency ``w`` and ``c = w / tan(x)`` (prewar
   ``s -> c (1 - z^-1)/(1 + z^-1)``. The corner frequency and the DC gain are exact,
   the pole ``(c - w)/(c + w)`` is inside the unit circle for every corner below the
   Nyquist rate, and the bilinear map sends the jw axis onto the unit circle, so a
-  positive-real (passive) block stays positive-real. A corner at or above Nyquist
+  positive-real (passive) block stays positive-real. The price: below the corner the
+  block behaves like a continuous pole at ``w tan(x)/x`` (a 1.3 % shorter lag at
+  w = 400 rad/s, 1 kHz). A corner at or above Nyquist
   (``w >= pi/Ts``) cannot be prewarped and raises :class:`DiscretisationError`.
 * Integrators ``1/s`` (PI, I of the torque and motion loops): **Tustin (trapezoidal)**
   ``Ts/2 (1 + z^-1)/(1 - z^-1)``: exact DC behaviour, no added delay, and the lossless
