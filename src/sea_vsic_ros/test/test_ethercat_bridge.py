@@ -157,6 +157,7 @@ def test_single_wkc_miss_tolerated_consecutive_misses_trip_and_recover():
     run(bridge, clock, 400, 0.5)                # slave answers again: reconfigure -> OP
     assert bridge.phase == 'operational' and bridge.recoveries['reconfigure'] == 1
     assert state(fake) is not cia402.DriveState.OPERATION_ENABLED  # still latched
+    assert fake.drive.od.get(0x603F) == 0      # slave stayed in OP: resumed, no drive fault
     enable(bridge, clock, 0.5)
 
 

@@ -472,6 +472,19 @@ class EthercatBridge:
             if not self.t.recover(self.pos):
                 raise TransportError('slave unreachable (no answer at its station address)')
             st = self.t.al_status(self.pos)
+        if st.reachable and st.state == OP and not st.error:
+            # the slave stayed in OP (frames were lost, not the slave): resume if the
+            # working counter is back, without knocking the slave out of OP
+            safe, wkc = self._safe_image(), -1
+            for _ in range(3):
+                self.t.write_outputs(self.pos, safe)
+                wkc = self.t.exchange(0.002)
+            if wkc >= self.t.expected_wkc:
+                self.al = st
+                self.phase = 'operational'
+                self.wkc_consecutive = 0
+                self._last_step = None
+                return
         if st.state in (SAFEOP, OP) and st.reachable:
             if st.error or st.state != SAFEOP:
                 self.t.request_state(self.pos, SAFEOP | STATE_ACK)
