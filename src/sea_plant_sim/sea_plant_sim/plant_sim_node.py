@@ -254,6 +254,8 @@ class PlantSimNode(LoopNode):
         self.get_logger().info(f'finished: {self.k} steps in {dt:.3f} s '
                                f'({self.k / dt if dt > 0 else float("nan"):.1f} steps/s)')
         if self.params.values['exit_when_done']:
+            if getattr(self, '_rt', None) is not None:
+                self._rt.stop(timeout=0.0)
             import rclpy
             rclpy.try_shutdown(context=self.context)
 
@@ -325,8 +327,10 @@ class PlantSimNode(LoopNode):
         self._start_timer.cancel()
         self._sys0 = time.time_ns()
         self._t_start = time.monotonic_ns()
+        prio = int(self.params.values['rt_priority'])
         self._rt = RealtimeLoop(self.period_ns, self._rt_step, name='plant-rt',
-                                on_error=self._rt_error)
+                                on_error=self._rt_error, priority=prio + 1 if prio else 0,
+                                spin_margin_ns=0 if prio else 150_000)
         self._rt.start()
 
     def _rt_error(self, exc):
@@ -384,6 +388,7 @@ class PlantSimNode(LoopNode):
             self._rt.stop()
         with self._lock:
             self.sim.safe_state()
+        self.write_stats()
 
 
 def main(args=None):

@@ -185,8 +185,17 @@ class Bringup:
         return self.procs[node].wait(timeout)
 
     def stop(self, timeout: float = 5.0) -> dict[str, int]:
-        """SIGINT to all; after ``timeout`` SIGTERM; after another ``timeout`` SIGKILL."""
+        """SIGINT to the plant first, then to all; after ``timeout`` SIGTERM; after another
+        ``timeout`` SIGKILL. Returns each node's exit code."""
         codes = {}
+        # the plant first: it takes its own safe state on the way out, and no watchdog
+        # trip is logged because its controller went away first
+        if 'plant_sim' in self.procs and self.procs['plant_sim'].poll() is None:
+            self.procs['plant_sim'].send_signal(signal.SIGINT)
+            try:
+                self.procs['plant_sim'].wait(timeout)
+            except subprocess.TimeoutExpired:
+                pass
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             alive = [n for n, p in self.procs.items() if p.poll() is None]
             if not alive:

@@ -22,6 +22,12 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
         ParamSpec('executor', executor, 'string', 'rclpy executor: events = '
                   'rclpy.experimental.EventsExecutor, single = SingleThreadedExecutor',
                   choices=EXECUTORS, read_only=True),
+        ParamSpec('rt_priority', 0, 'int', 'SCHED_FIFO priority of all the process\'s '
+                  'threads (0 = normal scheduling; needs root/CAP_SYS_NICE)', lo=0, hi=99,
+                  read_only=True),
+        ParamSpec('stats_file', '', 'string', 'write every cycle\'s period and latency '
+                  'statistics (JSON) here at shutdown; empty = off (benchmarks)',
+                  read_only=True),
         ParamSpec('qos_depth', 100, 'int', 'history depth of the loop topics (reliable, '
                   'keep-last)', lo=1, hi=100000, read_only=True),
     ]
@@ -49,7 +55,9 @@ class LoopNode(Node):
         self.rejected_msgs = RejectCounter()
 
     def _setup_diagnostics(self, nominal_period_s: float):
-        self.stats = LoopStats(nominal_period_s)
+        self._stats_file = self.params.values.get('stats_file', '')
+        self.stats = LoopStats(nominal_period_s,
+                               window=2_000_000 if self._stats_file else 5000)
         self.diagnostics = DiagnosticsPublisher(self, self._diagnostics_report)
 
     # subclasses extend
@@ -90,8 +98,27 @@ class LoopNode(Node):
         self.waiting_for = 'start'
         self._connection_timer = self.create_timer(period, poll)
 
+    def write_stats(self):
+        """Dump LoopStats (all cycles kept when ``stats_file`` is set) as JSON."""
+        if not getattr(self, '_stats_file', ''):
+            return
+        import json
+        out = self.stats.summary()
+        import numpy as np
+        p = np.asarray(self.stats.periods, float)
+        if p.size:
+            out['fraction_late_1p5'] = float(np.mean(p > 1.5 * self.stats.nominal))
+            out['period_mean_ms'] = float(1e3 * p.mean())
+        out['node'] = self.get_name()
+        _, _, extra = self.report()
+        out.update({k: (v if isinstance(v, (int, float, str, bool)) or v is None else str(v))
+                    for k, v in extra.items()})
+        with open(self._stats_file, 'w', encoding='utf-8') as fh:
+            json.dump(out, fh, indent=1, default=float)
+
     def shutdown(self):
         """Called once before destroy_node (SIGINT/SIGTERM)."""
+        self.write_stats()
 
 
 __all__ = ['LoopNode', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']

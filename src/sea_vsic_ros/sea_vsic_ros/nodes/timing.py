@@ -33,8 +33,9 @@ class RealtimeLoop:
     def __init__(self, period_ns: int, step: Callable[[int, int], None], *,
                  name: str = 'rt-loop', max_backlog: int = 20,
                  spin_margin_ns: int = 150_000, on_error: Callable[[BaseException], None]
-                 | None = None):
+                 | None = None, priority: int = 0):
         self.period_ns = int(period_ns)
+        self.priority = int(priority)
         self._step = step
         self._stop = threading.Event()
         self.max_backlog = max_backlog
@@ -53,6 +54,12 @@ class RealtimeLoop:
             self._thread.join(timeout)
 
     def _run(self):
+        if self.priority:
+            import os
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            except OSError:
+                pass
         t0 = time.monotonic_ns()
         k = 0
         try:
@@ -78,6 +85,24 @@ class RealtimeLoop:
                 self._on_error(exc)
             else:
                 raise
+
+
+def set_realtime_priority(priority: int, logger=None) -> int:
+    """SCHED_FIFO ``priority`` for every thread of this process (DDS receive threads
+    included); 0 = leave the normal scheduler. Returns the number of threads changed.
+    Needs root or CAP_SYS_NICE; a failure is logged, not fatal."""
+    import os
+    if priority <= 0:
+        return 0
+    changed = 0
+    for tid in os.listdir('/proc/self/task'):
+        try:
+            os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(int(priority)))
+            changed += 1
+        except (PermissionError, ProcessLookupError, OSError) as exc:
+            if logger is not None:
+                logger.warning(f'rt_priority {priority}: thread {tid}: {exc}')
+    return changed
 
 
 def make_executor(kind: str, context=None):
@@ -120,6 +145,11 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         kind = executor or node.get_parameter('executor').value
         ex = make_executor(kind)
         ex.add_node(node)
+        prio = int(node.get_parameter('rt_priority').value) \
+            if node.has_parameter('rt_priority') else 0
+        if prio:
+            n = set_realtime_priority(prio, node.get_logger())
+            node.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
         spinning.set()
         if stop.is_set():
             return

@@ -5,9 +5,10 @@ Subscribes ``plant/state`` and ``reference/torque``, publishes ``controller/comm
 state's stamp:
 
 * lockstep: the command for state k is computed once state k AND tau_d(k) are both in;
-* realtime: each state is answered at once with the freshest tau_d; a tau_d older than
-  the state is counted as *late*, gaps in the tau_d stamps as *lost*, and a tau_d older
-  than ``input_timeout`` is *stale*: the controller then refuses to output (the plant's
+* realtime: each state is answered at once with the freshest tau_d (normally tau_d(k-1):
+  both nodes receive state k at the same time); a tau_d older than one period is counted
+  as *late*, gaps in the tau_d stamps as *lost*, and a tau_d older than
+  ``input_timeout`` is *stale*: the controller then refuses to output (the plant's
   watchdog takes the safe state).
 
 The controller refuses to output while its inputs are stale, when the core flags a fault
@@ -232,7 +233,7 @@ class VSICControllerNode(LoopNode):
             self._refuse('no reference received yet')
             return
         ref_stamp, tau_d = self._last_ref
-        if ref_stamp < s.stamp_ns:
+        if ref_stamp < s.stamp_ns - self.period_ns:   # tau_d(k-1) is the normal case
             self.late_refs += 1
             if (s.stamp_ns - ref_stamp) * 1e-9 > self.params.values['input_timeout']:
                 self.stale += 1
