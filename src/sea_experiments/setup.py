@@ -21,6 +21,10 @@ setup(
         # Entry points are added by the issues that build the nodes.
         'console_scripts': [
             'bag_recorder = sea_experiments.bag_recorder:main',
+            'coupled_stability = sea_experiments.cli:coupled_stability_main',
+            'chirp_excitation = sea_experiments.cli:chirp_excitation_main',
+            'system_id = sea_experiments.cli:system_id_main',
+            'sea_vsic_demo = sea_experiments.cli:demo_main',
         ],
     },
 )
