@@ -217,6 +217,48 @@ def chirp_excitation_main(argv=None):
     return 0
 
 
+# -- system identification -------------------------------------------------------------------
+
+def system_id_main(argv=None):
+    ap = argparse.ArgumentParser(prog='system_id', description='Static stiffness and '
+                                 'closed-loop J, B (thesis ch. 8.1); writes a params YAML.')
+    ap.add_argument('experiment')
+    ap.add_argument('--backend', choices=['batch'], default='batch',
+                    help='batch: the ROS-free simulator (the ROS variant is not built yet)')
+    ap.add_argument('--plant', choices=['sim', 'external'], default='sim')
+    ap.add_argument('--out', default='runs')
+    a = ap.parse_args(argv)
+    spec = _load(a.experiment, 'system_id')
+    from . import report
+    from .ros_runner import hardware_step
+    from .system_identification import identify, write_identified_params
+    progress = Progress()
+    if a.plant != 'sim':
+        hardware_step('lock the actuator and hang the pre-determined torques on the pedal')
+        print('system_id on hardware needs the recorded torques/deflections; this build '
+              'identifies on the simulator only', file=sys.stderr)
+        return 3
+    folder = report.run_folder(a.out, spec.name)
+    progress(f'system identification {spec.name} -> {folder}')
+    ident = identify(spec.system_id, spec.base_config)
+    name = spec.system_id.output_params or 'identified_params.yaml'
+    out = write_identified_params(folder / Path(name).name, ident, spec.base_config)
+    report.write_summary(folder, {'experiment': spec.name, 'identified': ident,
+                                  'params_file': str(out)})
+    t = ident['truth']
+    report.write_markdown(folder, f'System identification: {spec.name}', [
+        ('Results', f'- K = {ident["stiffness"]:.2f} Nm/rad (R^2 {ident["stiffness_r2"]:.4f}; '
+                    f'simulated plant {t["stiffness"]:g})\n'
+                    f'- J = {ident["inertia"]:.3e} kg m^2, B = {ident["damping"]:.4g} Nms/rad '
+                    f'(closed-loop first-order fit R^2 {ident["closed_loop_r2"]:.4f}; simulated '
+                    f'{t["inertia"]:g}, {t["damping"]:g}), Pm = {ident["motion_kp"]:g}\n'
+                    f'- params file: {out.name}')])
+    progress(f'K = {ident["stiffness"]:.2f} Nm/rad (R^2 {ident["stiffness_r2"]:.4f}), '
+             f'J = {ident["inertia"]:.3e} kg m^2, B = {ident["damping"]:.4g} Nms/rad '
+             f'(R^2 {ident["closed_loop_r2"]:.4f}) -> {out}')
+    return 0
+
+
 # -- the main job -----------------------------------------------------------------------------
 
 DEMO_CHIRP = {
