@@ -259,3 +259,8 @@ def test_snapshot_reports_measurements():
     snap = bridge.snapshot()
     assert snap['period_n'] == 99 and snap['period_p50_ms'] == pytest.approx(1.0)
     assert snap['al_state'].startswith('OP') and snap['wkc_expected'] == 3
+
+
+def test_watchdog_shorter_than_three_cycles_is_refused():
+    with pytest.raises(BridgeError, match='3 cycles'):
+        EthercatBridge(FakeTransport(), CFG, BridgeParams(rate_hz=20.0))

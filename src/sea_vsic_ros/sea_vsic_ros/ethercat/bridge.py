@@ -140,6 +140,9 @@ class EthercatBridge:
             raise BridgeError('torque command mode needs an rpdo effort channel (0x6071)')
         if params.command_mode == 'velocity' and 'velocity' not in self.outputs.by_interface:
             raise BridgeError('velocity command mode needs an rpdo velocity channel (0x60FF)')
+        if slave.output_watchdog and slave.sm_watchdog_ms < 3e3 / params.rate_hz:
+            raise BridgeError(f'sm_watchdog_ms {slave.sm_watchdog_ms:g} is shorter than 3 '
+                              f'cycles at {params.rate_hz:g} Hz: the slave would trip')
         self.psm = cia402.PowerStateMachine()
         self._lock = threading.Lock()
         # command (written by the ROS side)
