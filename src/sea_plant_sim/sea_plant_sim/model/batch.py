@@ -372,12 +372,13 @@ class BatchSimulator:
         tlo = self.tl_opt
         tau = np.clip(command, -tlo, tlo) if math.isfinite(tlo) else command
         Fc = self.options.coulomb_friction
+        if self._impacts:   # same pruning point as PlantSimulator.step
+            self._impacts = [im for im in self._impacts if im[1] > self.t - 1e-15]
         if self.case != 'M' and Fc == 0.0 and not self._impacts:
             xT = (self.PTT * self.xT[None]).sum(axis=1) + self.GtTT * tau
             if self.case == 'C' or np.any(self.rest_term):
                 xT = xT + self.Gd0TT * self._env_input(self.t)
         else:
-            self._impacts = [im for im in self._impacts if im[1] > self.t - 1e-15]
             xT = self.xT
             t0 = self.k * self.Ts
             d0 = self._env_input(t0)
