@@ -69,3 +69,22 @@ def test_lockstep_spring_rendering_matches_core_and_repeats(ros_env, tmp_path):
     for topic in (c.STATE_TOPIC, c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
         n = STEPS + 1 if topic == c.STATE_TOPIC else STEPS
         assert first[topic][:n] == second[topic][:n], topic      # bit-identical streams
+
+
+@pytest.mark.ros
+def test_lockstep_velocity_mode_matches_core(ros_env, tmp_path):
+    """Velocity command mode (the simulated drive closes the motion loop): w_ref and
+    tau_s of the three processes equal the core run directly."""
+    global FILES
+    files = [os.path.join(ROOT, 'config', 'structures', 'pp_spring_velocity_mode.yaml')]
+    saved, FILES = FILES, files
+    try:
+        got = run_pipeline(ros_env, tmp_path)
+    finally:
+        FILES = saved
+    direct = run_lockstep(files, STEPS, OVERRIDES)
+    w_ref = np.array([v[2][0] for _, v in got[c.COMMAND_TOPIC][:STEPS]])   # velocity field
+    assert np.max(np.abs(w_ref)) > 1e-3
+    np.testing.assert_allclose(w_ref, direct['command'], rtol=0, atol=1e-9)
+    tau_s = np.array([v[3][1] for _, v in got[c.STATE_TOPIC][:STEPS + 1]])
+    np.testing.assert_allclose(tau_s, direct['tau_s'], rtol=0, atol=1e-9)

@@ -107,6 +107,8 @@ class PlantSimNode(LoopNode):
         self.latched_at = None       # monotonic ns
         self.trip_delay = None       # s from the last valid command to the trip
         self.trips = 0
+        self.latched_at_unix_ns = None
+        self.last_applied = 0.0
         self.ignored_commands = 0
         self.duplicate_commands = 0
         self.commands = 0
@@ -172,6 +174,7 @@ class PlantSimNode(LoopNode):
             now = time.monotonic_ns()
             self.latched = reason
             self.latched_at = now
+            self.latched_at_unix_ns = time.time_ns()
             self.trips += 1
             if last_cmd_rx_ns is not None:
                 self.trip_delay = (now - last_cmd_rx_ns) * 1e-9
@@ -232,6 +235,7 @@ class PlantSimNode(LoopNode):
                 v = self.params.values
                 self.sim.impact(v['impact.torque'], v['impact.duration'])
             applied = self._applied_command(value)
+            self.last_applied = applied
             self.sim.step(applied)
 
     def _publish_state(self, msg):
@@ -375,13 +379,22 @@ class PlantSimNode(LoopNode):
                   'commands': self.commands, 'ignored_commands': self.ignored_commands,
                   'duplicate_commands': self.duplicate_commands, 'resent_states': self.resends,
                   'finished': self.finished}
+        values['last_applied_command'] = self.last_applied
         if self.trip_delay is not None:
             values['watchdog_trip_delay_ms'] = 1e3 * self.trip_delay
+        if self.latched_at_unix_ns is not None:
+            values['latched_at_unix_s'] = f'{self.latched_at_unix_ns * 1e-9:.6f}'
         if self.latched:
             return ERROR, f'safe state: {self.latched}', values
         if not self.enabled:
             return WARN, 'disabled (safe state)', values
         return OK, 'running', values
+
+    def stop_loops(self):
+        if getattr(self, '_rt', None) is not None:
+            self._rt.stop(timeout=0.5)
+        with self._lock:
+            self.sim.safe_state()
 
     def shutdown(self):
         if getattr(self, '_rt', None) is not None:

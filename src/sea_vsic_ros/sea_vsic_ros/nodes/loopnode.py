@@ -116,6 +116,10 @@ class LoopNode(Node):
         with open(self._stats_file, 'w', encoding='utf-8') as fh:
             json.dump(out, fh, indent=1, default=float)
 
+    def stop_loops(self):
+        """Stop loop threads (called from the SIGINT/SIGTERM handler, before the rclpy
+        context shuts down)."""
+
     def shutdown(self):
         """Called once before destroy_node (SIGINT/SIGTERM)."""
         self.write_stats()
