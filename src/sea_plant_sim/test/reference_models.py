@@ -106,3 +106,42 @@ def fit_impedance(t, th_e, tau_s, w, offset=True):
     Th = ce[1] - 1j * ce[0]
     Tq = cs[1] - 1j * cs[0]
     return Tq / (1j * w * Th)
+
+
+def _z_tf(tf, Ts):
+    """DiscreteTF in z^-1 -> python-control TF in z."""
+    n = max(len(tf.b), len(tf.a))
+    b = list(tf.b) + [0.0] * (n - len(tf.b))
+    a = list(tf.a) + [0.0] * (n - len(tf.a))
+    return control.tf(b, a, Ts)
+
+
+def sampled_coupled_poles(cfg: SystemConfig, inertia: float, Ts: float | None = None):
+    """Discrete closed-loop poles of the sampled VSIC loop coupled to a pure inertia at the
+    pedal (exact ZOH of motor + spring + inertia; controller = core.discrete blocks)."""
+    o = cfg.output_side()
+    J, B, K = o.plant.inertia, o.plant.damping, o.plant.stiffness
+    blocks = controller_blocks(cfg, Ts)
+    T = blocks.sample_period
+    M = float(inertia)
+    A = np.array([[0, 1, 0, 0], [-K / J, -B / J, K / J, 0], [0, 0, 0, 1], [K / M, 0, -K / M, 0]])
+    Bm = np.array([[0.0], [1 / J], [0.0], [0.0]])
+    Mx = np.zeros((5, 5))
+    Mx[:4, :4] = A * T
+    Mx[:4, 4:] = Bm * T
+    E = scipy.linalg.expm(Mx)
+    Ap, Bp = E[:4, :4], E[:4, 4:]
+    Cp = np.array([[1.0, 0, 0, 0], [0, 0, 1.0, 0]])
+    ct, cm, v, zd = (_z_tf(t, T) for t in (blocks.torque, blocks.motion, blocks.velocity,
+                                           blocks.environment))
+    parts = [control.ss(-cm * (ct * K + v)),     # th_m -> tau_m
+             control.ss(cm * ct * (K - zd))]     # th_e -> tau_m
+    n1, n2 = parts[0].nstates, parts[1].nstates
+    Ac = scipy.linalg.block_diag(parts[0].A, parts[1].A)
+    Bc = np.zeros((n1 + n2, 2))
+    Bc[:n1, 0:1] = parts[0].B
+    Bc[n1:, 1:2] = parts[1].B
+    Cc = np.hstack([parts[0].C, parts[1].C])
+    Dc = np.hstack([parts[0].D, parts[1].D])
+    Acl = np.block([[Ap + Bp @ Dc @ Cp, Bp @ Cc], [Bc @ Cp, Ac]])
+    return np.linalg.eigvals(Acl)

@@ -123,3 +123,92 @@ def test_springs_are_the_weaker_set_for_mass_rendering():
         ratios[f] = ts[:, -1000:].max(axis=1) / ts[:, 2000:3000].max(axis=1)
     assert np.all(ratios[1.1] < 1.0), ratios[1.1]
     assert ratios[2.0][0] > 1.0, ratios[2.0]
+
+
+# -- sampled loop at 1 kHz -------------------------------------------------------------
+
+SAMPLED_INERTIAS = np.logspace(-2, 0, 9)
+SAMPLED_FACTORS = np.array([0.94, 0.97, 0.99, 1.01, 1.03, 1.06])
+
+
+def _sampled_bound(cfg, param, hi, inertias):
+    """Smallest value of ``param`` at which the exact discrete closed loop (ZOH plant +
+    inertia, core.discrete controller) coupled to one of ``inertias`` has a pole outside
+    the unit circle (bisection on the largest pole magnitude, rigid-body z = 1 excluded)."""
+    import os
+    import sys
+    sys.path.insert(0, os.path.dirname(__file__))
+    from reference_models import sampled_coupled_poles
+
+    def rho(f, m):
+        p = sampled_coupled_poles(cfg.with_values(**{param: f * hi}), m)
+        p = p[np.abs(p - 1) > 1e-9]
+        return np.max(np.abs(p)) - 1.0
+    best = np.inf
+    for m in inertias:
+        lo, up = 0.5, 1.6
+        if not (rho(lo, m) < 0 < rho(up, m)):
+            continue
+        while up - lo > 2e-4:
+            mid = 0.5 * (lo + up)
+            lo, up = (mid, up) if rho(mid, m) < 0 else (lo, mid)
+        best = min(best, up)
+    return best * hi
+
+
+@pytest.mark.slow
+def test_sampled_1khz_boundary_within_3_percent():
+    """At 1 kHz the analysis library's sampled model finds no passive value (Re Z1 < 0 at
+    high frequency for every value), so the sampled reference is the exact discrete
+    coupled-loop stability bound for inertias 0.01 ... 1 kg m^2; it moves from the
+    continuous bound by -0.15 % (Prop 3.1) to +2.7 % (Prop 4.1)."""
+    rate = 1000.0
+    cfgs, envs, bounds = [], [], {}
+    for name, (vals, param) in CASES.items():
+        cfg = SystemConfig().with_values(**vals, **{'loop.rate_hz': rate})
+        hi = analysis.passive_range(cfg, param)[1]
+        bounds[name] = _sampled_bound(cfg, param, hi, SAMPLED_INERTIAS)
+        assert np.isfinite(bounds[name])
+        for f in SAMPLED_FACTORS:
+            for m in SAMPLED_INERTIAS:
+                cfgs.append(cfg.with_values(**{param: float(f * bounds[name])}))
+                envs.append(Inertia(float(m)))
+    sim = BatchSimulator(cfgs, environments=envs)
+    sim.impact(1.0, 0.005)
+    ts = np.abs(sim.run(30000, record=('tau_s',))['tau_s'])
+    L = ts.shape[1]
+    ratio = ts[:, -L // 6:].max(axis=1) / ts[:, L // 3:L // 2].max(axis=1)
+    ratio = np.where(sim.diverged, np.inf, ratio).reshape(len(CASES), len(SAMPLED_FACTORS), -1)
+    for i, name in enumerate(CASES):
+        unstable = ratio[i].max(axis=1) > 1.0
+        assert unstable.any() and not unstable.all(), f'{name}: {ratio[i].max(axis=1)}'
+        last_stable = SAMPLED_FACTORS[~unstable].max()
+        first_unstable = SAMPLED_FACTORS[unstable].min()
+        assert last_stable < first_unstable, f'{name}: not monotonic {unstable}'
+        assert abs(0.5 * (last_stable + first_unstable) - 1.0) <= 0.03, name
+
+
+def test_sampled_1khz_light_inertia_unstable_below_the_bound():
+    """Sampling, not the VE, destabilizes light inertias: P-P spring at half the
+    continuous bound against 1e-4 kg m^2 grows at 1 kHz, in simulation and in the exact
+    discrete loop. At 20 kHz the same point is still (barely) unstable in the exact
+    discrete loop, with a growth rate per second ~25x smaller: the sampled loop is not
+    passive at high frequency at any rate (the analysis library's sampled model agrees)."""
+    import os
+    import sys
+    sys.path.insert(0, os.path.dirname(__file__))
+    from reference_models import sampled_coupled_poles
+    vals, param = CASES['Prop 3.1']
+    growth = {}
+    for rate in (1000.0, 20000.0):
+        cfg = SystemConfig().with_values(**vals, **{'loop.rate_hz': rate})
+        cfg = cfg.with_values(**{param: 0.5 * analysis.passive_range(cfg, param)[1]})
+        rho = np.max(np.abs(sampled_coupled_poles(cfg, 1e-4)))
+        growth[rate] = np.log(rho) * rate        # 1/s
+        if rate == 1000.0:
+            sim = BatchSimulator([cfg], environments=[Inertia(1e-4)])
+            sim.impact(0.1, 0.002)
+            ts = np.abs(sim.run(6000, record=('tau_s',))['tau_s'][0])
+            measured = np.log(ts[-1000:].max() / ts[2000:3000].max()) / 3.0
+            assert measured == pytest.approx(growth[rate], rel=0.1), (measured, growth)
+    assert growth[1000.0] > 0 and 0 < growth[20000.0] < growth[1000.0] / 10, growth
