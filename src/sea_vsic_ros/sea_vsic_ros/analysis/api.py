@@ -139,6 +139,8 @@ def _reference_scale(cfg: SystemConfig, name: str) -> float:
 
 DECADES = 6            # search bracket: x_ref * 10^-DECADES ... x_ref * 10^DECADES
 _PER_DECADE = 8
+DENSE_DECADES = 2      # finer grid within x_ref * 10^(+-2): 32 points per decade
+_DENSE_PER_DECADE = 32
 
 
 def _sampled_verdicts(cfg, name, values, sample_period, delay_samples):
@@ -157,7 +159,9 @@ def _sampled_verdicts(cfg, name, values, sample_period, delay_samples):
 def _search_grid(cfg: SystemConfig, name: str, x0: float) -> np.ndarray:
     lo_dom, edge_ok = PARAMETER_DOMAINS[name]
     ref = abs(x0) if x0 != 0 else _reference_scale(cfg, name)
-    mags = ref * np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1)
+    mags = ref * np.concatenate((
+        np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1),
+        np.logspace(-DENSE_DECADES, DENSE_DECADES, 2 * DENSE_DECADES * _DENSE_PER_DECADE + 1)))
     grid = [mags, [x0]]
     if lo_dom is None:
         grid += [-mags, [0.0]]
@@ -249,7 +253,8 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
     B, (0, inf) for K, J, n and cutoffs, (-inf, inf) for the VE values and the gains)
     intersected with ``x_ref * [10^-6, 10^6]`` on each sign (x_ref = |current value|,
     or a plant scale when it is 0: K for stiffness, beta = B + Pm for damping, J for
-    mass), sampled at 8 points per decade plus 0 and the current value. The run of
+    mass), sampled at 8 points per decade (32 within two decades of x_ref) plus 0 and
+    the current value (a passive island narrower than that spacing can be missed). The run of
     passive grid values that contains the current value (else the nearest passive run)
     is selected and its edges refined by vectorised multi-section on the exact test to
     ``rtol`` (relative). ``None``: still passive at the bracket end on that side

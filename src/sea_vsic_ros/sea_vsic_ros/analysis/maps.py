@@ -36,33 +36,46 @@ def _alpha(cfg):
     return o.motion_controller.kp * o.torque_controller.kp
 
 
+def _closed_form_max(fn, sym, key, lo, hi, iters=80):
+    """Largest value of sym[key] in [lo, hi] for which the closed form says passive
+    (assumes the closed-form passive set is an interval starting at lo); nan if none."""
+    ok = lambda x: fn(**dict(sym, **{key: x})).passive  # noqa: E731
+    if not ok(lo):
+        return np.nan
+    if ok(hi):
+        return np.inf
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
 def kvir_eta(cfg: SystemConfig, etas, cutoffs) -> dict:
     """Fig. 4.2/4.6: max passive Kvir vs eta for lead/lag torque control at each wa.
 
-    Returns {'eta', 'cutoffs', 'max_kvir' (len(cutoffs), len(etas)),
-    'closed_form_max_kvir' (4.14 where (4.11) rules, else nan; nan where (4.3) fails)}.
+    Returns {'eta', 'cutoffs', 'max_kvir' (len(cutoffs), len(etas)) from the exact test,
+    'closed_form_max_kvir' from Prop. 4.1 ((4.3), (4.9)/(4.10), (4.11)/(4.12)),
+    'eqn_4_14' the explicit bound (4.14)}; Kvir = Kref alpha eta/(alpha eta + 1).
     """
     etas = np.asarray(etas, float)
     a = _alpha(cfg)
-    out, closed = [], []
+    out, closed, e414 = [], [], []
     sym = cf.thesis_symbols(cfg)
     for wa in cutoffs:
         c = cfg.with_values(**{'torque_controller.cutoff': float(wa)})
         lo, hi = passive_ranges(c, 'environment.stiffness',
                                 **{'torque_controller.eta': etas})
         out.append(hi * a * etas / (a * etas + 1))
-        row = []
+        row, row414 = [], []
         for eta in etas:
-            s = dict(sym, eta=eta, wa=float(wa))
-            stab = 1 + (s['B'] + s['Pm']) * (wa * (s['J'] * wa + s['B'] + s['Pm'])
-                                            + s['K'] * (a + 1)) / (s['J'] * s['K'] * a * wa)
-            if eta >= stab:
-                row.append(np.nan)
-                continue
-            row.append(cf.eqn_4_14_max_kvir(**s))
+            s = dict(sym, eta=float(eta), wa=float(wa))
+            kmax = _closed_form_max(cf.prop_4_1, s, 'Kref', 0.0, 100.0 * s['K'])
+            row.append(kmax * a * eta / (a * eta + 1))
+            row414.append(cf.eqn_4_14_max_kvir(**s))
         closed.append(row)
+        e414.append(row414)
     return dict(eta=etas, cutoffs=np.asarray(cutoffs, float), max_kvir=np.array(out),
-                closed_form_max_kvir=np.array(closed))
+                closed_form_max_kvir=np.array(closed), eqn_4_14=np.array(e414))
 
 
 def kb_map(cfg: SystemConfig, krefs) -> dict:
