@@ -136,6 +136,17 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
             d = probe.last_diagnostics('plant_sim')
             assert d['latched'] == 'no' and math.isfinite(float(d['last_applied_command']))
 
+            # run-time parameter changes (guard checks take 10-150 ms) run on the parameter
+            # thread, not the loop thread: no stale input, no watchdog trip
+            r = probe.set_parameters('reference_generator', **{'environment.stiffness': 1e4})
+            assert not r[0].successful
+            r = probe.set_parameters('vsic_controller', **{'torque_controller.kp': 9.0})
+            assert r[0].successful, r[0].reason
+            time.sleep(1.2)
+            d = probe.last_diagnostics('plant_sim')
+            assert d['latched'] == 'no' and d['watchdog_trips'] == '0'
+            assert probe.last_diagnostics('vsic_controller')['stale_inputs'] == '0'
+
             # late / lost reference: freeze the reference generator for 0.4 s
             b.kill('reference_generator', signal.SIGSTOP)
             time.sleep(0.6)

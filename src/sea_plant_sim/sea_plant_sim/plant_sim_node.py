@@ -31,7 +31,6 @@ controller has its own limit). The safe state is reported in ``plant/state``
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 
@@ -118,10 +117,11 @@ class PlantSimNode(LoopNode):
         self._t_start = None
 
         depth = v['qos_depth']
-        self.pub = self.create_publisher(JointState, c.STATE_TOPIC, c.loop_qos(depth))
-        self.clock_pub = self.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
+        self._create_loop_node()   # loop topics on their own executor thread
+        self.pub = self.loop.create_publisher(JointState, c.STATE_TOPIC, c.loop_qos(depth))
+        self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
-        self._cmd_sub = self.create_subscription(JointState, c.COMMAND_TOPIC,
+        self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
                                                  self._on_command, c.input_qos(self.mode, depth))
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
@@ -138,7 +138,7 @@ class PlantSimNode(LoopNode):
         self._connected_at = None
         self._watch_connection(self._missing)
         if self.mode == 'lockstep':
-            self._timer = self.create_timer(min(0.01, v['lockstep.resend'] / 2),
+            self._timer = self.loop.create_timer(min(0.01, v['lockstep.resend'] / 2),
                                             self._lockstep_tick)
         else:
             self._rt = None

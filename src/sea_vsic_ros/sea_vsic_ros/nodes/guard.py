@@ -146,7 +146,16 @@ class PassivityGuard:
             self.verdict = {'passive': None, 'violated': None, 'margin': None,
                             'model': cfg.passivity_model}
             return
-        res = self.evaluate(cfg)
+        try:
+            res = self.evaluate(cfg)
+        except Exception as exc:        # the analysis could not decide: never guess
+            reason = (f'passivity guard ({cfg.passivity_model} model): the check failed: '
+                      f'{type(exc).__name__}: {exc}')
+            if mode == 'enforce':
+                raise RejectedChange(reason) from exc
+            if logger is not None:
+                logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
+            return
         if res.passive:
             return
         reason = self.reason(cfg, changed, res)

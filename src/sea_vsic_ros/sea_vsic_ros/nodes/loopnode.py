@@ -50,6 +50,21 @@ class RejectCounter:
 class LoopNode(Node):
     """Base of the loop nodes. Subclasses call ``_setup_parameters`` first thing."""
 
+    def _create_loop_node(self):
+        """A second node of this process that carries the loop topics and is spun by its
+        own executor on its own thread (``run_node`` does that), so that a slow parameter
+        check (the passivity guard takes 10-150 ms) never stalls the loop. It has no
+        parameter services and its name is ``<name>_loop`` in the same namespace.
+        Returns it; ``self.loop`` is it (or ``self`` when there is none)."""
+        self.loop_node = Node(f'{self.get_name()}_loop', namespace=self.get_namespace(),
+                              context=self.context, start_parameter_services=False,
+                              use_global_arguments=False)
+        return self.loop_node
+
+    @property
+    def loop(self) -> Node:
+        return getattr(self, 'loop_node', None) or self
+
     def _setup_parameters(self, specs, validate):
         self.params = ParameterManager(self, specs, validate)
         self.rejected_msgs = RejectCounter()

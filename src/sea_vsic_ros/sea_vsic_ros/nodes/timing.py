@@ -124,7 +124,10 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     """
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
+    loop_thread = None
     stop = threading.Event()
+    import sys
+    sys.setswitchinterval(0.0005)      # GIL hand-over 0.5 ms (default 5 ms) for the loop
 
     spinning = threading.Event()
 
@@ -149,9 +152,36 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         ex.add_node(node)
         prio = int(node.get_parameter('rt_priority').value) \
             if node.has_parameter('rt_priority') else 0
+        loop_node = getattr(node, 'loop_node', None)
+        if loop_node is not None:
+            loop_ex = make_executor(kind)
+            loop_ex.add_node(loop_node)
+
+            def spin_loop():
+                if prio:
+                    import os
+                    try:                   # above the parameter/diagnostics thread
+                        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio + 1))
+                    except OSError:
+                        pass
+                while rclpy.ok() and not stop.is_set():
+                    try:
+                        loop_ex.spin_once(timeout_sec=0.1)
+                    except ExternalShutdownException:
+                        break
+                    except Exception as exc:
+                        if not rclpy.ok():
+                            break
+                        node.get_logger().error(f'loop executor: {exc!r}')
+                        raise
+
+            loop_thread = threading.Thread(target=spin_loop, name='loop-executor',
+                                           daemon=True)
         if prio:
-            n = set_realtime_priority(prio, node.get_logger())
+            n = set_realtime_priority(prio, node.get_logger())   # the loop thread then raises its own
             node.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
+        if loop_node is not None:
+            loop_thread.start()
         spinning.set()
         if stop.is_set():
             return
@@ -163,9 +193,14 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
     finally:
+        stop.set()
+        if loop_thread is not None and loop_thread.is_alive():
+            loop_thread.join(1.0)
         if node is not None:
             try:
                 node.shutdown()
             finally:
+                if getattr(node, 'loop_node', None) is not None:
+                    node.loop_node.destroy_node()
                 node.destroy_node()
         rclpy.try_shutdown()

@@ -80,10 +80,11 @@ class VSICControllerNode(LoopNode):
         self.peer = PeerParameters(self, peer, PEER_NAMES, self._on_peer_change)
 
         depth = v['qos_depth']
-        self.pub = self.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
-        self._state_sub = self.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
+        self._create_loop_node()   # loop topics on their own executor thread
+        self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
+        self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
                                                    c.input_qos(self.mode, depth))
-        self._ref_sub = self.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
+        self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
                                  c.input_qos(self.mode, depth))
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
@@ -157,6 +158,10 @@ class VSICControllerNode(LoopNode):
             res = self.guard.evaluate(cfg)
         except Exception as exc:
             self.get_logger().error(f'passivity evaluation failed: {exc}')
+            if not self._startup_checked and cfg.passivity_guard == 'enforce':
+                self._startup_checked = True
+                self.startup_fault = (f'start-up passivity check failed ({exc}); refusing '
+                                      f'to output under passivity_guard=enforce')
             return
         if not self._startup_checked:
             self._startup_checked = True
