@@ -189,6 +189,29 @@ def _safe_state_seen(tau_m: np.ndarray, run: int = 20) -> bool:
     return best >= run
 
 
+def _set_point(suite, point: dict, log):
+    ctl, ref, other = _split(point)
+    if other:
+        raise ValueError(f'{sorted(other)} cannot change at run time (restart needed)')
+    for node, vals in (('vsic_controller', ctl), ('reference_generator', ref)):
+        if vals:
+            res = suite.probe.set_parameters(node, vals)
+            bad = [r for r in res if not r[1]]
+            if bad:
+                log(f'  {node} rejected {bad}')
+
+
+def _trial(suite, cs, crit) -> StabilityVerdict:
+    """Settle, impact through plant/impact, record, classify."""
+    t_set = suite.probe.sim_time()
+    suite.wait_sim_time(t_set + cs.settle)
+    t_imp = suite.probe.impact()
+    suite.wait_sim_time(t_imp + cs.record)
+    a = suite.probe.arrays(t_imp, t_imp + cs.record)
+    return classify_response(a['t'], a['tau_s'], t_imp, crit,
+                             aborted=_safe_state_seen(a['tau_m']))
+
+
 def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
             sampled_theory: bool = False, record_bag: bool = True) -> list[MapResult]:
     """The map over ROS against the node suite (see module doc)."""
@@ -207,7 +230,8 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                         if cs.environment_type == 'inertia' else
                         {'coupling.type': 'spring', 'coupling.stiffness': float(ev)})
             plant = dict(coupling, **{'impact.torque': cs.impact_torque,
-                                      'impact.duration': cs.impact_duration})
+                                      'impact.duration': cs.impact_duration,
+                                      'lockstep.timeout': 20.0})   # a loaded machine
             verdicts = [[None] * ny for _ in range(nx)]
             suite = None
             n_start = 0
@@ -215,40 +239,33 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                 for i, x in enumerate(cs.x.values):
                     for j, y in enumerate(cs.y.values):
                         point = {cs.x.parameter: x, cs.y.parameter: y}
-                        if suite is None:
-                            n_start += 1
-                            cfg0 = base.with_values(**point)
-                            tag = f's{s_i}_e{e_i}_{n_start}'
-                            pf = write_params_file(run_dir / 'params' / f'{tag}.yaml', cfg0,
-                                                   plant_sim=plant)
-                            suite = Suite(pf, run_dir / 'logs' / tag, env,
-                                          bag_path=(run_dir / 'bags' / tag) if record_bag
-                                          else None).start()
-                            suite.wait_sim_time(0.05)
-                        else:
-                            ctl, ref, other = _split(point)
-                            if other:
-                                raise ValueError(f'{sorted(other)} cannot change at run time')
-                            for node, vals in (('vsic_controller', ctl),
-                                               ('reference_generator', ref)):
-                                if vals:
-                                    res = suite.probe.set_parameters(node, vals)
-                                    bad = [r for r in res if not r[1]]
-                                    if bad:
-                                        log(f'  {node} rejected {bad}')
-                        t_set = suite.probe.sim_time()
-                        suite.wait_sim_time(t_set + cs.settle)
-                        t_imp = suite.probe.impact()
-                        suite.wait_sim_time(t_imp + cs.record)
-                        a = suite.probe.arrays(t_imp, t_imp + cs.record)
-                        v = classify_response(a['t'], a['tau_s'], t_imp, crit,
-                                              aborted=_safe_state_seen(a['tau_m']))
+                        for attempt in range(2):
+                            if suite is None:
+                                n_start += 1
+                                cfg0 = base.with_values(**point)
+                                tag = f's{s_i}_e{e_i}_{n_start}'
+                                pf = write_params_file(run_dir / 'params' / f'{tag}.yaml', cfg0,
+                                                       plant_sim=plant)
+                                suite = Suite(pf, run_dir / 'logs' / tag, env,
+                                              bag_path=(run_dir / 'bags' / tag) if record_bag
+                                              else None).start()
+                                suite.wait_sim_time(0.05)
+                            else:
+                                _set_point(suite, point, log)
+                            v = _trial(suite, cs, crit)
+                            if not v.stable:        # restart from rest for the next point
+                                suite.close()
+                                suite = None
+                            if v.reason != 'aborted':
+                                break
+                            # the plant went to its safe state (latched): that can be the
+                            # instability (deflection limit) or a stalled loop; retry once
+                            # from a fresh start before calling it unstable
+                            log('  plant safe state during the trial; retrying from rest')
                         verdicts[i][j] = v
                         log(f'  env {cs.environment_type} {ev:g}: {cs.x.parameter}={x:g} '
-                            f'{cs.y.parameter}={y:g} -> {v.verdict} ({v.reason})')
-                        if not v.stable:           # restart from rest for the next point
-                            suite.close()
-                            suite = None
+                            f'{cs.y.parameter}={y:g} -> {v.verdict} ({v.reason}, decay rate '
+                            f'{v.decay_rate:.3g} 1/s)')
             finally:
                 if suite is not None:
                     suite.close()

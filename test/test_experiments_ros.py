@@ -1,0 +1,82 @@
+"""Experiments over ROS against the node suite (simulated pedal, lockstep 1 kHz)."""
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sea_experiments import coupled, excitation as X
+from sea_experiments.bag import read_bag
+from sea_experiments.experiment_spec import parse_experiment
+from sea_experiments.ros_runner import ExperimentAborted, Suite, write_params_file
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+TINY_MAP = {
+    'name': 'tiny_map', 'kind': 'coupled_stability',
+    'system': {'torque_controller.type': 'p', 'environment.type': 'spring'},
+    'coupled_stability': {
+        'x': {'parameter': 'torque_controller.kp', 'values': [10.0]},
+        'y': {'parameter': 'environment.stiffness', 'values': [240.0, 300.0]},
+        'environments': {'type': 'inertia', 'values': [0.01]},
+        'impact': {'torque': 2.0, 'duration': 0.01}, 'settle': 0.1, 'record': 1.2}}
+
+
+def test_ros_and_batch_backends_agree_on_shared_points(ros_env, tmp_path):
+    spec = parse_experiment(TINY_MAP, 'tiny')
+    (ros,) = coupled.run_ros(spec, tmp_path, ros_env, progress=print)
+    (batch,) = coupled.run_batch(spec)
+    detail = [[v.as_dict() for v in row] for row in ros.verdicts]
+    assert ros.stable.tolist() == batch.stable.tolist() == [[True, False]], detail
+    # every run's bag was closed and reads back with the counts the recorder received
+    bags = sorted(p for p in (tmp_path / 'bags').iterdir() if p.is_dir())
+    assert bags
+    for b in bags:
+        contents = read_bag(b, deserialize=False)
+        assert contents.counts['/sea/plant/state'] > 1000
+
+
+def test_ros_chirp_matches_analysis_and_bag_is_complete(ros_env, tmp_path):
+    doc = {'name': 'ros_chirp', 'kind': 'excitation',
+           'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
+                      'environment.stiffness': 100.0},
+           'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
+                          'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
+                          'cycles_per_window': 2}}
+    spec = parse_experiment(doc, 'ros_chirp')
+    cfg = spec.base_config
+    pf = write_params_file(tmp_path / 'p.yaml', cfg,
+                           plant_sim=X.excitation_parameters(spec.excitation))
+    with Suite(pf, tmp_path / 'logs', ros_env, bag_path=tmp_path / 'bag') as suite:
+        suite.wait_sim_time(6.0)
+        data = suite.probe.arrays(0.0, 6.0)
+    r = X.analyse('ros', data, spec.excitation, cfg)
+    assert r.error_sampled.max_magnitude_error_pct < 3.0
+    assert r.error_sampled.max_abs_phase_error_deg < 3.0
+    s = suite.bag_summary
+    assert s['dropped'] == 0
+    bag = read_bag(tmp_path / 'bag', deserialize=False)
+    for topic, c in s['topics'].items():
+        assert bag.counts.get(topic, 0) == c['received']
+    assert bag.counts['/sea/plant/state'] >= 6000
+
+
+def test_node_disappearing_aborts_with_safe_state_and_closed_bag(ros_env, tmp_path):
+    spec = parse_experiment(TINY_MAP, 'tiny')
+    cfg = spec.base_config.with_values(**{'environment.stiffness': 100.0})
+    pf = write_params_file(tmp_path / 'p.yaml', cfg,
+                           plant_sim={'coupling.type': 'inertia', 'coupling.mass': 0.01})
+    suite = Suite(pf, tmp_path / 'logs', ros_env, bag_path=tmp_path / 'bag',
+                  stall_timeout=3.0).start()
+    suite.wait_sim_time(0.5)
+    threading.Timer(0.5, lambda: suite.bringup.kill('vsic_controller')).start()
+    with pytest.raises(ExperimentAborted, match='vsic_controller|no plant/state'):
+        suite.wait_sim_time(1e9)
+    assert suite.aborted
+    # plant: safe state latched (its own lockstep timeout, or our estop)
+    log = suite.bringup.log('plant_sim')
+    assert 'safe' in log or 'latch' in log or 'estop' in log, log[-2000:]
+    bag = read_bag(tmp_path / 'bag', deserialize=False)      # closed and readable
+    assert bag.counts['/sea/plant/state'] > 100
