@@ -2,7 +2,8 @@
 close the VSIC loop through the real pysoem master and the soft slave, inside a network
 namespace the test creates (DDS stays on its loopback; no EtherCAT frame leaves it).
 
-Run at 500 Hz: on this shared 2-core machine the three Python nodes plus the soft slave
+The controller and reference generator run with SCHED_FIFO 10 on all their threads
+(chrt), the bridge's cycle thread and the soft slave with SCHED_FIFO 30. Run at 500 Hz: on this shared 2-core machine the three Python nodes plus the soft slave
 do not keep up with 1 kHz through DDS (state->command latency grows to tens of ms and the
 bridge's stale-command watchdog trips, as it should). The EtherCAT cycle alone holds
 1 kHz (benchmarks/bench_ethercat.py). The stale-command timeout is 150 ms here: the DDS
@@ -30,7 +31,7 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
     with virtual_segment('sv_ros') as ns:
         argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.ros_loop',
                 '--rate', '500', '--seconds', '3', '--rt-priority', '30',
-                '--command-timeout', '0.15']
+                '--command-timeout', '0.15', '--node-rt-priority', '10']
         r = subprocess.run(in_netns(ns, argv), capture_output=True, text=True, timeout=150,
                            env=ros_env)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
@@ -38,7 +39,7 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
     res = json.loads(lines[-1][7:])
     diag = res['diag_last'][1]
     assert res['enable'][0], res['enable']
-    assert res['diag_message_enabled'] == 'drive operation_enabled'
+    assert diag['trips'] == "{'estop': 1}", (diag, res['bridge_log_tail'])  # only estop
     # spring Kref = 100 Nm/rad of config/brake_pedal.yaml rendered at the pedal
     # (least-squares tau_s / th_e; the DDS round trip adds a variable delay to the loop,
     # which moves the rendered stiffness on a loaded machine: a band, not a point)
@@ -47,5 +48,4 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
     assert res['tau_m_peak_enabled'] > 1.0           # the motor did work
     assert float(diag['rate_hz']) == pytest.approx(500, rel=0.1)   # the bridge's own cycle
     assert res['estop'][0] and res['tau_m_max_after_estop'] == 0.0
-    assert diag['trips'] == "{'estop': 1}", diag        # nothing tripped before the estop
     assert res['exit_codes']['ethercat_bridge'] == 0

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import subprocess
 import sys
 import tempfile
 import threading
@@ -31,6 +32,9 @@ def main(argv=None) -> int:
     ap.add_argument('--rt-priority', type=int, default=30)
     ap.add_argument('--rate', type=float, default=1000.0, help='loop.rate_hz of all nodes')
     ap.add_argument('--command-timeout', type=float, default=0.05)
+    ap.add_argument('--node-rt-priority', type=int, default=0,
+                    help='SCHED_FIFO priority for all threads of the controller and the '
+                    'reference generator (chrt); the bridge sets its own cycle thread')
     args = ap.parse_args(argv)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -66,6 +70,10 @@ def main(argv=None) -> int:
                         nodes=['ethercat_bridge', 'reference_generator', 'vsic_controller'],
                         env=os.environ) as b:
             b.wait_connected(timeout=60)
+            if args.node_rt_priority > 0:   # all threads of controller + reference
+                for name in ('reference_generator', 'vsic_controller'):
+                    subprocess.run(['chrt', '-a', '-f', '-p', str(args.node_rt_priority),
+                                    str(b.pid(name))], check=False, capture_output=True)
             ctx = rclpy.Context()
             rclpy.init(context=ctx)
             node = rclpy.create_node('ros_loop_probe', namespace='/sea', context=ctx)
@@ -106,16 +114,25 @@ def main(argv=None) -> int:
             t_enable = time.time()
             result['enable'] = [r.success, r.message]
             time.sleep(args.seconds)
-            t_estop = time.time()
+            t_estop_request = time.time()
             r = call(Trigger, c.ESTOP_SERVICE, Trigger.Request())
             result['estop'] = [r.success, r.message]
-            time.sleep(1.5)
+            t_estop = time.time()          # answered: the latch is set from here on
+            n_diag = len(diags)
+            t_end = time.monotonic() + 6.0    # enough samples after the estop arrived
+            while time.monotonic() < t_end:
+                with lock:
+                    n_after = sum(1 for x in states if x[0] > t_estop + 0.1)
+                    diag_after = len(diags) > n_diag + 1   # one full 1 Hz period later
+                if n_after >= 100 and diag_after:
+                    break
+                time.sleep(0.05)
             stop.set()
             spin.join(2)
             with lock:
                 rows = list(states)
                 dg = list(diags)
-            on = [x for x in rows if t_enable + 0.5 < x[0] < t_estop]
+            on = [x for x in rows if t_enable + 0.5 < x[0] < t_estop_request]
             after = [x for x in rows if x[0] > t_estop + 0.1]
             num = sum(th * ts for _, th, ts, _ in on)
             den = sum(th * th for _, th, _, _ in on)
