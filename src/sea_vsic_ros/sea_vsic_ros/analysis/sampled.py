@@ -58,8 +58,6 @@ when stable; ``-(max |z_i| - 1)/max|z_i|`` for an unstable discrete loop.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import expm
-from scipy.optimize import minimize_scalar
 
 from ..config import SystemConfig
 from ..core import discrete
@@ -72,6 +70,7 @@ __all__ = ['SampledLoop', 'sampled_impedance_freqresp', 'check_passivity_sampled
 def plant_zoh(J: float, B: float, K: float, Ts: float):
     """ZOH discretisation of th_m = tau/(J s^2 + B s + K): (Ad, Bd, C) in state space
     x = [th_m, w_m], and its pulse transfer function (b, a) in powers of z^-1."""
+    from scipy.linalg import expm      # local: keeps `import analysis` light for CLIs
     A = np.array([[0.0, 1.0], [-K / J, -B / J]])
     b = np.array([0.0, 1.0 / J])
     M = np.zeros((3, 3))
@@ -185,6 +184,7 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
                             want_margin: bool = True) -> PassivityResult:
     """Passivity verdict of the sampled loop (module docstring: (a) exact discrete
     stability, (b) Re Z1(jw) >= 0 on the dense grid with refinement)."""
+    from scipy.optimize import minimize_scalar
     Ts = cfg.loop.period if sample_period is None else float(sample_period)
     res = PassivityResult(True, None, 1.0, model='sampled')
     res.details = dict(sample_period=Ts, delay_samples=delay_samples)
