@@ -50,7 +50,7 @@ def test_bringup_identity_sdos_and_two_pdo_mappings(segment):
 
 def test_vsic_loop_through_the_bridge_renders_the_virtual_spring(segment):
     res = scenario(segment, 'rendering', '--seconds', '3')
-    assert res['operation_enabled'] and not res['latched'], res
+    assert res['operation_enabled'] and not res['latched'], (res['trip_reason'], res)
     # the operator (position source, 0.08 rad at 0.5 Hz) feels tau_s = Kref th_e with
     # Kref = 40 Nm/rad rendered through the K = 252 Nm/rad spring: least-squares slope
     assert res['slope_enabled'] == pytest.approx(res['kref'], rel=0.15), res
@@ -72,7 +72,7 @@ def test_stalled_master_trips_the_slave_watchdog_then_recovers_on_enable(segment
 def test_link_pulled_300ms_ends_safe_and_recovers_cleanly_after_enable(segment):
     res = scenario(segment, 'link')
     assert res['before']['operation_enabled']
-    assert 0.29 <= res['link_down_s'] < 0.5
+    assert 0.29 <= res['link_down_s'] < 0.4
     assert res['tripped'] and res['latched']
     assert res['trips'].get('wkc_loss', 0) + res['trips'].get('al_state', 0) >= 1
     assert res['recovered'] and res['al_after_recovery'].startswith('OP')

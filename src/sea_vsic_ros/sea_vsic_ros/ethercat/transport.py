@@ -130,7 +130,7 @@ class Transport(ABC):
 class PysoemTransport(Transport):
     """SOEM through pysoem on a network interface."""
 
-    def __init__(self, ifname: str, *, sdo_timeout_s: float = 0.2):
+    def __init__(self, ifname: str, *, sdo_timeout_s: float = 0.7):  # SOEM EC_TIMEOUTRXM
         import pysoem  # the only pysoem import of the project
         self._pysoem = pysoem
         self.ifname = ifname

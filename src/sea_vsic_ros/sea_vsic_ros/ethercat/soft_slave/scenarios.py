@@ -169,7 +169,7 @@ def scenario_rendering(args) -> dict:
                                         'command_mode': args.mode})
     slave = Slave(amplitude=0.08, frequency=0.5, rt_priority=args.rt_priority).start()
     try:
-        b = _bridge(CFG, command_timeout_s=0.02, command_mode=args.mode)
+        b = _bridge(CFG, command_mode=args.mode)
         b.bring_up()
         ctrl = VSICController(cfg, ControllerLimits(torque_limit=30.0))
         ref = ReferenceGenerator(cfg.environment, cfg.loop.period)
@@ -236,7 +236,7 @@ def _fault_scenario(args, fault) -> dict:
         b.t.close()
     finally:
         slave.stop()
-    res['slave_events'] = slave.events()[-12:]
+    res['slave_events'] = [e for e in slave.events() if 'AL' in e or 'watchdog' in e][-40:]
     return res
 
 
@@ -255,11 +255,12 @@ def scenario_stall(args) -> dict:
 
 def scenario_link(args) -> dict:
     def fault(b, feeder, th, slave):
-        t0 = time.monotonic()
         subprocess.run(['ip', 'link', 'set', MASTER_IF, 'down'], check=True)
+        t_down = time.monotonic()          # link is down from here ...
         time.sleep(0.3)
+        t_up = time.monotonic()            # ... until the up command starts
         subprocess.run(['ip', 'link', 'set', MASTER_IF, 'up'], check=True)
-        down = time.monotonic() - t0
+        down = t_up - t_down
         tripped = _wait(lambda: b.latched, 1.0)
         return th, {'link_down_s': round(down, 3), 'tripped': tripped,
                     'trip_reason_at_fault': b.trip_reason}
