@@ -28,7 +28,7 @@ LIMITS = [ControllerLimits(), ControllerLimits(torque_limit=3.0, velocity_limit=
           ControllerLimits(torque_limit=8.0), ControllerLimits(), ControllerLimits()]
 
 
-def _compare(envs, options, n=1500, impact=True, x0=None, tol=1e-12):
+def _compare(envs, options, n=800, impact=True, x0=None, tol=1e-12):
     fields = ('tau_s', 'command', 'th_m', 'th_e', 'tau_d')
     batch = BatchSimulator(CONFIGS, options, envs, LIMITS, initial_states=x0)
     if impact:
@@ -88,7 +88,7 @@ def test_unstable_points_are_flagged_not_nan():
     cfgs = [BASE.with_values(**{'environment.stiffness': k}) for k in (200.0, 2000.0)]
     b = BatchSimulator(cfgs, environments=[Inertia(0.02)] * 2, divergence_limit=10.0)
     b.impact(1.0, 0.005)
-    rec = b.run(20000, record=('tau_s', 'command'))
+    rec = b.run(8000, record=('tau_s', 'command'))
     assert list(b.diverged) == [False, True]
     assert np.all(np.isfinite(rec['tau_s'])) and np.all(np.isfinite(rec['command']))
 

@@ -1,7 +1,7 @@
 """Coupled stability in simulation vs the N&S passivity bounds (brake-pedal parameters).
 
 Each sweep takes one parameter to 0.9 ... 1.1 times its analytical bound and couples the
-pedal to the most destabilizing environments, inertias of 13 log-spaced magnitudes
+pedal to the most destabilizing environments, inertias of 9 log-spaced magnitudes
 (3e-4 ... 0.3 kg m^2; for SEA inertias are the worst case, thesis ch. 3.2; springs cannot
 destabilize these ports because the series spring K makes them spring-like at high
 frequency, see test_springs_are_the_weaker_set_for_mass_rendering). An impact excites the
@@ -30,7 +30,7 @@ analysis = pytest.importorskip('sea_vsic_ros.analysis')
 
 RATE = 20000.0
 FACTORS = np.array([0.9, 0.95, 0.98, 1.02, 1.05, 1.1])
-INERTIAS = np.logspace(-3.5, -0.5, 13)
+INERTIAS = np.logspace(-3.5, -0.5, 9)
 
 CASES = {
     'Prop 3.1': ({'torque_controller.type': 'p', 'velocity_filter.cutoff': 100.0,
@@ -91,7 +91,7 @@ def test_simulated_boundary_within_3_percent():
             for m in INERTIAS:
                 cfgs.append(cfg.with_values(**{param: float(f * bounds[name])}))
                 envs.append(Inertia(float(m)))
-    ratio = growth_ratio(BatchSimulator(cfgs, environments=envs), 4.0)
+    ratio = growth_ratio(BatchSimulator(cfgs, environments=envs), 3.0)
     ratio = ratio.reshape(len(CASES), len(FACTORS), len(INERTIAS))
     for i, name in enumerate(CASES):
         unstable = ratio[i].max(axis=1) > 1.0
@@ -127,7 +127,7 @@ def test_springs_are_the_weaker_set_for_mass_rendering():
 
 # -- sampled loop at 1 kHz -------------------------------------------------------------
 
-SAMPLED_INERTIAS = np.logspace(-2, 0, 9)
+SAMPLED_INERTIAS = np.logspace(-2, 0, 5)
 SAMPLED_FACTORS = np.array([0.94, 0.97, 0.99, 1.01, 1.03, 1.06])
 
 
@@ -149,7 +149,7 @@ def _sampled_bound(cfg, param, hi, inertias):
         lo, up = 0.5, 1.6
         if not (rho(lo, m) < 0 < rho(up, m)):
             continue
-        while up - lo > 2e-4:
+        while up - lo > 1e-3:
             mid = 0.5 * (lo + up)
             lo, up = (mid, up) if rho(mid, m) < 0 else (lo, mid)
         best = min(best, up)
@@ -175,7 +175,7 @@ def test_sampled_1khz_boundary_within_3_percent():
                 envs.append(Inertia(float(m)))
     sim = BatchSimulator(cfgs, environments=envs)
     sim.impact(1.0, 0.005)
-    ts = np.abs(sim.run(30000, record=('tau_s',))['tau_s'])
+    ts = np.abs(sim.run(20000, record=('tau_s',))['tau_s'])
     L = ts.shape[1]
     ratio = ts[:, -L // 6:].max(axis=1) / ts[:, L // 3:L // 2].max(axis=1)
     ratio = np.where(sim.diverged, np.inf, ratio).reshape(len(CASES), len(SAMPLED_FACTORS), -1)

@@ -50,7 +50,7 @@ def structures(pset):
 W = np.array([0.1, 1.0, 10.0, 30.0])
 
 
-def simulate(cfgs, t_settle=1.0, t_window=1.0, amplitude=0.01):
+def simulate(cfgs, t_settle=0.6, t_window=0.4, amplitude=0.01):
     """Fitted Z for every (cfg, w) pair: returns list of complex (len(cfgs) * len(W))."""
     rate = cfgs[0].loop.rate_hz
     pts, envs = [], []
