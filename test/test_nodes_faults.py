@@ -162,3 +162,29 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
             assert 'watchdog' in p['latched']
     finally:
         probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path):
+    """A start-up VE that is non-passive with the controller's gains is refused under
+    passivity_guard=enforce (both nodes report it and output nothing); the lockstep plant
+    then times out into its latched safe state with an error -- and keeps serving."""
+    ov = {'plant_sim': {'lockstep.start_timeout': 1.0, 'lockstep.timeout': 0.5},
+          'reference_generator': {'environment.stiffness': 1000.0}}   # range [0, 263]
+    probe = Probe(record=())
+    try:
+        with Bringup(FILES, overrides=ov, env=ros_env, log_dir=str(tmp_path)) as b:
+            b.wait_connected(timeout=40)
+            for node in ('vsic_controller', 'reference_generator'):
+                d = probe.wait_diagnostics(node, lambda d: 'non-passive' in d['_message'], 10)
+                assert d['_level'] == b'\x02' and d['passive'] == 'False'
+            d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] != 'no', 10)
+            assert 'lockstep: no command for state 0' in d['latched']
+            assert d['step'] == '0' and d['_level'] == b'\x02'
+            assert 'SAFE STATE' in b.log('plant_sim')
+            assert int(probe.last_diagnostics('vsic_controller')['commands']) == 0
+            assert probe.enable(True).success                 # still serving, no hang
+            assert all(b.running(n) for n in b.nodes)
+    finally:
+        probe.close()
