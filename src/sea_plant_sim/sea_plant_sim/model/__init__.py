@@ -5,6 +5,7 @@ Output-side convention throughout (th_m = motor angle / n), the same as
 """
 
 from .batch import BatchSimulator  # noqa: F401
+from .closed_loop import ClosedLoop  # noqa: F401
 from .environments import (Environment, Free, HumanArm, Inertia,  # noqa: F401
                            LinearEnvironment, MassSpringDamper, MotionSource, Spring,
                            most_destabilizing)

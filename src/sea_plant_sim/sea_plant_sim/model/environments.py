@@ -88,7 +88,11 @@ class MotionSource(Environment):
 def most_destabilizing(rendering: str, magnitudes) -> list:
     """The "most destabilizing environments" of thesis ch. 3.2/8.2 (after Colgate):
     pure inertias for spring/damper (impedance without mass) rendering, pure springs for
-    mass rendering; ``magnitudes`` is usually log-spaced."""
+    mass rendering, as the thesis's experiments use them; ``magnitudes`` is usually
+    log-spaced. Measured here (test_coupled_stability): near the Cor. 5.6 mass bound the
+    SEA port is spring-like where Re Z < 0, so springs only catch gross violations and
+    inertias are the worst case for mass rendering too (thesis 3.2: "for SEA, inertial
+    environments result in the worst case") - pass rendering='spring' to get them."""
     mags = np.atleast_1d(np.asarray(magnitudes, dtype=float))
     if rendering in ('spring', 'damper', 'voigt', 'null'):
         return [Inertia(float(m)) for m in mags]
