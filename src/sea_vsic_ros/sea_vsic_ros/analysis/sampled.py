@@ -212,6 +212,9 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
     # refine around every local minimum of the grid that is close to or below zero
     loc = np.flatnonzero((ratio[1:-1] <= ratio[:-2]) & (ratio[1:-1] <= ratio[2:])) + 1
     loc = loc[np.argsort(ratio[loc])][:8]
+    if not want_margin:
+        # verdict only: a negative grid value already decides; refine only small minima
+        loc = [] if worst < -1e-12 else [j for j in loc if ratio[j] < 1e-3]
     for j in loc:
         def f(lw):
             zz = loop.freqresp(np.exp(lw))
