@@ -61,9 +61,12 @@ def lockstep(executor: str, steps: int) -> dict:
             pids = {n: b.pid(n) for n in b.nodes}
             c0 = {n: cpu_seconds(p) for n, p in pids.items()}
             t0 = time.monotonic()
-            b.wait_exit('plant_sim', timeout=steps / 50.0 + 60)
+            # wait4 gives the plant's own CPU time when it exits (max_steps reached)
+            _, status, usage = os.wait4(pids['plant_sim'], 0)
+            b.procs['plant_sim'].returncode = os.waitstatus_to_exitcode(status)
             wall = time.monotonic() - t0
             c1 = {n: cpu_seconds(p) for n, p in pids.items() if n != 'plant_sim' and b.running(n)}
+            c1['plant_sim'] = usage.ru_utime + usage.ru_stime   # minus c0 below
             m = FINISHED.search(b.log('plant_sim'))
         if not m:
             raise RuntimeError('plant did not finish:\n' + b.log('plant_sim')[-2000:])
