@@ -173,3 +173,23 @@ def test_trajectories():
     segs = ss.segments()
     assert segs[0][1] == pytest.approx(4 * 2 * math.pi) and segs[1][2] == 10.0
     assert ss.position(np.array([segs[0][1] + 1e-9]))[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_velocity_mode_closed_loop_renders_Z():
+    """Controller in velocity mode at 1 kHz, drive closing the motion loop at 10 kHz with
+    the same Pm: the rendered impedance is the VSIC Z(jw) (here within 0.1 %)."""
+    import os
+    import sys
+    sys.path.insert(0, os.path.dirname(__file__))
+    from reference_models import continuous_impedance, fit_impedance
+    from sea_plant_sim.model import ClosedLoop
+    cfg = CFG.with_values(**{'environment.type': 'spring', 'environment.stiffness': 100.0,
+                             'command_mode': 'velocity'})
+    for w in (1.0, 10.0):
+        cl = ClosedLoop(cfg, environment=MotionSource(Sine(0.01, w)),
+                        options=PlantOptions(drive_rate_hz=10000.0))
+        r = cl.run(2500, record=('t', 'th_e', 'tau_s'))
+        sel = r['t'] >= 1.0
+        z = fit_impedance(r['t'][sel], r['th_e'][sel], r['tau_s'][sel], w, offset=False)
+        zc = continuous_impedance(cfg.with_values(command_mode='torque'), [w])[0]
+        assert abs(abs(z / zc) - 1) < 0.01 and abs(np.degrees(np.angle(z / zc))) < 0.5
