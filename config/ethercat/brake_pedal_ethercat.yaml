@@ -14,6 +14,7 @@
       wkc_miss_limit: 3
       al_check_period: 0.1
       enable_timeout: 0.5
+      enable_ramp: 0.2             # command limit ramps 0 -> limits.* after enable
       recovery_min_interval: 0.5
       recovery_max_attempts: 6
       reconfigure_attempts: 2

@@ -28,7 +28,7 @@ class Clock:
 def make(cfg=CFG, **kw):
     clock = Clock()
     fake = FakeTransport(clock=clock)
-    params = BridgeParams(**{'recovery_min_interval_s': 0.2, **kw})
+    params = BridgeParams(**{'recovery_min_interval_s': 0.2, 'enable_ramp_s': 0.0, **kw})
     bridge = EthercatBridge(fake, cfg, params, clock=clock)
     bridge.bring_up()
     return bridge, fake, clock
@@ -264,3 +264,17 @@ def test_snapshot_reports_measurements():
 def test_watchdog_shorter_than_three_cycles_is_refused():
     with pytest.raises(BridgeError, match='3 cycles'):
         EthercatBridge(FakeTransport(), CFG, BridgeParams(rate_hz=20.0))
+
+
+def test_command_limit_ramps_up_after_enable():
+    bridge, fake, clock = make(enable_ramp_s=0.1, torque_limit=10.0)
+    assert bridge.set_enabled(True)[0]
+    raw = []
+    for _ in range(150):
+        run(bridge, clock, 1, 10.0)
+        raw.append(fake.drive.od.get(0x6071))
+    full = round(10.0 / N * 2000)
+    first = next(i for i, r in enumerate(raw) if r > 0)
+    assert 0 < raw[first] < 0.2 * full                  # no step to the full command
+    assert raw[first + 50] == pytest.approx(0.5 * full, abs=0.1 * full)
+    assert raw[-1] == full

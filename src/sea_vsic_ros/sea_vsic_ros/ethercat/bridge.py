@@ -60,6 +60,7 @@ class BridgeParams:
     reconfigure_attempts: int = 2             # attempts before a full re-initialisation
     exchange_timeout_s: float = 0.0008        # process-data receive timeout
     op_timeout_s: float = 2.0                 # SAFE-OP -> OP during bring-up/recovery
+    enable_ramp_s: float = 0.2                # command limit ramps 0 -> full after enable
 
     def __post_init__(self):
         if self.command_mode not in cia402.MODE_FOR_COMMAND:
@@ -71,6 +72,8 @@ class BridgeParams:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0) or math.isnan(v):
                 raise ValueError(f'{name}: must be > 0, got {v!r}')
+        if not self.enable_ramp_s >= 0:
+            raise ValueError('enable_ramp_s: must be >= 0')
         if self.recovery_min_interval_s < 0:
             raise ValueError('recovery_min_interval_s: must be >= 0')
         if int(self.wkc_miss_limit) < 1 or int(self.recovery_max_attempts) < 1:
@@ -155,6 +158,7 @@ class EthercatBridge:
         self.trips: Counter = Counter()
         self._enable_time = -math.inf
         self._resetting_fault = False
+        self._oe_since: float | None = None   # first cycle with the drive enabled
         # bus
         self.phase = 'down'               # down | operational | recovering | failed
         self.recovery_reason = ''
@@ -306,6 +310,7 @@ class EthercatBridge:
     # ---------------------------------------------------------------- the cycle
     def _command_for_cycle(self, now: float, drive_state) -> float:
         if self.latched or not self.want_enabled:
+            self._oe_since = None
             return 0.0
         newest = max(self._command_time, self._enable_time)
         if now - newest > self.p.command_timeout_s:
@@ -313,8 +318,13 @@ class EthercatBridge:
             return 0.0
         if drive_state is not cia402.DriveState.OPERATION_ENABLED or self._command is None \
                 or self._command_time < self._enable_time - self.p.command_timeout_s:
+            self._oe_since = None
             return 0.0
         limit = self.p.torque_limit if self.p.command_mode == 'torque' else self.p.velocity_limit
+        if self._oe_since is None:
+            self._oe_since = now
+        if self.p.enable_ramp_s > 0:   # no jolt at enable: the limit ramps up from 0
+            limit *= min(1.0, (now - self._oe_since) / self.p.enable_ramp_s)
         return max(-limit, min(limit, self._command))
 
     def _build_outputs(self, now: float) -> bytes:

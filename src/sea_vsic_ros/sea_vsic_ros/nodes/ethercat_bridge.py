@@ -84,6 +84,9 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   'probe period', 's', 1e-3, 10.0, **ro),
         ParamSpec('ethercat.enable_timeout', d.enable_timeout_s, 'double', 'enable request '
                   '-> OPERATION ENABLED within this, else safe state', 's', 1e-3, 10.0, **ro),
+        ParamSpec('ethercat.enable_ramp', d.enable_ramp_s, 'double', 'after enable the '
+                  'command limit ramps from 0 to limits.* over this time (no jolt at the '
+                  'pedal); 0 = off', 's', 0.0, 10.0, **ro),
         ParamSpec('ethercat.recovery_min_interval', d.recovery_min_interval_s, 'double',
                   'minimum time between two recovery attempts', 's', 0.0, 60.0, **ro),
         ParamSpec('ethercat.recovery_max_attempts', d.recovery_max_attempts, 'int',
@@ -120,6 +123,7 @@ class EthercatBridgeNode(LoopNode):
             recovery_min_interval_s=v['ethercat.recovery_min_interval'],
             recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
             reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
+            enable_ramp_s=v['ethercat.enable_ramp'],
             exchange_timeout_s=min(0.8 / rate, 0.002))
         if transport is None:
             from ..ethercat.transport import PysoemTransport

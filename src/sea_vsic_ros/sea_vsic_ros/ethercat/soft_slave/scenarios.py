@@ -179,7 +179,7 @@ def scenario_rendering(args) -> dict:
             tau_d = ref.step(s.th_e)
             out = ctrl.step(s.th_m, s.th_e, tau_d)
             b.set_command(out.command if s.enabled else 0.0)
-            log.append((s.th_e, s.tau_s, tau_d, s.enabled))
+            log.append((s.th_e, s.tau_s, tau_d, s.enabled, s.tau_m))
 
         th = _cycle(b, on_sample)
         th.start()
@@ -192,12 +192,15 @@ def scenario_rendering(args) -> dict:
         off = [r for r in log if not r[3]][:500]
         slope = lambda rows: (sum(a * c for a, c, *_ in rows) /  # noqa: E731
                               max(1e-12, sum(a * a for a, *_ in rows)))
-        err = [abs(t_s - t_d) for _, t_s, t_d, _ in on]
+        err = [abs(r[1] - r[2]) for r in on]
         res = {**en, 'mode': args.mode, 'kref': kref, 'K': 252.0, 'n_enabled': len(on),
                'slope_enabled': slope(on) if on else None,
                'slope_disabled': slope(off) if off else None,
                'tau_error_rms': math.sqrt(sum(e * e for e in err) / len(err)) if err else None,
                'tau_s_peak': max(abs(r[1]) for r in on) if on else None,
+               'tau_m_peak': max(abs(r[4]) for r in on) if on else None,
+               'tau_m_peak_first_100ms': max(abs(r[4]) for r in [x for x in log if x[3]][:100])
+               if on else None,
                'wkc_misses': b.wkc_misses, 'latched': b.latched,
                'trip_reason': b.trip_reason, **{k: v for k, v in b.snapshot().items()
                                                  if k.startswith('period_')}}
