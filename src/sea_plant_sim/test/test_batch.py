@@ -1,7 +1,5 @@
 """BatchSimulator reproduces the single-point closed loop; seeds make runs repeatable."""
 
-import math
-
 import numpy as np
 import pytest
 

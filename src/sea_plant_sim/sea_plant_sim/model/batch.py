@@ -22,12 +22,12 @@ import math
 
 import numpy as np
 
-from sea_vsic_ros.config import ConfigError, SystemConfig
+from sea_vsic_ros.config import ConfigError
 from sea_vsic_ros.core import ControllerLimits
 from sea_vsic_ros.core.discrete import controller_blocks, environment_impedance
 from sea_vsic_ros.core.plant_model import check_sampled_stability
 
-from .environments import Environment, LinearEnvironment, MotionSource
+from .environments import Environment, LinearEnvironment
 from .plant import PlantOptions, coupled_model
 from .trajectories import Sine
 

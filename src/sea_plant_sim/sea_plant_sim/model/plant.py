@@ -23,7 +23,7 @@ estimate from its (quantised) motor encoder, torque saturation and anti-windup.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

@@ -10,7 +10,7 @@ The chirp's phase comes from ``scipy.signal.chirp`` (linear or exponential =
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.signal

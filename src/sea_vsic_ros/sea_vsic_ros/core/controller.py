@@ -43,7 +43,6 @@ is zero torque (torque mode) or zero velocity (velocity mode: the drive holds).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Mapping
@@ -341,7 +340,3 @@ class VSICController:
     def with_config_values(self, **flat) -> SystemConfig:
         """Convenience: ``cfg.with_values(**flat)`` of the running configuration."""
         return self.cfg.with_values(**flat)
-
-
-def limits_replace(limits: ControllerLimits, **kw) -> ControllerLimits:
-    return dataclasses.replace(limits, **kw)

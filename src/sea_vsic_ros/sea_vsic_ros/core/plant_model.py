@@ -18,7 +18,8 @@ import numpy as np
 from ..config import SystemConfig
 from .discrete import DiscretisationError, controller_blocks, polyadd, polymul
 
-__all__ = ['expm', 'motor_matrices', 'zoh', 'foh', 'plant_zoh_tf', 'clamped_loop_poles', 'check_sampled_stability']
+__all__ = ['expm', 'motor_matrices', 'zoh', 'foh', 'plant_zoh_tf', 'clamped_loop_poles',
+           'check_sampled_stability']
 
 
 def motor_matrices(J: float, B: float, K: float):
