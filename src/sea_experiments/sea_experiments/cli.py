@@ -267,11 +267,11 @@ DEMO_CHIRP = {
                    'spring, end effector on an ideal motion source, logarithmic chirp.',
     'system': {'torque_controller.type': 'p', 'torque_controller.kp': 10.0,
                'environment.type': 'spring', 'environment.stiffness': 100.0},
-    'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 1.0,
-                   'omega_end': 15.5, 'duration': 40.0, 'method': 'logarithmic',
+    'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 1.5,
+                   'omega_end': 15.5, 'duration': 25.0, 'method': 'logarithmic',
                    'settle_time': 2.0, 'cycles_per_window': 2},
     'notes': ['The thesis chirp starts at 0.1 rad/s; one period there is 63 s, so the demo '
-              'starts at 1 rad/s to stay within its time budget '
+              'starts at 1.5 rad/s to stay within its time budget '
               '(config/experiments/fig4_7_leadlag_chirp.yaml runs the full sweep).'],
 }
 DEMO_MAP = {
@@ -284,7 +284,7 @@ DEMO_MAP = {
         'x': {'parameter': 'torque_controller.kp', 'values': [5.0, 10.0]},
         'y': {'parameter': 'environment.stiffness', 'values': [250.0, 260.0, 270.0, 280.0]},
         'environments': {'type': 'inertia', 'values': [0.01, 0.1]},
-        'impact': {'torque': 2.0, 'duration': 0.01}, 'settle': 0.1, 'record': 1.6},
+        'impact': {'torque': 2.0, 'duration': 0.01}, 'settle': 0.1, 'record': 1.3},
 }
 
 

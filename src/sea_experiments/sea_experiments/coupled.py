@@ -32,6 +32,7 @@ from .experiment_spec import ExperimentSpec
 from .stability import (StabilityCriterion, StabilityVerdict, boundary_error, classify_response,
                         combine_environments, extract_boundaries)
 
+WARM_UP = 0.5          # s of sim time after a (re)start before the first trial
 CONTROLLER_PREFIXES = ('torque_controller.', 'motion_controller.', 'velocity_filter.')
 REFERENCE_PREFIXES = ('environment.',)
 
@@ -178,15 +179,10 @@ def _split(values: dict):
 
 
 def _safe_state_seen(tau_m: np.ndarray, run: int = 20) -> bool:
-    """The plant applied exactly zero torque for ``run`` consecutive samples (safe state)."""
-    z = np.asarray(tau_m) == 0.0
-    if not z.any():
-        return False
-    best = cur = 0
-    for v in z:
-        cur = cur + 1 if v else 0
-        best = max(best, cur)
-    return best >= run
+    """The plant ended the trial applying exactly zero torque for the last ``run``
+    samples: its latched safe state (which persists until plant/enable)."""
+    tail = np.asarray(tau_m)[-run:]
+    return len(tail) == run and bool(np.all(tail == 0.0))
 
 
 def _set_point(suite, point: dict, log):
@@ -231,7 +227,10 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                         {'coupling.type': 'spring', 'coupling.stiffness': float(ev)})
             plant = dict(coupling, **{'impact.torque': cs.impact_torque,
                                       'impact.duration': cs.impact_duration,
-                                      'lockstep.timeout': 20.0})   # a loaded machine
+                                      'lockstep.timeout': 20.0,    # a loaded machine
+                                      # start stepping only when controller, reference
+                                      # generator, probe (and recorder) all listen
+                                      'lockstep.wait_subscribers': 4 if record_bag else 3})
             verdicts = [[None] * ny for _ in range(nx)]
             suite = None
             n_start = 0
@@ -249,7 +248,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                                 suite = Suite(pf, run_dir / 'logs' / tag, env,
                                               bag_path=(run_dir / 'bags' / tag) if record_bag
                                               else None).start()
-                                suite.wait_sim_time(0.05)
+                                suite.wait_sim_time(WARM_UP)
                             else:
                                 _set_point(suite, point, log)
                             v = _trial(suite, cs, crit)

@@ -48,7 +48,9 @@ def ramp_time(ex: ExcitationSpec) -> float:
 def excitation_parameters(ex: ExcitationSpec) -> dict:
     """The plant_sim ``coupling.*`` / ``excitation.*`` parameters of the spec."""
     p = {'coupling.type': 'motion_source', 'excitation.amplitude': ex.amplitude,
-         'lockstep.timeout': 20.0}
+         'lockstep.timeout': 20.0,
+         # controller + reference generator + experiment probe + bag recorder
+         'lockstep.wait_subscribers': 4}
     if ex.signal == 'chirp':
         p.update({'excitation.type': 'chirp', 'excitation.f0': ex.omega_start,
                   'excitation.f1': ex.omega_end, 'excitation.duration': ex.duration,
