@@ -268,7 +268,8 @@ class BatchSimulator:
         else:
             d = self._env_input(self.t) + self._impact_torque(self.t, self.t)
         th_m, th_e = self._outputs(self.xT, d)
-        self.tau_s_true = self.K * (th_e - th_m)
+        self._true = (th_m, th_e)
+        self._tau_s_true = None
         o = self.options
         if o.motor_noise_std:
             th_m = th_m + o.motor_noise_std * self.rng.standard_normal(self.N)
@@ -282,6 +283,14 @@ class BatchSimulator:
         self.th_m_meas = th_m
         self.th_e_meas = th_e
         self._tau_s_meas = None
+
+    @property
+    def tau_s_true(self):
+        """K (th_e - th_m) of the true state at the current sample (no encoder effects)."""
+        if self._tau_s_true is None:
+            th_m, th_e = self._true
+            self._tau_s_true = self.K * (th_e - th_m)
+        return self._tau_s_true
 
     @property
     def tau_s_meas(self):
@@ -345,12 +354,12 @@ class BatchSimulator:
                 sat = tsat if sat is None else (sat | tsat)
         if sat is not None:
             self.saturations += sat
-        finite = np.isfinite(cmd)
-        if finite.all() and not self._dl_on:
+        if math.isfinite(cmd.sum()) and not self._dl_on:   # cheap all-finite test
             ct.commit(e_t, w_ref)
             vel.commit(th_m, w_hat)
             cm.commit(e_m, tau)
         else:
+            finite = np.isfinite(cmd)
             bad = ~finite
             if bad.any():
                 self.rejected += bad
@@ -375,7 +384,7 @@ class BatchSimulator:
         if self._impacts:   # same pruning point as PlantSimulator.step
             self._impacts = [im for im in self._impacts if im[1] > self.t - 1e-15]
         if self.case != 'M' and Fc == 0.0 and not self._impacts:
-            xT = (self.PTT * self.xT[None]).sum(axis=1) + self.GtTT * tau
+            xT = np.einsum('ijn,jn->in', self.PTT, self.xT) + self.GtTT * tau
             if self.case == 'C' or np.any(self.rest_term):
                 xT = xT + self.Gd0TT * self._env_input(self.t)
         else:
@@ -400,12 +409,13 @@ class BatchSimulator:
                     fric = np.where(moving, np.where(w > 0, -Fc, Fc),
                                     np.where(stuck, -net, np.where(net > 0, -Fc, Fc)))
                     tau_net = tau + fric
-                xT = (self.PT * xT[None]).sum(axis=1) + self.GtT * tau_net \
+                xT = np.einsum('ijn,jn->in', self.PT, xT) + self.GtT * tau_net \
                     + self.Gd0T * d0 + self.Gd1T * d1
                 if stuck is not None and stuck.any():
                     xT[1] = np.where(stuck, 0.0, xT[1])
                 d0 = d1
-        if not np.abs(xT).max() < self.divergence_limit:
+        if (self.k & 7) == 0 and not (xT.max() < self.divergence_limit
+                                      and xT.min() > -self.divergence_limit):
             big = ~np.all(np.abs(xT) < self.divergence_limit, axis=0)
             self.diverged |= big
             self._any_diverged = True
