@@ -189,7 +189,14 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
             # spin_once in a loop for both: EventsExecutor.spin() of these Jazzy wheels
             # never fires timers and ignores shutdown (measured; spin_once works)
             while rclpy.ok() and not stop.is_set():
-                ex.spin_once(timeout_sec=0.1)
+                try:
+                    ex.spin_once(timeout_sec=0.1)
+                except Exception:
+                    # A callback that raced the signal handler's shutdown sees an invalid
+                    # context: that is the requested stop, not a failure.
+                    if stop.is_set() or not rclpy.ok():
+                        break
+                    raise
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
     finally:
