@@ -21,7 +21,8 @@ Other members: ``start()``, ``stop(timeout=5)`` (returns each node's exit code),
 
 Nodes and executables (``NODES``): plant_sim -> sea_plant_sim/plant_sim,
 reference_generator -> sea_vsic_ros/reference_generator, vsic_controller ->
-sea_vsic_ros/vsic_controller, all in namespace ``/sea`` by default; each is started as
+sea_vsic_ros/vsic_controller (the default set, ``SIMULATED_PEDAL``), and ethercat_bridge ->
+sea_vsic_ros/ethercat_bridge in place of plant_sim on the real pedal; all in namespace ``/sea`` by default; each is started as
 ``install/<pkg>/lib/<pkg>/<exe> --ros-args -r __ns:=/sea --params-file F ...``; the
 overrides go into a last params file ``<log_dir>/<node>.overrides.yaml`` (a ``-p`` would
 lose against the node's own section of a params file).
@@ -48,7 +49,10 @@ NODES = {
     'plant_sim': ('sea_plant_sim', 'plant_sim'),
     'reference_generator': ('sea_vsic_ros', 'reference_generator'),
     'vsic_controller': ('sea_vsic_ros', 'vsic_controller'),
+    'ethercat_bridge': ('sea_vsic_ros', 'ethercat_bridge'),   # the real pedal's plant
 }
+#: What ``Bringup`` starts unless told otherwise: the simulated pedal and its controllers.
+SIMULATED_PEDAL = ('plant_sim', 'reference_generator', 'vsic_controller')
 READY_MARK = 'connected:'
 
 
@@ -82,7 +86,7 @@ def _value(v) -> str:
 
 class Bringup:
     def __init__(self, params_files: str | Iterable[str] = (), *,
-                 nodes: Iterable[str] = tuple(NODES), namespace: str = '/sea',
+                 nodes: Iterable[str] = SIMULATED_PEDAL, namespace: str = '/sea',
                  overrides: Mapping[str, Mapping[str, object]] | None = None,
                  env: Mapping[str, str] | None = None, log_dir: str | None = None,
                  extra_ros_args: Iterable[str] = ()):
@@ -227,7 +231,8 @@ class Bringup:
 def main(argv=None):
     ap = argparse.ArgumentParser(prog='bringup', description=__doc__.split('\n\n')[0])
     ap.add_argument('params_files', nargs='+', help='ROS 2 params files (later wins)')
-    ap.add_argument('--nodes', default=','.join(NODES), help='comma-separated node names')
+    ap.add_argument('--nodes', default=','.join(SIMULATED_PEDAL),
+                    help=f'comma-separated node names, of {", ".join(NODES)}')
     ap.add_argument('--namespace', default='/sea')
     ap.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
                     help='parameter override, e.g. plant_sim:loop.mode=realtime')

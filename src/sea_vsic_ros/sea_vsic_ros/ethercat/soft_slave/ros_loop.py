@@ -44,9 +44,6 @@ def main(argv=None) -> int:
 
     from ... import bringup as bu
     from ...nodes import contract as c
-    # the bring-up helper of the node suite knows the simulator's nodes; the bridge is
-    # started the same way (install/sea_vsic_ros/lib/sea_vsic_ros/ethercat_bridge)
-    bu.NODES.setdefault('ethercat_bridge', ('sea_vsic_ros', 'ethercat_bridge'))
     root = _config_dir().parent.parent
     override = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
     override.write(f"""/**:
