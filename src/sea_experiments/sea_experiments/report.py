@@ -125,7 +125,8 @@ def plot_stability_map(folder: Path, x_name: str, y_name: str, x_values, y_value
             ax.plot(bx, by, 's:', color='C0', ms=4, label='experimental boundary')
     ax.set_xlabel(x_name)
     ax.set_ylabel(y_name)
-    ax.set_ylim(min(Y.min(), 0) - 0.05 * np.ptp(Y), Y.max() + 0.1 * np.ptp(Y))
+    pad = 0.15 * (np.ptp(Y) or 1.0)
+    ax.set_ylim(Y.min() - pad, Y.max() + pad)
     ax.set_title(title, fontsize=9)
     ax.legend(fontsize=8, loc='best')
     ax.grid(True, alpha=0.3)
@@ -142,7 +143,8 @@ def write_markdown(folder: Path, title: str, sections: Sequence[tuple[str, str]]
         lines += [f'## {head}', '', body.rstrip(), '']
     if images:
         lines += ['## Plots', '']
-        lines += [f'![{Path(i).stem}]({Path(i).name})' for i in images]
+        lines += [f'![{Path(i).stem}]({Path(i).name if Path(i).is_absolute() else Path(i)})'
+                  for i in images]
         lines.append('')
     p = Path(folder) / 'report.md'
     p.write_text('\n'.join(lines))
