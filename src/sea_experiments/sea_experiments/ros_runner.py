@@ -40,6 +40,7 @@ NODE_SECTIONS = {
     'reference_generator': ('environment.', 'passivity_guard', 'passivity_model'),
 }
 SHARED = ('plant.', 'loop.', 'command_mode')
+SIM_SUITE = ('plant_sim', 'reference_generator', 'vsic_controller')
 
 
 class ExperimentAborted(RuntimeError):
@@ -286,11 +287,11 @@ class Suite:
     def __init__(self, params_file: Path, log_dir: Path, env: Mapping[str, str], *,
                  bag_path: Path | None = None, namespace: str = '/sea',
                  stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None):
-        from sea_vsic_ros.bringup import NODES, Bringup
+        from sea_vsic_ros.bringup import Bringup
         self.env = dict(env)
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
-                               log_dir=str(log_dir), nodes=nodes or tuple(NODES))
+                               log_dir=str(log_dir), nodes=nodes or SIM_SUITE)
         self.bag_path = bag_path
         self.namespace = namespace
         self.stall_timeout = stall_timeout
