@@ -98,14 +98,19 @@ def test_bad_input_one_line_error_exit_2(args, needle):
     assert r.stdout == ''
 
 
-PROJECT_CONFIGS = sorted((ROOT / 'config').glob('*.yaml'))
+PROJECT_CONFIGS = sorted((ROOT / 'config').glob('*.yaml')) + \
+    sorted((ROOT / 'config' / 'structures').glob('*.yaml'))
 
 
-@pytest.mark.parametrize('path', PROJECT_CONFIGS, ids=[p.name for p in PROJECT_CONFIGS])
-def test_reads_the_project_params_files(path):
-    """Every params file the nodes load under config/ is accepted (verdict either way)."""
-    r = run(path, '--json', '--no-bounds')
-    assert r.returncode in (0, 2), r.stderr
-    if r.returncode == 0:
-        assert set(json.loads(r.stdout)) == {'passive', 'violated', 'margin', 'rendered',
-                                             'bounds'}
+@pytest.mark.parametrize('path', PROJECT_CONFIGS,
+                         ids=[str(p.relative_to(ROOT)) for p in PROJECT_CONFIGS])
+def test_reads_the_project_params_files(path, capsys):
+    """Every params file the nodes load (config/, config/structures/) is read by the CLI
+    (in-process main) and its verdict equals the library's."""
+    from sea_vsic_ros.analysis import check_passivity
+    from sea_vsic_ros.analysis.cli import main
+    assert main([str(path), '--json', '--no-bounds']) == 0
+    out = json.loads(capsys.readouterr().out)
+    cfg = load_system_config(path)
+    res = check_passivity(cfg, model=cfg.passivity_model)
+    assert out['passive'] == res.passive and out['violated'] == res.violated

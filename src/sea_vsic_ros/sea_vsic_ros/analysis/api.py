@@ -162,7 +162,8 @@ def _search_grid(cfg: SystemConfig, name: str, x0: float) -> np.ndarray:
     mags = ref * np.concatenate((
         np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1),
         np.logspace(-DENSE_DECADES, DENSE_DECADES, 2 * DENSE_DECADES * _DENSE_PER_DECADE + 1)))
-    grid = [mags, [x0]]
+    # 0 switches the structure for cut-offs (no filter / no roll-off): search > 0 only
+    grid = [mags, [x0] if (x0 != 0 or edge_ok or lo_dom is None) else []]
     if lo_dom is None:
         grid += [-mags, [0.0]]
     elif edge_ok:
