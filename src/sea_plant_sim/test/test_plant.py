@@ -193,3 +193,10 @@ def test_velocity_mode_closed_loop_renders_Z():
         z = fit_impedance(r['t'][sel], r['th_e'][sel], r['tau_s'][sel], w, offset=False)
         zc = continuous_impedance(cfg.with_values(command_mode='torque'), [w])[0]
         assert abs(abs(z / zc) - 1) < 0.01 and abs(np.degrees(np.angle(z / zc))) < 0.5
+
+
+def test_unstable_drive_loop_is_rejected():
+    from sea_vsic_ros.core import DiscretisationError
+    cfg = CFG.with_values(command_mode='velocity')
+    with pytest.raises(DiscretisationError):
+        PlantSimulator(cfg, PlantOptions(drive_rate_hz=1000.0, drive_kp=5.0), Free())

@@ -218,3 +218,10 @@ def test_reference_generator_bumpless_and_bad_input():
     with pytest.raises(DiscretisationError):
         ref.reconfigure(EnvironmentParams(type='damper', damping=1.0, cutoff=5000.0))
     assert ref.env.stiffness == 200.0
+
+
+def test_velocity_mode_stability_check():
+    cfg = PEDAL.with_values(command_mode='velocity')
+    VSICController(cfg)                                   # K Pt T = 0.066: fine
+    with pytest.raises(DiscretisationError, match='velocity-mode'):
+        VSICController(cfg.with_values(**{'torque_controller.kp': 400.0}))   # K Pt T > 2

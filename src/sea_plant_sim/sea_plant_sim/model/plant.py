@@ -30,7 +30,7 @@ import numpy as np
 from sea_vsic_ros.config import ConfigError, SystemConfig
 from sea_vsic_ros.core.blocks import DiscreteFilter
 from sea_vsic_ros.core.discrete import motion_controller, velocity_estimate
-from sea_vsic_ros.core.plant_model import foh, zoh
+from sea_vsic_ros.core.plant_model import check_sampled_stability, foh, zoh
 
 from .environments import Environment, LinearEnvironment, MotionSource
 
@@ -209,6 +209,17 @@ class PlantSimulator:
             self._drive_tf = motion_controller(MotionControllerParams(type=typ, kp=kp, ki=ki),
                                                self.Ts / m)
             self._drive_vel_tf = velocity_estimate(options.drive_velocity_cutoff, self.Ts / m)
+            # the drive's own loop against the clamped pedal must be stable at its rate
+            drive_cfg = SystemConfig.from_flat({
+                'plant.stiffness': self.out_cfg.plant.stiffness,
+                'plant.inertia': self.out_cfg.plant.inertia,
+                'plant.damping': self.out_cfg.plant.damping,
+                'plant.transmission_ratio': 1.0, 'torque_controller.type': 'p',
+                'torque_controller.kp': 0.0, 'motion_controller.type': typ,
+                'motion_controller.kp': kp, 'motion_controller.ki': ki,
+                'velocity_filter.cutoff': options.drive_velocity_cutoff,
+                'environment.type': 'null', 'loop.rate_hz': options.drive_rate_hz})
+            check_sampled_stability(drive_cfg)
         else:
             self.nsub = options.substeps
         self.h = self.Ts / self.nsub

@@ -31,7 +31,8 @@ Anti-windup: conditional integration. When an output saturates and an integratin
 sample (``DiscreteFilter.output_frozen``).
 
 Bumpless, atomic reconfigure: the new configuration is built and checked completely
-(including the sampled clamped-pedal stability check) before anything changes; the
+(including the sampled clamped-pedal stability check; in velocity mode the torque loop
+around an ideal velocity source) before anything changes; the
 filters keep their signal histories, and the output jump the new gains would cause is
 carried as an offset that decays with ``limits.bumpless_time_constant``.
 
@@ -64,6 +65,7 @@ class ControllerLimits:
     deflection_limit: float = math.inf    # |th_e - th_m| [rad]          limits.deflection
     bumpless_time_constant: float = 0.05  # [s] decay of the gain-change offset, 0 = off
     check_stability: bool = True          # reject configs whose sampled loop is unstable
+    #                                       (clamped pedal; velocity mode: ideal drive)
 
     FLAT_NAMES = {'limits.torque': 'torque_limit', 'limits.velocity': 'velocity_limit',
                   'limits.deflection': 'deflection_limit',
@@ -147,7 +149,7 @@ class VSICController:
         if not isinstance(limits, ControllerLimits):
             raise ConfigError(f'limits must be ControllerLimits, got {type(limits).__name__}')
         blocks = controller_blocks(cfg)
-        if limits.check_stability and cfg.command_mode == 'torque':
+        if limits.check_stability:
             check_sampled_stability(cfg)
         return cfg, blocks, limits
 

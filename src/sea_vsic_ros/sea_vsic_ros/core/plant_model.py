@@ -19,6 +19,7 @@ from ..config import SystemConfig
 from .discrete import DiscretisationError, controller_blocks, polyadd, polymul
 
 __all__ = ['expm', 'motor_matrices', 'zoh', 'foh', 'plant_zoh_tf', 'clamped_loop_poles',
+           'clamped_velocity_loop_poles',
            'check_sampled_stability']
 
 
@@ -134,10 +135,34 @@ def clamped_loop_poles(cfg: SystemConfig, Ts: float | None = None) -> np.ndarray
     return np.roots(char)
 
 
+def clamped_velocity_loop_poles(cfg: SystemConfig, Ts: float | None = None) -> np.ndarray:
+    """Velocity mode, pedal clamped, drive taken as an ideal velocity source (the motor
+    angle advances by Ts w_ref per sample): ``(1 - z^-1) th_m = Ts z^-1 C_t (-K th_m)``,
+    i.e. roots of ``a_t (1 - z^-1) + Ts K b_t z^-1``."""
+    out = cfg.output_side()
+    blocks = controller_blocks(cfg, Ts)
+    ct, T, K = blocks.torque, blocks.sample_period, out.plant.stiffness
+    char = polyadd(polymul(ct.a, (1.0, -1.0)), polymul(ct.b, (0.0, T * K)))
+    char = np.trim_zeros(np.asarray(char, dtype=float), 'b')
+    return np.roots(char) if char.size > 1 else np.zeros(0)
+
+
 def check_sampled_stability(cfg: SystemConfig, Ts: float | None = None,
                             margin: float = 0.0) -> float:
     """Raise DiscretisationError if the clamped sampled loop has a pole with
-    ``|z| >= 1 - margin``; return the largest pole magnitude."""
+    ``|z| >= 1 - margin``; return the largest pole magnitude. Torque mode: the full loop
+    (:func:`clamped_loop_poles`); velocity mode: the torque loop around an ideal velocity
+    source (:func:`clamped_velocity_loop_poles`; the drive's own loop is the drive's)."""
+    if cfg.command_mode == 'velocity':
+        poles = clamped_velocity_loop_poles(cfg, Ts)
+        rho = float(np.max(np.abs(poles))) if poles.size else 0.0
+        if not math.isfinite(rho) or rho >= 1.0 - margin:
+            ts = cfg.loop.period if Ts is None else Ts
+            raise DiscretisationError(
+                f'sampled velocity-mode torque loop unstable at Ts = {ts:g} s (clamped '
+                f'pedal, ideal velocity source): largest pole |z| = {rho:.4g}; lower '
+                f'torque_controller gains or raise loop.rate_hz')
+        return rho
     poles = clamped_loop_poles(cfg, Ts)
     rho = float(np.max(np.abs(poles))) if poles.size else 0.0
     if not math.isfinite(rho) or rho >= 1.0 - margin:
