@@ -20,7 +20,7 @@ system:
   passivity_guard: warn
 coupled_stability:
   x: {parameter: environment.cutoff, values: [50.0, 100.0, 150.0, 200.0, 250.0, 300.0]}
-  y: {parameter: environment.damping, start: -2.0, stop: 8.0, num: 21}
+  y: {parameter: environment.damping, start: -6.0, stop: 5.0, num: 45}
   environments: {type: spring, values: [10.0, 100.0, 1000.0]}
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0

@@ -5,7 +5,7 @@ description: >-
   Coupled stability of parallel mass-damper rendering Z_MD (Eqns. 5.35, 5.37),
   wa = 150 1/s, Pm = 0.0176 Nms/rad, coupled to springs.
 notes:
-  - "Bref levels and the Mref range assumed."
+  - "Bref levels and the Mref range assumed. The analysis library puts the passive Mref range of this set-up at about (-0.15, 0) kg m^2 (Mref is the reference, the thesis plots rendered Mvir), so the grid spans negative references."
 system:
   plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
   plant.inertia: 0.00052          # J motor side, ch. 8.1
@@ -22,8 +22,8 @@ system:
   passivity_guard: warn
 coupled_stability:
   x: {parameter: environment.damping, values: [0.5, 1.0, 1.8, 2.5, 3.5]}
-  y: {parameter: environment.mass, start: 0.0, stop: 0.4, num: 21}
+  y: {parameter: environment.mass, start: -0.25, stop: 0.05, num: 31}
   environments: {type: spring, values: [10.0, 100.0, 1000.0]}
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
-  bound_side: upper
+  bound_side: both
