@@ -25,8 +25,7 @@ def fmt(r):
     if r is None:
         return 'no passive value'
     lo, hi = r
-    f = lambda v: ('-inf' if v is None else f'{v:.4g}') if v is None or v <= 0 else f'{v:.4g}'  # noqa: E731
-    return f'[{f(lo) if lo is not None else "-inf"}, {f(hi) if hi is not None else "+inf"}]'
+    return f'[{"-inf" if lo is None else f"{lo:.4g}"}, {"+inf" if hi is None else f"{hi:.4g}"}]'
 
 
 def main(argv):

@@ -214,7 +214,7 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
     loc = loc[np.argsort(ratio[loc])][:8]
     if not want_margin:
         # verdict only: a negative grid value already decides; refine only small minima
-        loc = [] if worst < -1e-12 else [j for j in loc if ratio[j] < 1e-3]
+        loc = [] if worst < -1e-12 else [j for j in loc if ratio[j] < 1e-4][:3]
     for j in loc:
         def f(lw):
             zz = loop.freqresp(np.exp(lw))
