@@ -167,8 +167,6 @@ def test_printed_variants_disagree():
     """Record: (5.9), (5.30), (5.37) as printed disagree with the exact test (typos);
     the corrected forms agree on the same cases."""
     rng = np.random.default_rng(7)
-    draw = lambda s: s.example() if False else None  # noqa: E731 (hypothesis-free here)
-    del draw
     report = {}
     for name in ('Thm. 5.3', 'Cor. 5.6', 'Cor. 5.7'):
         bad_printed, bad_corrected, first = 0, 0, None

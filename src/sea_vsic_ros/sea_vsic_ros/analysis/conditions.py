@@ -377,7 +377,7 @@ def cutoff_6_6(K, B, Pt, Pm, Kref, **_):
     return K * Kref * a * (1 + a) / (be * (K * (1 + a) - Kref * a))
 
 
-#: name -> (function, structure, whether the thesis claims N&S)
+#: proposition name -> function (``ClosedForm.kind`` says N&S or sufficient)
 CLOSED_FORMS = {
     'Eqns. 2.2-2.3': eqn_2_2_2_3, 'Prop. 3.1': prop_3_1, 'Prop. 3.2': prop_3_2,
     'Prop. 4.1': prop_4_1, 'Thm. 5.1': thm_5_1, 'Thm. 5.3': thm_5_3, 'Eqn. 5.14': eqn_5_14,
