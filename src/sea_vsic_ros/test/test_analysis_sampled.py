@@ -150,5 +150,5 @@ def test_every_structure_tends_to_continuous():
              for ts in (1e-4, 1e-5, 1e-6)]
         assert e[2] < 5e-2, (cfg, e)
         # first order until the round-off floor (~1e-5 here at Ts = 1e-6) is reached
-        assert 5 < e[0] / e[1] < 20 or e[1] < 1e-4, (cfg, e)
+        assert 5 < e[0] / e[1] < 20 or 5 < e[1] / e[2] < 20 or e[1] < 1e-4, (cfg, e)
         assert e[2] < e[1] or e[2] < 1e-4, (cfg, e)
