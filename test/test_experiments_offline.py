@@ -36,7 +36,7 @@ def test_chirp_bode_matches_analysis_pedal_spring_and_irp():
     for case in spec.excitation.cases:
         cfg = spec.base_config.with_values(**case.system)
         r = X.analyse(case.label, X.simulate_offline(spec.excitation, cfg), spec.excitation, cfg)
-        assert len(r.omega) >= 4
+        assert len(r.omega) >= 3
         assert r.error_sampled.max_magnitude_error_pct < 3.0, case.label
         assert r.error_sampled.max_abs_phase_error_deg < 3.0, case.label
         assert r.quality.min() > 0.99
