@@ -156,12 +156,14 @@ def _sampled_verdicts(cfg, name, values, sample_period, delay_samples):
     return out
 
 
-def _search_grid(cfg: SystemConfig, name: str, x0: float) -> np.ndarray:
+def _search_grid(cfg: SystemConfig, name: str, x0: float, dense: bool = True) -> np.ndarray:
     lo_dom, edge_ok = PARAMETER_DOMAINS[name]
     ref = abs(x0) if x0 != 0 else _reference_scale(cfg, name)
-    mags = ref * np.concatenate((
-        np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1),
-        np.logspace(-DENSE_DECADES, DENSE_DECADES, 2 * DENSE_DECADES * _DENSE_PER_DECADE + 1)))
+    parts = [np.logspace(-DECADES, DECADES, 2 * DECADES * _PER_DECADE + 1)]
+    if dense:
+        parts.append(np.logspace(-DENSE_DECADES, DENSE_DECADES,
+                                 2 * DENSE_DECADES * _DENSE_PER_DECADE + 1))
+    mags = ref * np.concatenate(parts)
     # 0 switches the structure for cut-offs (no filter / no roll-off): search > 0 only
     grid = [mags, [x0] if (x0 != 0 or edge_ok or lo_dom is None) else []]
     if lo_dom is None:
@@ -262,7 +264,7 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
     (unbounded within 10^6 x_ref). A finite domain edge reached while passive (0 for
     eta, B, cutoffs) is returned as that value. Raises :class:`NoPassiveValue` if no
     grid value is passive. Typical cost: ~10-20 ms (continuous); the sampled model
-    tests points one by one (~1-3 s).
+    tests points one by one on the coarse (8 per decade) grid: seconds.
     """
     if name not in NUMERIC_PARAMETERS:
         raise KeyError(f'{name!r} is not a parameter of Z(s); one of '
@@ -278,7 +280,7 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
     ts = cfg.loop.period if sample_period is None else sample_period
     x0 = float(cfg.to_flat()[name])
     lo_dom, edge_ok = PARAMETER_DOMAINS[name]
-    xs = _search_grid(cfg, name, x0)
+    xs = _search_grid(cfg, name, x0, dense=False)      # one test per point: coarse grid
     ok = _sampled_verdicts(cfg, name, xs, ts, delay_samples)
     if not np.any(ok):
         raise NoPassiveValue(f'no passive value of {name} in [{xs[0]:.3g}, {xs[-1]:.3g}] '

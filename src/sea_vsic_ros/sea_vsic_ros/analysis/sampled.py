@@ -147,11 +147,11 @@ def sampled_impedance_freqresp(cfg: SystemConfig, w, sample_period: float,
 
 
 def discrete_loop_poles(cfg: SystemConfig, sample_period: float,
-                        delay_samples: int = 0) -> np.ndarray:
+                        delay_samples: int = 0, loop: 'SampledLoop | None' = None) -> np.ndarray:
     """Poles (z) of the discrete closed loop u -> ZOH plant -> th_m[k] -> controller."""
-    out, blk = _loop_parts(cfg, sample_period)
-    J, B, K = out.plant.inertia, out.plant.damping, out.plant.stiffness
-    _, _, (bz, az) = plant_zoh(J, B, K, sample_period)
+    if loop is None:
+        loop = SampledLoop(cfg, sample_period, delay_samples)
+    blk, bz, az, K = loop.blocks, loop.bz, loop.az, loop.K
     # Q = -C_m (C_t K + V) as (b, a) in z^-1
     ct_k = discrete.DiscreteTF(tuple(K * c for c in blk.torque.b), blk.torque.a)
     inner_b = discrete.polyadd(discrete.polymul(ct_k.b, blk.velocity.a),
@@ -184,12 +184,12 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
                             want_margin: bool = True) -> PassivityResult:
     """Passivity verdict of the sampled loop (module docstring: (a) exact discrete
     stability, (b) Re Z1(jw) >= 0 on the dense grid with refinement)."""
-    from scipy.optimize import minimize_scalar
     Ts = cfg.loop.period if sample_period is None else float(sample_period)
     res = PassivityResult(True, None, 1.0, model='sampled')
     res.details = dict(sample_period=Ts, delay_samples=delay_samples)
     try:
-        poles = discrete_loop_poles(cfg, Ts, delay_samples)
+        loop = SampledLoop(cfg, Ts, delay_samples)
+        poles = discrete_loop_poles(cfg, Ts, delay_samples, loop=loop)
     except discrete.DiscretisationError as exc:
         res.passive, res.violated, res.margin = False, f'not discretisable: {exc}', -1.0
         return res
@@ -203,7 +203,6 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
                         f'(|z| = {rmax:.6g} >= 1)')
         res.margin = -(rmax - 1.0) / rmax if rmax > 1 else -1e-12
         return res
-    loop = SampledLoop(cfg, Ts, delay_samples)
     w = sampled_frequency_grid(Ts)
     z = loop.freqresp(w)
     ratio = z.real / np.abs(z)
@@ -216,13 +215,16 @@ def check_passivity_sampled(cfg: SystemConfig, sample_period: float | None = Non
         # verdict only: a negative grid value already decides; refine only small minima
         loc = [] if worst < -1e-12 else [j for j in loc if ratio[j] < 1e-4][:3]
     for j in loc:
-        def f(lw):
-            zz = loop.freqresp(np.exp(lw))
-            return float(zz.real / abs(zz))
-        r = minimize_scalar(f, bounds=(np.log(w[j - 1]), np.log(w[j + 1])),
-                            method='bounded', options=dict(xatol=1e-6))
-        if r.fun < worst:
-            worst, worst_w = float(r.fun), float(np.exp(r.x))
+        # vectorised local refinement: 3 rounds of 65 log-spaced points around the minimum
+        lo, hi = w[max(j - 1, 0)], w[min(j + 1, len(w) - 1)]
+        for _ in range(3):
+            ws = np.geomspace(lo, hi, 65)
+            zz = loop.freqresp(ws)
+            rr = zz.real / np.abs(zz)
+            k = int(np.argmin(rr))
+            if rr[k] < worst:
+                worst, worst_w = float(rr[k]), float(ws[k])
+            lo, hi = ws[max(k - 1, 0)], ws[min(k + 1, 64)]
     neg = ratio < -1e-12
     res.details['grid_points'] = int(w.size)
     if worst < -1e-12:
