@@ -142,7 +142,12 @@ def test_every_structure_tends_to_continuous():
     sampled fundamental impedance converges to the continuous Z(jw) over 0.1-1000 rad/s,
     at first order in Ts (error ratio ~10 per decade of Ts) down to a round-off floor.
     (Below ~1e-7 s the discrete derivative coefficients ~(2/Ts)^2 cost precision.)"""
-    import test_analysis_crosscheck as X
+    import importlib.util
+    import pathlib
+    spec = importlib.util.spec_from_file_location(
+        'analysis_crosscheck_cases', pathlib.Path(__file__).with_name('test_analysis_crosscheck.py'))
+    X = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(X)
     w = np.logspace(-1, 3, 25)
     for cfg in X.CASES[:60]:
         zc = impedance(cfg).freqresp(w)
