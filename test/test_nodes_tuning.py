@@ -4,7 +4,6 @@ reproduced exactly by the core with the change at that one stamp), non-passive c
 are rejected with the violated bound and the largest passive value while the old values
 keep running, and NaN / wrong type / out-of-range / read-only values are rejected."""
 
-import math
 import os
 import re
 import sys
@@ -15,7 +14,6 @@ import pytest
 sys.path.insert(0, os.path.dirname(__file__))
 from nodes_support import Probe, param_msg  # noqa: E402
 
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterValue, ParameterType  # noqa
 from sea_vsic_ros.analysis import passive_range  # noqa: E402
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
 from sea_vsic_ros.config import SystemConfig  # noqa: E402
