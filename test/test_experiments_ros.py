@@ -80,3 +80,26 @@ def test_node_disappearing_aborts_with_safe_state_and_closed_bag(ros_env, tmp_pa
     assert 'safe' in log or 'latch' in log or 'estop' in log, log[-2000:]
     bag = read_bag(tmp_path / 'bag', deserialize=False)      # closed and readable
     assert bag.counts['/sea/plant/state'] > 100
+
+
+def test_system_id_over_ros_writes_loadable_params(ros_env, tmp_path):
+    import subprocess
+    import sys
+    import yaml
+    from sea_vsic_ros.config import load_system_config
+    spec = tmp_path / 'sid.yaml'
+    spec.write_text(yaml.safe_dump({
+        'name': 'sid', 'kind': 'system_id', 'system': {'command_mode': 'velocity'},
+        'system_id': {'static_stiffness': {'torques': [-4.0, -2.0, 2.0, 4.0]},
+                      'closed_loop': {'f_start_hz': 0.2, 'f_end_hz': 10.0, 'duration': 6.0,
+                                      'amplitude': 1.0}}}))
+    p = subprocess.run([sys.executable, '-c', 'import sys; from sea_experiments.cli import '
+                        'system_id_main as m; sys.exit(m())', str(spec), '--out',
+                        str(tmp_path / 'runs')], env=ros_env, capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    (params,) = (tmp_path / 'runs').glob('sid_*/identified_params.yaml')
+    cfg = load_system_config(params)
+    assert cfg.plant.stiffness == pytest.approx(252.0, rel=0.01)
+    assert cfg.plant.inertia == pytest.approx(0.00052, rel=0.03)
+    assert cfg.plant.damping == pytest.approx(0.0111, rel=0.03)

@@ -223,8 +223,10 @@ def system_id_main(argv=None):
     ap = argparse.ArgumentParser(prog='system_id', description='Static stiffness and '
                                  'closed-loop J, B (thesis ch. 8.1); writes a params YAML.')
     ap.add_argument('experiment')
-    ap.add_argument('--backend', choices=['batch'], default='batch',
-                    help='batch: the ROS-free simulator (the ROS variant is not built yet)')
+    ap.add_argument('--backend', choices=['ros', 'batch'], default='ros',
+                    help='ros: plant_sim alone, the experiment answering its states; '
+                         'batch: the ROS-free PlantSimulator')
+    ap.add_argument('--domain', type=int)
     ap.add_argument('--plant', choices=['sim', 'external'], default='sim')
     ap.add_argument('--out', default='runs')
     a = ap.parse_args(argv)
@@ -240,11 +242,25 @@ def system_id_main(argv=None):
         return 3
     folder = report.run_folder(a.out, spec.name)
     progress(f'system identification {spec.name} -> {folder}')
-    ident = identify(spec.system_id, spec.base_config)
+    bags = {}
+    if a.backend == 'ros':
+        from .system_identification import closed_loop_chirp_ros, static_stiffness_ros
+        env = _env(a.domain)
+        progress('static stiffness (locked actuator, plant/impact torques)')
+        tau, defl, bags['static'] = static_stiffness_ros(spec.system_id, spec.base_config,
+                                                         folder, env, progress)
+        progress(f'closed-loop velocity chirp {spec.system_id.f_start_hz:g}-'
+                 f'{spec.system_id.f_end_hz:g} Hz, {spec.system_id.duration:g} s')
+        t, w_ref, w_m, bags['chirp'] = closed_loop_chirp_ros(spec.system_id, spec.base_config,
+                                                             folder, env, progress)
+        ident = identify(spec.system_id, spec.base_config, static=(tau, defl),
+                         chirp=(t, w_ref, w_m))
+    else:
+        ident = identify(spec.system_id, spec.base_config)
     name = spec.system_id.output_params or 'identified_params.yaml'
     out = write_identified_params(folder / Path(name).name, ident, spec.base_config)
-    report.write_summary(folder, {'experiment': spec.name, 'identified': ident,
-                                  'params_file': str(out)})
+    report.write_summary(folder, {'experiment': spec.name, 'backend': a.backend,
+                                  'identified': ident, 'params_file': str(out), 'bags': bags})
     t = ident['truth']
     report.write_markdown(folder, f'System identification: {spec.name}', [
         ('Results', f'- K = {ident["stiffness"]:.2f} Nm/rad (R^2 {ident["stiffness_r2"]:.4f}; '

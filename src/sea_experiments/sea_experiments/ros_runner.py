@@ -142,6 +142,9 @@ class SuiteProbe:
         self.estop_client = self.node.create_client(Trigger, c.ESTOP_SERVICE)
         self.enable_client = self.node.create_client(SetBool, c.ENABLE_SERVICE)
         self._Trigger, self._SetBool, self._SetParameters = Trigger, SetBool, SetParameters
+        self._JointState = JointState
+        self._cmd_pub = None
+        self._responder = None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
@@ -157,10 +160,25 @@ class SuiteProbe:
                     return
                 raise
 
+    def command_publisher(self):
+        if self._cmd_pub is None:
+            self._cmd_pub = self.node.create_publisher(self._JointState, self.c.COMMAND_TOPIC,
+                                                       self.c.loop_qos(100))
+        return self._cmd_pub
+
+    def set_responder(self, mode: str, value_of_time):
+        """Answer every plant/state with controller/command ``value_of_time(t)`` (the
+        experiment acting as the controller, e.g. a velocity reference for system id)."""
+        self.command_publisher()
+        self._responder = (mode, value_of_time)
+
     def _on_state(self, msg):
         if len(msg.position) != 2 or len(msg.effort) != 2:
             return
         k = self.c.stamp_to_ns(msg.header.stamp)
+        if self._responder is not None:
+            mode, fn = self._responder
+            self._cmd_pub.publish(self.c.make_command(self.c.Command(k, mode, float(fn(k * 1e-9)))))
         with self.lock:
             self.state[k] = (msg.position[0], msg.position[1], msg.velocity[0] if msg.velocity
                              else np.nan, msg.velocity[1] if len(msg.velocity) > 1 else np.nan,
@@ -303,6 +321,8 @@ class Suite:
 
     def start(self, timeout: float = 90.0) -> 'Suite':
         self.probe = SuiteProbe(self.namespace, domain_id=int(self.env['ROS_DOMAIN_ID']))
+        if 'vsic_controller' not in self.bringup.nodes and 'plant_sim' in self.bringup.nodes:
+            self.probe.command_publisher()      # the experiment is the plant's controller
         if self.bag_path is not None:
             self.recorder = Recorder(self.bag_path, self.env, self.namespace)
         self.bringup.start()

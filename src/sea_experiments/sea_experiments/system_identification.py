@@ -91,3 +91,60 @@ def write_identified_params(path: str | Path, ident: dict, cfg: SystemConfig) ->
     path.write_text('# identified by sea_experiments system_id (thesis ch. 8.1)\n'
                     + yaml.safe_dump(doc, sort_keys=False))
     return path
+
+
+def _plant_only(folder, tag, cfg, plant, env):
+    from .ros_runner import Suite, write_params_file
+    pf = write_params_file(Path(folder) / 'params' / f'{tag}.yaml', cfg,
+                           plant_sim=dict(plant, **{'coupling.type': 'free',
+                                                    'lockstep.timeout': 20.0,
+                                                    'lockstep.wait_subscribers': 2}))
+    return Suite(pf, Path(folder) / 'logs' / tag, env, bag_path=Path(folder) / 'bags' / tag,
+                 nodes=('plant_sim',))
+
+
+def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print):
+    """Locked actuator over ROS: plant_sim alone in velocity mode with a stiff PI drive,
+    the experiment answering every state with w_ref = 0; each torque through
+    SetParameters impact.torque + plant/impact (impact.duration = hold time)."""
+    c = cfg.with_values(command_mode='velocity')
+    plant = {'sim.drive_gains': 'own', 'sim.drive_kp': 50 * cfg.motion_controller.kp,
+             'sim.drive_ki': 50.0, 'impact.duration': HOLD_TIME}
+    defl = []
+    with _plant_only(folder, 'static', c, plant, env) as suite:
+        suite.probe.set_responder('velocity', lambda t: 0.0)
+        suite.wait_sim_time(0.2)
+        for tau in spec.torques:
+            res = suite.probe.set_parameters('plant_sim', {'impact.torque': float(tau)})
+            if not all(ok for _, ok, _ in res):
+                raise RuntimeError(f'plant_sim rejected impact.torque={tau}: {res}')
+            t0 = suite.probe.impact()
+            suite.wait_sim_time(t0 + HOLD_TIME)
+            a = suite.probe.arrays(t0 + 0.5 * HOLD_TIME, t0 + 0.95 * HOLD_TIME)
+            defl.append(float(np.mean(a['th_e'] - a['th_m'])))
+            progress(f'  static torque {tau:+g} Nm -> deflection {defl[-1]:.5f} rad')
+            suite.wait_sim_time(t0 + HOLD_TIME + 0.05)
+    return np.array(spec.torques, float), np.array(defl), suite.bag_summary
+
+
+def closed_loop_chirp_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print):
+    """Velocity-reference chirp over ROS: plant_sim alone in velocity mode (drive loop
+    Pm = motion_controller.kp), the experiment publishing w_ref for every state."""
+    c = cfg.with_values(command_mode='velocity')
+    T = spec.duration
+
+    def w_ref(t):
+        return float(spec.amplitude * signal.chirp(min(t, T), spec.f_start_hz, T, spec.f_end_hz,
+                                                   method='logarithmic', phi=-90.0))
+    with _plant_only(folder, 'chirp', c, {'sim.drive_gains': 'controller'}, env) as suite:
+        suite.probe.set_responder('velocity', w_ref)
+        last = [0.0]
+
+        def tick(t):
+            if t - last[0] >= 5.0:
+                last[0] = t
+                progress(f'  chirp sim time {t:5.1f} / {T:.1f} s')
+        suite.wait_sim_time(T, progress=tick)
+        a = suite.probe.arrays(0.0, T)
+    t = a['t']
+    return t, np.array([w_ref(x) for x in t]), a['w_m'], suite.bag_summary
