@@ -131,6 +131,7 @@ class SuiteProbe:
         self.command: dict[int, tuple] = {}
         self.created = time.monotonic()
         self.last_rx = None              # monotonic time of the last plant/state
+        self.last_advance = None         # ... of the last state with a new stamp
         self.latest_stamp_ns = -1
         qos = c.loop_qos(10000)
         self.node.create_subscription(JointState, c.STATE_TOPIC, self._on_state, qos)
@@ -183,7 +184,9 @@ class SuiteProbe:
             self.state[k] = (msg.position[0], msg.position[1], msg.velocity[0] if msg.velocity
                              else np.nan, msg.velocity[1] if len(msg.velocity) > 1 else np.nan,
                              msg.effort[0], msg.effort[1])
-            self.latest_stamp_ns = max(self.latest_stamp_ns, k)
+            if k > self.latest_stamp_ns:
+                self.latest_stamp_ns = k
+                self.last_advance = time.monotonic()
             self.last_rx = time.monotonic()
 
     def _on_ref(self, msg):
@@ -345,6 +348,10 @@ class Suite:
                     self.abort(f'no plant/state within {self.start_timeout:g} s of start')
             elif now - self.probe.last_rx > self.stall_timeout:
                 self.abort(f'no plant/state for {self.stall_timeout:g} s')
+            elif now - self.probe.last_advance > self.stall_timeout:
+                self.abort(f'plant/state stamps stopped advancing for {self.stall_timeout:g} s '
+                           '(a node is not answering: see the node logs, e.g. a start-up '
+                           'configuration refused by passivity_guard=enforce)')
 
     def abort(self, reason: str):
         self.aborted = reason
