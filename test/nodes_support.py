@@ -47,8 +47,8 @@ class Probe:
         self.msgs = {t: [] for t in record}
         self.rx_times = {t: [] for t in record}
         self.diagnostics = []
-        for t in record:
-            self.node.create_subscription(JointState, t, self._cb(t), c.loop_qos(depth))
+        self.subs = {t: self.node.create_subscription(JointState, t, self._cb(t),
+                                                      c.loop_qos(depth)) for t in record}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.pubs = {}
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -146,6 +146,30 @@ class Probe:
         res = self.call(GetParameters, f'{NS}/{node}/get_parameters',
                         GetParameters.Request(names=list(names)))
         return {n: parameter_value(v) for n, v in zip(names, res.values)}
+
+    def wait_matched(self, timeout=30.0):
+        """Until every recorded topic has a matched publisher (rmw matched count)."""
+        self.wait_for(lambda: all(sub.get_publisher_count() >= 1
+                                  for sub in self.subs.values()), timeout,
+                      'matched publishers on ' + ', '.join(self.subs))
+
+    def start_lockstep(self, timeout=30.0, observers=1):
+        """plant/start once this probe will see every sample: a plant started with
+        lockstep.autostart false sends its first state only then.
+
+        DDS matches each reader/writer pair from both ends separately, and a reliable
+        writer sends only to readers it has matched itself; so besides this probe's own
+        (reader-side) matches, wait until the controller's and reference generator's
+        diagnostics count their peer plus ``observers`` matched readers.
+        """
+        self.wait_matched(timeout)
+        writers = {c.REFERENCE_TOPIC: 'reference_generator', c.COMMAND_TOPIC: 'vsic_controller'}
+        for topic in self.subs.keys() & writers.keys():
+            self.wait_diagnostics(writers[topic], lambda d: int(
+                d.get('output_subscribers', 0)) >= 1 + observers, timeout)
+        res = self.trigger(c.START_SERVICE)
+        assert res.success, res.message
+        return res
 
     def enable(self, on=True):
         return self.call(SetBool, f'{NS}/{c.ENABLE_SERVICE}', SetBool.Request(data=on))

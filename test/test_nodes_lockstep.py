@@ -22,7 +22,7 @@ OVERRIDES = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 
                            'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
                            'excitation.ramp_time': 0.1, 'max_steps': STEPS,
                            'exit_when_done': True, 'lockstep.wait_subscribers': 3,
-                           'lockstep.start_delay': 1.0}}
+                           'lockstep.autostart': False}}
 
 
 def dedupe(msgs):
@@ -39,11 +39,17 @@ def run_pipeline(ros_env, log_dir):
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(log_dir)) as b:
             b.wait_connected(timeout=40)
+            probe.start_lockstep()
             assert b.wait_exit('plant_sim', timeout=50) == 0, b.log('plant_sim')
-            probe.wait_for(lambda: len(dedupe(probe.snapshot(c.STATE_TOPIC))) >= STEPS + 1,
-                           10, 'all states')
-            probe.wait_for(lambda: len(dedupe(probe.snapshot(c.COMMAND_TOPIC))) >= STEPS,
-                           10, 'all commands')
+            for topic, n in ((c.STATE_TOPIC, STEPS + 1), (c.REFERENCE_TOPIC, STEPS),
+                             (c.COMMAND_TOPIC, STEPS)):
+                try:
+                    probe.wait_for(lambda: len(dedupe(probe.snapshot(topic))) >= n, 10, topic)
+                except AssertionError as exc:
+                    got = [k // 1_000_000 for k, _ in dedupe(probe.snapshot(topic))]
+                    missing = sorted(set(range(n)) - set(got))
+                    raise AssertionError(f'{exc}: {len(got)} of {n} stamps, missing (ms) '
+                                         f'{missing[:20]}{"..." if len(missing) > 20 else ""}')
         return {t: dedupe(probe.snapshot(t)) for t in probe.msgs}
     finally:
         probe.close()

@@ -26,7 +26,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
 OVERRIDES = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 'sine',
                            'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
-                           'lockstep.wait_subscribers': 3, 'lockstep.start_delay': 1.0}}
+                           'lockstep.wait_subscribers': 3, 'lockstep.autostart': False}}
 APPLIED = re.compile(r'applied at the cycle of stamp ([0-9.]+) s')
 
 
@@ -57,6 +57,7 @@ def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path):
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=40)
+            probe.start_lockstep()
             probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > 200, 30, '200 states')
 
             # -- reference generator: passive change, then a non-passive one --------

@@ -76,6 +76,10 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('lockstep.start_delay', 0.0, 'double', 'lockstep: wait this long after '
                   'connecting before the first state (lets recorders match every '
                   'publisher)', 's', 0.0, 60.0, read_only=True),
+        ParamSpec('lockstep.autostart', True, 'bool', 'lockstep: send the first state by '
+                  'itself once connected (after start_delay); false: wait for plant/start, '
+                  'which an observer (recorder, test probe) calls once every one of its '
+                  'subscriptions has matched, so it misses no sample', read_only=True),
         ParamSpec('max_steps', 0, 'int', 'stop after this many integration steps (0 = run '
                   'until stopped)', lo=0, hi=2**62, read_only=True),
         ParamSpec('exit_when_done', False, 'bool', 'exit the process after max_steps',
@@ -126,6 +130,8 @@ class PlantSimNode(LoopNode):
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
+        self.create_service(Trigger, c.START_SERVICE, self._on_start)
+        self._start_requested = False
         self._setup_diagnostics(self.Ts)
 
         self.k = 0                       # index of the state last published
@@ -213,6 +219,18 @@ class PlantSimNode(LoopNode):
         res.message = 'safe state latched (estop); plant/enable true to clear'
         return res
 
+    def _on_start(self, req, res):
+        if self.mode != 'lockstep':
+            res.success, res.message = False, 'plant/start is for lockstep mode'
+        elif self._started:
+            res.success, res.message = True, 'already running'
+        else:
+            self._start_requested = True
+            res.success = True
+            res.message = 'starting' if self.connected else \
+                f'starting once connected (waiting for {self.waiting_for})'
+        return res
+
     def _on_impact(self, req, res):
         with self._lock:
             self.impacts_pending += 1
@@ -271,8 +289,9 @@ class PlantSimNode(LoopNode):
         if not self._started:
             if self.connected and self._connected_at is None:
                 self._connected_at = now
-            if self.connected and (now - self._connected_at) * 1e-9 >= \
-                    v['lockstep.start_delay']:
+            if self.connected and (self._start_requested or (
+                    v['lockstep.autostart'] and
+                    (now - self._connected_at) * 1e-9 >= v['lockstep.start_delay'])):
                 self._started = True
                 self._t_start = now
                 self._state_sent_ns = now

@@ -29,6 +29,7 @@ DIAGNOSTICS_TOPIC = '/diagnostics'
 ENABLE_SERVICE = 'plant/enable'      # std_srvs/SetBool
 ESTOP_SERVICE = 'plant/estop'        # std_srvs/Trigger
 IMPACT_SERVICE = 'plant/impact'      # std_srvs/Trigger
+START_SERVICE = 'plant/start'        # std_srvs/Trigger: lockstep with autostart false
 
 DEFAULT_NAMESPACE = '/sea'
 PLANT_NODE = 'plant_sim'

@@ -28,8 +28,12 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
         ParamSpec('stats_file', '', 'string', 'write every cycle\'s period and latency '
                   'statistics (JSON) here at shutdown; empty = off (benchmarks)',
                   read_only=True),
-        ParamSpec('qos_depth', 100, 'int', 'history depth of the loop topics (reliable, '
-                  'keep-last)', lo=1, hi=100000, read_only=True),
+        # 1000 = 1 s of slack at 1 kHz: a reliable keep-last writer drops its oldest
+        # unacknowledged sample when the history is full, so a recorder or probe that
+        # falls behind by more than the depth loses messages (100 lost some under load).
+        ParamSpec('qos_depth', 1000, 'int', 'history depth of the loop topics (reliable, '
+                  'keep-last): how far a slow subscriber may fall behind before it loses '
+                  'samples', lo=1, hi=100000, read_only=True),
     ]
 
 
@@ -86,6 +90,11 @@ class LoopNode(Node):
         if self.rejected_msgs.last:
             out['last_rejected_message'] = self.rejected_msgs.last
         out['rejected_parameter_changes'] = self.params.rejected
+        pub = getattr(self, 'pub', None)    # the loop output (state, reference or command)
+        if pub is not None:
+            # writer-side matched readers: an observer knows from this that this node's
+            # output reaches it (its own reader-side match can come earlier)
+            out['output_subscribers'] = pub.get_subscription_count()
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)
