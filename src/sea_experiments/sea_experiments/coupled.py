@@ -195,6 +195,14 @@ def _set_point(suite, point: dict, log):
             bad = [r for r in res if not r[1]]
             if bad:
                 log(f'  {node} rejected {bad}')
+            # read back: the trial must run with the values it is filed under
+            for _ in range(50):
+                got = suite.probe.get_parameters(node, list(vals))
+                if all(got[k] == v for k, v in vals.items()):
+                    break
+                time.sleep(0.02)
+            else:
+                raise RuntimeError(f'{node} reports {got} after SetParameters {vals}')
 
 
 def _trial(suite, cs, crit) -> StabilityVerdict:

@@ -114,7 +114,7 @@ class SuiteProbe:
         from rclpy.node import Node
         from sensor_msgs.msg import JointState
         from std_srvs.srv import SetBool, Trigger
-        from rcl_interfaces.srv import SetParameters
+        from rcl_interfaces.srv import GetParameters, SetParameters
         from sea_vsic_ros.nodes import contract as c
 
         self.c = c
@@ -139,6 +139,10 @@ class SuiteProbe:
         self.set_clients = {
             n: self.node.create_client(SetParameters, f'{self.ns}/{n}/set_parameters')
             for n in ('vsic_controller', 'reference_generator', 'plant_sim')}
+        self.get_clients = {
+            n: self.node.create_client(GetParameters, f'{self.ns}/{n}/get_parameters')
+            for n in ('vsic_controller', 'reference_generator', 'plant_sim')}
+        self._GetParameters = GetParameters
         self.impact_client = self.node.create_client(Trigger, c.IMPACT_SERVICE)
         self.estop_client = self.node.create_client(Trigger, c.ESTOP_SERVICE)
         self.enable_client = self.node.create_client(SetBool, c.ENABLE_SERVICE)
@@ -239,6 +243,13 @@ class SuiteProbe:
         req.parameters = [_param_msg(k, v) for k, v in values.items()]
         res = self._call(self.set_clients[node], req, timeout)
         return [(k, r.successful, r.reason) for k, r in zip(values, res.results)]
+
+    def get_parameters(self, node: str, names, timeout: float = 10.0) -> dict:
+        from rclpy.parameter import parameter_value_to_python
+        req = self._GetParameters.Request()
+        req.names = list(names)
+        res = self._call(self.get_clients[node], req, timeout)
+        return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
     def impact(self, timeout: float = 5.0) -> float:
         """plant/impact; returns the sim time at which it was queued."""
