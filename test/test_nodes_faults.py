@@ -35,6 +35,25 @@ def now():
     return time.time_ns() * 1e-9
 
 
+def running_unlatched(probe, extra=lambda d: True):
+    """Until the real-time plant applies commands unlatched (> 300 of them).
+
+    The controller's first answers after discovery can be later than the watchdog on a
+    loaded 2-core box, and the plant then rightly latches its safe state; an operator
+    enables it once, and so does this test (once: a second latch fails the test).
+    """
+    first = probe.wait_diagnostics('plant_sim', lambda d: int(d.get('commands', 0)) > 300
+                                   or d.get('latched', 'no') != 'no', 20)
+    if first.get('latched', 'no') != 'no':
+        print(f"\nstart-up latch ({first['latched']}): plant/enable once")
+        assert probe.enable(True).success
+        base = int(first.get('commands', 0))
+    else:
+        base = 0
+    return probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no' and int(
+        d.get('commands', 0)) > base + 300 and extra(d), 20)
+
+
 @pytest.mark.ros
 @pytest.mark.slow
 def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
@@ -44,8 +63,7 @@ def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=40)
-            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no' and int(
-                d.get('commands', 0)) > 300 and float(d['last_applied_command']) != 0.0, 20)
+            running_unlatched(probe, lambda d: float(d['last_applied_command']) != 0.0)
             t_kill = now()
             b.kill('vsic_controller', signal.SIGKILL)
             d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no',
@@ -113,8 +131,7 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=40)
-            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no' and int(
-                d.get('commands', 0)) > 300, 20)
+            running_unlatched(probe)
             before = {n: int(probe.last_diagnostics(n).get('rejected_messages', 0))
                       for n in ('plant_sim', 'vsic_controller', 'reference_generator')}
             bad = malformed_messages()
