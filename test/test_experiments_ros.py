@@ -67,7 +67,8 @@ def test_node_disappearing_aborts_with_safe_state_and_closed_bag(ros_env, tmp_pa
     spec = parse_experiment(TINY_MAP, 'tiny')
     cfg = spec.base_config.with_values(**{'environment.stiffness': 100.0})
     pf = write_params_file(tmp_path / 'p.yaml', cfg,
-                           plant_sim={'coupling.type': 'inertia', 'coupling.mass': 0.01})
+                           plant_sim={'coupling.type': 'inertia', 'coupling.mass': 0.01,
+                                      'lockstep.wait_subscribers': 4})
     suite = Suite(pf, tmp_path / 'logs', ros_env, bag_path=tmp_path / 'bag',
                   stall_timeout=3.0).start()
     suite.wait_sim_time(0.5)
