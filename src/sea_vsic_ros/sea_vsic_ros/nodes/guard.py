@@ -197,3 +197,73 @@ def combined_config(own: dict, peer: dict | None) -> SystemConfig:
         return SystemConfig.from_flat(flat)
     except ConfigError:
         raise
+
+
+class GuardedNode:
+    """The passivity-guard half of the controller and reference-generator nodes (mixin).
+
+    Each of the two nodes owns part of the coupled loop's parameters and tracks the other
+    part on its peer (``peer_node``). This holds what both do with that: the start-up
+    check once the peer's values are known (under ``enforce`` a non-passive or uncheckable
+    start refuses to output: ``startup_fault``), the check of a parameter change against
+    the peer's current values, and the warning when a peer change makes the loop
+    non-passive. The node sets ``self.params`` (``_setup_parameters``) and
+    ``self.guard = PassivityGuard(tunable)`` before calling ``_init_peer``.
+    """
+
+    #: how messages name the peer, e.g. "the reference generator's VE parameters"
+    peer_what = "the peer's parameters"
+
+    def params_ready(self) -> bool:
+        return hasattr(self, 'params')
+
+    def _init_peer(self, cfg: SystemConfig, peer_node: str, peer_names: Iterable[str]) -> str:
+        """Start tracking the peer; returns its fully qualified name."""
+        self.startup_fault = ''
+        self._startup_checked = cfg.passivity_guard == 'off'
+        if not peer_node.startswith('/'):
+            peer_node = f'{self.get_namespace().rstrip("/")}/{peer_node}'
+        self.peer = PeerParameters(self, peer_node, peer_names, self._on_peer_change)
+        return peer_node
+
+    def _peer_missing(self) -> str | None:
+        """For the connection watch: what the guard still waits for (None = nothing)."""
+        return None if self._startup_checked else f'{self.peer_what} (passivity guard)'
+
+    def _check_change(self, cfg: SystemConfig, flat: dict, changed: frozenset,
+                      guarded: Iterable[str]):
+        """Raise RejectedChange if a change of ``guarded`` names is not allowed."""
+        if cfg.passivity_guard == 'off' or not (changed & set(guarded)):
+            return
+        if getattr(self, 'peer', None) is None or not self.peer.known:
+            if cfg.passivity_guard == 'enforce':
+                raise RejectedChange(f'passivity guard: {self.peer_what} are not known yet, '
+                                     'cannot check the change')
+            return
+        self.guard.check(combined_config(flat, self.peer.values), sorted(changed),
+                         self.get_logger())
+
+    def _on_peer_change(self, peer_values: dict):
+        cfg = combined_config(self.params.accepted, peer_values)
+        if cfg.passivity_guard == 'off':
+            self._startup_checked = True
+            return
+        try:
+            res = self.guard.evaluate(cfg)
+        except Exception as exc:
+            self.get_logger().error(f'passivity evaluation failed: {exc}')
+            if not self._startup_checked and cfg.passivity_guard == 'enforce':
+                self._startup_checked = True
+                self.startup_fault = (f'start-up passivity check failed ({exc}); refusing '
+                                      f'to output under passivity_guard=enforce')
+            return
+        if not self._startup_checked:
+            self._startup_checked = True
+            if not res.passive and cfg.passivity_guard == 'enforce':
+                self.startup_fault = (f'start-up configuration is non-passive with '
+                                      f'{self.peer_what} ({res.violated}); refusing to '
+                                      f'output under passivity_guard=enforce')
+                self.get_logger().error(self.startup_fault)
+        elif not res.passive:
+            self.get_logger().warning(f'peer change made the loop non-passive: '
+                                      f'{res.violated}')

@@ -22,9 +22,9 @@ from ..config import SystemConfig
 from . import contract as c
 from .core_adapter import build_reference, reference_specs
 from .diagnostics import ERROR, OK, WARN
-from .guard import PassivityGuard, PeerParameters, combined_config
+from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
-from .params import (ParamSpec, RejectedChange, environment_specs, guard_specs, loop_specs,
+from .params import (ParamSpec, environment_specs, guard_specs, loop_specs,
                      plant_specs)
 
 #: the controller's parameters the guard needs
@@ -48,7 +48,9 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
             ])
 
 
-class ReferenceGeneratorNode(LoopNode):
+class ReferenceGeneratorNode(GuardedNode, LoopNode):
+    peer_what = "the controller's gains"
+
     def __init__(self, **kwargs):
         super().__init__(c.REFERENCE_NODE, **kwargs)
         self.guard = PassivityGuard(TUNABLE)
@@ -58,12 +60,7 @@ class ReferenceGeneratorNode(LoopNode):
         self.cfg = SystemConfig.from_flat(v)
         self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
-        self._startup_checked = self.cfg.passivity_guard == 'off'
-        self.startup_fault = ''
-        peer = v['peer_node']
-        if not peer.startswith('/'):
-            peer = f'{self.get_namespace().rstrip("/")}/{peer}'
-        self.peer = PeerParameters(self, peer, PEER_NAMES, self._on_peer_change)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
@@ -84,54 +81,19 @@ class ReferenceGeneratorNode(LoopNode):
             f'{self.mode} VE {self.cfg.environment.type} at {self.cfg.loop.rate_hz:g} Hz, '
             f'guard={self.cfg.passivity_guard}/{self.cfg.passivity_model}, peer {peer}')
 
-    def params_ready(self) -> bool:
-        return hasattr(self, 'params')
-
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)
         build_reference(cfg, flat['bumpless_time_constant'])   # dry run
         if not self.params_ready():
             return
-        if cfg.passivity_guard == 'off' or not (changed & set(GUARDED)):
-            return
-        if self.peer is None or not self.peer.known:
-            if cfg.passivity_guard == 'enforce':
-                raise RejectedChange('passivity guard: the controller\'s gains are not '
-                                     'known yet, cannot check the change')
-            return
-        self.guard.check(combined_config(flat, self.peer.values), sorted(changed),
-                         self.get_logger())
+        self._check_change(cfg, flat, changed, GUARDED)
 
     def _missing(self) -> str | None:
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of reference/torque (controller)'
         if self._state_sub.get_publisher_count() < 1:
             return 'a publisher of plant/state'
-        if not self._startup_checked:
-            return "the controller's parameters (passivity guard)"
-        return None
-
-    def _on_peer_change(self, peer_values: dict):
-        cfg = combined_config(self.params.accepted, peer_values)
-        if cfg.passivity_guard == 'off':
-            self._startup_checked = True
-            return
-        try:
-            res = self.guard.evaluate(cfg)
-        except Exception as exc:
-            self.get_logger().error(f'passivity evaluation failed: {exc}')
-            if not self._startup_checked and cfg.passivity_guard == 'enforce':
-                self._startup_checked = True
-                self.startup_fault = (f'start-up passivity check failed ({exc}); refusing '
-                                      f'to output under passivity_guard=enforce')
-            return
-        if not self._startup_checked:
-            self._startup_checked = True
-            if not res.passive and cfg.passivity_guard == 'enforce':
-                self.startup_fault = (f'start-up configuration is non-passive with the '
-                                      f'controller ({res.violated}); refusing to output '
-                                      f'under passivity_guard=enforce')
-                self.get_logger().error(self.startup_fault)
+        return self._peer_missing()
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()

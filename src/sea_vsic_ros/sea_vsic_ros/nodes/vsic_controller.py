@@ -31,7 +31,7 @@ from ..config import SystemConfig
 from . import contract as c
 from .core_adapter import build_controller, controller_limit_specs, controller_limits
 from .diagnostics import ERROR, OK, WARN
-from .guard import PassivityGuard, PeerParameters, combined_config
+from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
 from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
                      plant_specs)
@@ -44,6 +44,7 @@ TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.et
            'velocity_filter.cutoff')
 #: names whose change is a structural change of the controller
 STRUCTURAL = ('torque_controller.type', 'motion_controller.type')
+GUARDED = TUNABLE + STRUCTURAL + ('passivity_guard', 'passivity_model')
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
@@ -59,7 +60,9 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
             ])
 
 
-class VSICControllerNode(LoopNode):
+class VSICControllerNode(GuardedNode, LoopNode):
+    peer_what = "the reference generator's VE parameters"
+
     def __init__(self, **kwargs):
         super().__init__(c.CONTROLLER_NODE, **kwargs)
         self.guard = PassivityGuard(TUNABLE)
@@ -71,13 +74,7 @@ class VSICControllerNode(LoopNode):
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = build_controller(self.cfg, controller_limits(v))
-        self.startup_fault = ''
-        self._startup_checked = self.cfg.passivity_guard == 'off'
-        peer = v['peer_node']
-        if not peer.startswith('/'):
-            ns = self.get_namespace().rstrip('/')
-            peer = f'{ns}/{peer}'
-        self.peer = PeerParameters(self, peer, PEER_NAMES, self._on_peer_change)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
 
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
@@ -119,20 +116,7 @@ class VSICControllerNode(LoopNode):
         if changed & set(STRUCTURAL) and not self._structural_allowed():
             raise RejectedChange('structural change refused: ' + ', '.join(
                 sorted(changed & set(STRUCTURAL))) + ' can only be changed by a restart')
-        guarded = changed & (set(TUNABLE) | set(STRUCTURAL) | {'passivity_guard',
-                                                                'passivity_model'})
-        if cfg.passivity_guard == 'off' or not guarded:
-            return
-        if self.peer is None or not self.peer.known:
-            if cfg.passivity_guard == 'enforce':
-                raise RejectedChange('passivity guard: the reference generator\'s VE '
-                                     'parameters are not known yet, cannot check the change')
-            return
-        self.guard.check(combined_config(flat, self.peer.values), sorted(changed),
-                         self.get_logger())
-
-    def params_ready(self) -> bool:
-        return hasattr(self, 'params')
+        self._check_change(cfg, flat, changed, GUARDED)
 
     def _structural_allowed(self) -> bool:
         from .core_adapter import STRUCTURAL_CHANGE_BETWEEN_CYCLES
@@ -145,34 +129,7 @@ class VSICControllerNode(LoopNode):
             return 'a publisher of plant/state'
         if self._ref_sub.get_publisher_count() < 1:
             return 'a publisher of reference/torque'
-        if not self._startup_checked:
-            return "the reference generator's parameters (passivity guard)"
-        return None
-
-    def _on_peer_change(self, peer_values: dict):
-        cfg = combined_config(self.params.accepted, peer_values)
-        if cfg.passivity_guard == 'off':
-            self._startup_checked = True
-            return
-        try:
-            res = self.guard.evaluate(cfg)
-        except Exception as exc:
-            self.get_logger().error(f'passivity evaluation failed: {exc}')
-            if not self._startup_checked and cfg.passivity_guard == 'enforce':
-                self._startup_checked = True
-                self.startup_fault = (f'start-up passivity check failed ({exc}); refusing '
-                                      f'to output under passivity_guard=enforce')
-            return
-        if not self._startup_checked:
-            self._startup_checked = True
-            if not res.passive and cfg.passivity_guard == 'enforce':
-                self.startup_fault = (f'start-up configuration is non-passive with the '
-                                      f'peer VE ({res.violated}); refusing to output under '
-                                      f'passivity_guard=enforce')
-                self.get_logger().error(self.startup_fault)
-        elif not res.passive:
-            self.get_logger().warning(f'peer change made the loop non-passive: '
-                                      f'{res.violated}')
+        return self._peer_missing()
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
