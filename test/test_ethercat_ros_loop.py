@@ -25,9 +25,7 @@ if REASON:
     print(f'\n*** EtherCAT ROS loop test SKIPPED: {REASON} ***\n', file=sys.stderr)
 
 
-def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
-    if REASON:
-        pytest.skip(f'EtherCAT ROS loop test needs a private network namespace: {REASON}')
+def _run_loop(ros_env):
     with virtual_segment('sv_ros') as ns:
         argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.ros_loop',
                 '--rate', '500', '--seconds', '3', '--rt-priority', '30',
@@ -37,7 +35,22 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
     assert r.returncode == 0 and lines, f'{r.stdout[-3000:]}\n{r.stderr[-3000:]}'
     res = json.loads(lines[-1][7:])
-    diag = res['diag_last'][1]
+    return res, res['diag_last'][1]
+
+
+def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
+    if REASON:
+        pytest.skip(f'EtherCAT ROS loop test needs a private network namespace: {REASON}')
+    for attempt in range(2):
+        res, diag = _run_loop(ros_env)
+        if diag['trips'] == "{'estop': 1}":
+            break
+        # a trip other than the estop is the bridge's safety doing its job after a stall
+        # of the whole box (seen once in ~10 full-suite runs: the 100 ms process-data
+        # watchdog of the slave, {'al_state': 1}); say so loudly and run once more
+        print(f'\n*** EtherCAT ROS loop attempt {attempt + 1}: unexpected trips '
+              f'{diag["trips"]} (rate {diag.get("rate_hz")} Hz); retrying once ***\n',
+              file=sys.stderr)
     assert res['enable'][0], res['enable']
     assert diag['trips'] == "{'estop': 1}", (diag, res['bridge_log_tail'])  # only estop
     # spring Kref = 100 Nm/rad of config/brake_pedal.yaml rendered at the pedal

@@ -12,9 +12,8 @@ system:
   plant.damping: 0.0111           # B motor side, ch. 8.1
   plant.transmission_ratio: 38.1  # n
   motion_controller.type: p
-  motion_controller.kp: 0.0576    # Pm, ch. 8.1
   loop.rate_hz: 1000.0
-  motion_controller.kp: 0.01
+  motion_controller.kp: 0.01    # Pm, ch. 8.3 (system id in ch. 8.1 used 0.0576)
   torque_controller.type: p
   torque_controller.kp: 10.0
   environment.type: mass_damper

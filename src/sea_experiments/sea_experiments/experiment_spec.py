@@ -55,7 +55,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sea_vsic_ros.config import ConfigError, SystemConfig, load_params_yaml
+from sea_vsic_ros.config import ConfigError, SystemConfig, load_params_yaml, safe_load_strict
 
 
 class ExperimentSpecError(ValueError):
@@ -441,7 +441,7 @@ def load_experiment(path, *, root: str | Path | None = None) -> ExperimentSpec:
     except OSError as exc:
         raise ExperimentSpecError(f'{path}: {exc.strerror}') from exc
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_load_strict(text)
     except yaml.YAMLError as exc:
         raise ExperimentSpecError(f'{path}: not valid YAML: {exc}') from exc
     return parse_experiment(doc, str(path), root=root)

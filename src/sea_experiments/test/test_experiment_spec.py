@@ -107,3 +107,16 @@ def test_wrong_kind_section_and_name():
     d['name'] = 'Fig 4.6'
     with pytest.raises(ExperimentSpecError, match='name'):
         parse_experiment(d, 'f.yaml')
+
+
+def test_a_key_given_twice_is_refused(tmp_path):
+    # PyYAML would silently keep the last value; an experiment must not run with a
+    # gain its author did not mean (two Pm lines were once in fig8_3 and fig8_7)
+    text = (EXP_DIR / 'fig8_3_mass_damper.yaml').read_text()
+    twice = text.replace('  torque_controller.type: p\n',
+                         '  torque_controller.type: p\n  motion_controller.kp: 0.0576\n', 1)
+    assert twice != text
+    f = tmp_path / 'twice.yaml'
+    f.write_text(twice)
+    with pytest.raises(ExperimentSpecError, match=r"duplicate key 'motion_controller.kp'"):
+        load_experiment(f, root=ROOT)

@@ -308,6 +308,39 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
+def safe_load_strict(stream):
+    """``yaml.safe_load`` that refuses a mapping with the same key twice.
+
+    PyYAML keeps the last of two equal keys without a word, so a file saying
+    ``kp: 0.0576`` and later ``kp: 0.0176`` would run with one of them silently.
+    Raises ``yaml.YAMLError`` (a ``ConstructorError``) naming the key and its line.
+    """
+    import yaml
+
+    class _StrictLoader(yaml.SafeLoader):
+        pass
+
+    def construct_mapping(loader, node, deep=False):
+        seen = {}
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                continue        # let the base constructor report the unhashable key
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    'while constructing a mapping', node.start_mark,
+                    f'duplicate key {key!r} (first at line {seen[key] + 1})',
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return yaml.SafeLoader.construct_mapping(loader, node, deep)
+
+    _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                                  construct_mapping)
+    return yaml.load(stream, Loader=_StrictLoader)
+
+
 def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
     """Flat parameters from a ROS 2 params file.
 
@@ -320,7 +353,7 @@ def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
 
     try:
         with open(path, encoding='utf-8') as fh:
-            doc = yaml.safe_load(fh)
+            doc = safe_load_strict(fh)
     except OSError as exc:
         raise ConfigError(f'{path}: {exc.strerror}') from exc
     except yaml.YAMLError as exc:

@@ -73,3 +73,8 @@ def test_params_yaml_errors_are_clear(tmp_path):
         load_params_yaml(bad)
     with pytest.raises(ConfigError, match='No such file'):
         load_params_yaml(tmp_path / 'missing.yaml')
+    twice = tmp_path / 'twice.yaml'
+    twice.write_text('/**:\n  ros__parameters:\n    torque_controller:\n      kp: 10.0\n'
+                     '      kp: 100.0\n')
+    with pytest.raises(ConfigError, match=r"duplicate key 'kp' \(first at line 4\)"):
+        load_params_yaml(twice)

@@ -48,6 +48,7 @@ from typing import Any
 
 import yaml
 
+from ..config import safe_load_strict
 from .pdo import TYPES, Channel, MappingWrite, Pdo, PdoError, PdoLayout, remap_sequence
 
 
@@ -245,7 +246,7 @@ def parse_slave_config(doc: dict[str, Any]) -> SlaveConfig:
 def load_slave_config(path) -> SlaveConfig:
     text = Path(path).read_text()
     try:
-        doc = yaml.safe_load(text)
+        doc = safe_load_strict(text)
     except yaml.YAMLError as exc:
         raise SlaveConfigError(f'{path}: not valid YAML: {exc}') from None
     try:
