@@ -103,3 +103,20 @@ def test_bad_experiment_file_fails_before_anything_moves(tmp_path, exe, mutate, 
     assert p.returncode == 2
     assert message in p.stderr
     assert not out.exists()                      # no run folder, no node started
+
+
+def test_batch_mass_damper_map_finds_both_bounds_of_the_theory():
+    """Fig. 8.3 set-up: the lower Mref bound within 5 % (thesis ch. 8.2 reports 8.9 % on
+    the pedal) and the upper bound, which is near Mref = 0 where a percentage means
+    nothing, within one grid step in most columns."""
+    spec = load_experiment(ROOT / 'config/experiments/fig8_3_mass_damper.yaml', root=ROOT)
+    (r,) = run_batch(spec)
+    lo, hi = r.errors['continuous_lower'], r.errors['continuous_upper']
+    step = spec.coupled_stability.y.values[1] - spec.coupled_stability.y.values[0]
+    assert len(lo['error_pct']) == len(spec.coupled_stability.x.values)
+    assert lo['mean_error_pct'] < 5.0, lo
+    assert len(hi['abs_error']) >= 4
+    assert max(hi['abs_error']) <= step + 1e-9, hi
+    # the passive range narrows as Bref grows, in the simulation as in the theory
+    assert lo['experimental'][-1] > lo['experimental'][0]
+    assert hi['experimental'][-1] < hi['experimental'][0]

@@ -5,7 +5,8 @@ description: >-
   Coupled stability of Voigt-model rendering Z_SD (Eqns. 5.22, 5.23), wa = 200 1/s:
   passive Bref range at several Kref levels.
 notes:
-  - "Kref levels and Bref range assumed (figure axes not recoverable from the text)."
+  - "Kref levels and Bref range assumed (figure axes not recoverable from the text). The grid spans the analysis library's passive Bref range, about (-4.5, 0.5) at Kref = 0 in 0.1 Nms/rad steps."
+  - "The upper Bref bound is violated first near w = 1160 1/s, where the destabilising inertia (-Im Z / w) is about 2e-4 kg m^2. At 1 kHz that frequency is a third of Nyquist: a 2e-4 kg m^2 inertia is unstable at every Bref (sampling, not the VE), and with 1e-3 kg m^2 the simulated upper boundary is at Bref ~ 0, below the continuous bound (batch: 94 % upper, 8.4 % lower boundary error). The sampled-loop model (--sampled-theory) finds no passive Bref at all at 1 kHz, as Colgate's condition predicts for this little physical damping."
 system:
   plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
   plant.inertia: 0.00052          # J motor side, ch. 8.1
@@ -21,8 +22,8 @@ system:
   passivity_guard: warn
 coupled_stability:
   x: {parameter: environment.stiffness, values: [0.0, 25.0, 50.0, 100.0, 150.0]}
-  y: {parameter: environment.damping, start: -2.0, stop: 8.0, num: 21}
-  environments: {type: inertia, values: [0.01, 0.1, 1.0]}
+  y: {parameter: environment.damping, start: -5.0, stop: 1.0, num: 61}
+  environments: {type: inertia, values: [0.001, 0.01, 0.1, 1.0]}
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both

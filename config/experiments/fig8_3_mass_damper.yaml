@@ -3,8 +3,9 @@ kind: coupled_stability
 thesis: "Fig. 8.3"
 description: >-
   Coupled stability of parallel mass-damper rendering Z_MD (Eqns. 5.35, 5.37),
-  wa = 150 1/s, Pm = 0.0176 Nms/rad, coupled to springs.
+  wa = 150 1/s, Pm = 0.0176 Nms/rad, coupled to inertias.
 notes:
+  - "Environments: inertias, not the springs the thesis names for mass rendering. Where Re Z(jw) < 0 for this set-up (w ~ 50 1/s below the lower bound, ~100-150 1/s above the upper) the analysis library puts Im Z < 0: the port is spring-like there and the environment that cancels it is an inertia m = -Im Z / w, about 0.01-0.05 kg m^2. Springs of 10-1000 Nm/rad left the map stable down to Mref = -0.185 and above the upper bound (46.5 % boundary error); these inertias find both bounds."
   - "Bref levels and the Mref range assumed. The analysis library puts the passive Mref range of this set-up at about (-0.15, 0) kg m^2 (Mref is the reference, the thesis plots rendered Mvir), so the grid spans negative references."
 system:
   plant.stiffness: 252.0          # K, ch. 8.1 (R^2 = 0.99)
@@ -21,8 +22,8 @@ system:
   passivity_guard: warn
 coupled_stability:
   x: {parameter: environment.damping, values: [0.5, 1.0, 1.8, 2.5, 3.5]}
-  y: {parameter: environment.mass, start: -0.25, stop: 0.05, num: 31}
-  environments: {type: spring, values: [10.0, 100.0, 1000.0]}
+  y: {parameter: environment.mass, start: -0.2, stop: 0.02, num: 45}   # 0.005 kg m^2 steps
+  environments: {type: inertia, values: [0.005, 0.01, 0.02, 0.03, 0.05, 0.08]}   # kg m^2
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both

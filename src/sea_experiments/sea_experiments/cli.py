@@ -87,7 +87,10 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
             lines.append(f'- {"series " + format(r.series_value, "g") + ", " if cs.series else ""}'
                          f'{key}: average boundary error {_fmt(e["mean_error_pct"])} % over '
                          f'{len(e["error_pct"])} column(s) (grid resolution +-'
-                         f'{_fmt(max(e["resolution_pct"]) if e["resolution_pct"] else None)} %)')
+                         f'{_fmt(max(e["resolution_pct"]) if e["resolution_pct"] else None)} %; '
+                         f'mean abs error {_fmt(np.mean(e["abs_error"]) if e["abs_error"] else None, 4)}'
+                         f' in {cs.y.parameter}, {e["within_resolution"]}/{len(e["error_pct"])} '
+                         f'within half a grid step)')
     summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
                'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
                'environments': {'type': cs.environment_type,

@@ -214,13 +214,26 @@ class BoundaryError:
     resolution_pct: tuple[float, ...]   # half the grid spacing, relative to theory
 
     @property
+    def abs_error(self) -> tuple[float, ...]:
+        """|y_exp - y_theory| in the units of y: the figure to read where the bound is
+        near zero and the percentage is ill-conditioned."""
+        return tuple(abs(e - t) for e, t in zip(self.experimental, self.theoretical))
+
+    @property
     def mean_error_pct(self) -> float:
         return float(np.mean(self.error_pct)) if self.error_pct else float('nan')
+
+    @property
+    def within_resolution(self) -> int:
+        """Columns whose boundary is within half a grid step of the theory."""
+        return sum(1 for e, r in zip(self.error_pct, self.resolution_pct) if e <= r + 1e-12)
 
     def as_dict(self) -> dict:
         return {'side': self.side, 'x': list(self.x), 'experimental': list(self.experimental),
                 'theoretical': list(self.theoretical), 'error_pct': list(self.error_pct),
                 'resolution_pct': list(self.resolution_pct),
+                'abs_error': list(self.abs_error),
+                'within_resolution': self.within_resolution,
                 'mean_error_pct': None if not self.error_pct else self.mean_error_pct}
 
 
