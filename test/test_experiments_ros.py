@@ -1,10 +1,9 @@
 """Experiments over ROS against the node suite (simulated pedal, lockstep 1 kHz)."""
 
+import dataclasses
 import threading
-import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from sea_experiments import coupled, excitation as X
@@ -104,3 +103,109 @@ def test_system_id_over_ros_writes_loadable_params(ros_env, tmp_path):
     assert cfg.plant.stiffness == pytest.approx(252.0, rel=0.01)
     assert cfg.plant.inertia == pytest.approx(0.00052, rel=0.03)
     assert cfg.plant.damping == pytest.approx(0.0111, rel=0.03)
+
+
+def _external_plant(tmp_path, ros_env, plant_params, cfg=None, tag='plant'):
+    """A simulator somebody else started, standing in for the pedal: the experiment only
+    brings up the controller and the reference generator next to it (or nothing)."""
+    from sea_vsic_ros.bringup import Bringup
+    cfg = cfg or parse_experiment(TINY_MAP, 'tiny').base_config
+    pf = write_params_file(tmp_path / f'{tag}.yaml', cfg, plant_sim=plant_params)
+    return Bringup([str(pf)], env=ros_env, log_dir=str(tmp_path / f'{tag}_logs'),
+                   nodes=['plant_sim']).start()
+
+
+def test_coupled_stability_on_an_external_plant_with_an_operator(ros_env, tmp_path,
+                                                                   monkeypatch, capsys):
+    monkeypatch.setenv('SEA_VSIC_OPERATOR', 'confirm')
+    spec = parse_experiment(TINY_MAP, 'tiny')
+    plant = _external_plant(tmp_path, ros_env, {
+        'coupling.type': 'inertia', 'coupling.mass': 0.01, 'impact.torque': 2.0,
+        'impact.duration': 0.01, 'lockstep.timeout': 20.0, 'lockstep.wait_subscribers': 4})
+    try:
+        (ext,) = coupled.run_ros(spec, tmp_path / 'run', ros_env, progress=print,
+                                 plant='external')
+    finally:
+        plant.stop()
+    out = capsys.readouterr().out
+    assert 'couple the inertia of 0.01 kg m^2 to the pedal' in out
+    assert 'enable the drive' in out
+    (batch,) = coupled.run_batch(spec)
+    assert ext.stable.tolist() == batch.stable.tolist() == [[True, False]], \
+        [[v.as_dict() for v in row] for row in ext.verdicts]
+    # the experiment brought up only the controller and the reference generator
+    logs = sorted(p.name for p in (tmp_path / 'run' / 'logs').rglob('*.log'))
+    assert logs and not any('plant_sim' in n for n in logs), logs
+
+
+def test_coupled_stability_on_an_external_plant_without_an_operator_moves_nothing(
+        ros_env, tmp_path, monkeypatch):
+    from sea_experiments.ros_runner import ExperimentSkipped
+    monkeypatch.delenv('SEA_VSIC_OPERATOR', raising=False)
+    spec = parse_experiment(TINY_MAP, 'tiny')
+    with pytest.raises(ExperimentSkipped, match='needs an operator to couple the inertia'):
+        coupled.run_ros(spec, tmp_path / 'run', ros_env, plant='external')
+    assert not (tmp_path / 'run' / 'logs').exists()      # nothing was started
+
+
+def test_chirp_on_an_external_motion_source(ros_env, tmp_path, monkeypatch):
+    from sea_experiments.cli import run_excitation
+    monkeypatch.setenv('SEA_VSIC_OPERATOR', 'confirm')
+    doc = {'name': 'ext_chirp', 'kind': 'excitation',
+           'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
+                      'environment.stiffness': 100.0},
+           'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
+                          'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
+                          'cycles_per_window': 2}}
+    spec = parse_experiment(doc, 'ext_chirp')
+    # the "operator" set the motion source up on the external plant beforehand
+    params = dict(X.excitation_parameters(spec.excitation), **{
+        'lockstep.timeout': 20.0, 'lockstep.wait_subscribers': 4})
+    plant = _external_plant(tmp_path, ros_env, params)
+    (tmp_path / 'run').mkdir()
+    try:
+        _, summary = run_excitation(spec, tmp_path, 'ros', ros_env, print,
+                                    folder=tmp_path / 'run', plant='external')
+    finally:
+        plant.stop()
+    (r,) = summary['results']
+    e = r['error_vs_sampled_model']
+    assert e['max_magnitude_error_pct'] < 3.0 and e['max_abs_phase_error_deg'] < 3.0, e
+
+
+def test_system_id_on_an_external_plant(ros_env, tmp_path, monkeypatch, capsys):
+    """Both steps against a plant the experiment did not start (the operator set the
+    drive up for each: a stiff locked-actuator loop, then the Pm velocity loop)."""
+    from sea_experiments import system_identification as S
+    from sea_experiments.experiment_spec import load_experiment
+    monkeypatch.setenv('SEA_VSIC_OPERATOR', 'confirm')
+    root = Path(__file__).resolve().parents[1]
+    spec = load_experiment(root / 'config/experiments/ch8_1_system_id.yaml', root=root)
+    sid = spec.system_id
+    sid = dataclasses.replace(sid, duration=6.0, f_start_hz=0.2)
+    cfg = spec.base_config.with_values(command_mode='velocity')
+    kp = cfg.motion_controller.kp
+    plant = _external_plant(tmp_path, ros_env, {
+        'coupling.type': 'free', 'sim.drive_gains': 'own', 'sim.drive_kp': 50 * kp,
+        'sim.drive_ki': 50.0, 'impact.duration': S.HOLD_TIME, 'lockstep.timeout': 20.0,
+        'lockstep.wait_subscribers': 2}, cfg, 'locked')
+    try:
+        tau, defl, _ = S.static_stiffness_ros(sid, cfg, tmp_path / 'run', ros_env,
+                                              external=True)
+    finally:
+        plant.stop()
+    plant = _external_plant(tmp_path, ros_env, {
+        'coupling.type': 'free', 'sim.drive_gains': 'controller', 'lockstep.timeout': 20.0,
+        'lockstep.wait_subscribers': 2}, cfg, 'free')
+    try:
+        chirp = S.closed_loop_chirp_ros(sid, cfg, tmp_path / 'run', ros_env, external=True)
+    finally:
+        plant.stop()
+    out = capsys.readouterr().out
+    assert 'set the drive up for a locked actuator' in out and 'enable the drive' in out
+    ident = S.identify(sid, spec.base_config, static=(tau, defl), chirp=chirp[:3])
+    assert ident['stiffness'] == pytest.approx(252.0, rel=0.01)
+    assert ident['inertia'] == pytest.approx(0.00052, rel=0.03)
+    assert ident['damping'] == pytest.approx(0.0111, rel=0.03)
+    # nothing but the recorder was started by the experiment
+    assert not list((tmp_path / 'run' / 'logs').rglob('plant_sim.log'))

@@ -15,7 +15,6 @@ brought up, and the steps only a person can do are prompted or skipped with a me
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import sys
@@ -63,15 +62,19 @@ def _fmt(v, nd=2):
 
 # -- coupled stability ------------------------------------------------------------------
 
-def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None):
+def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None,
+                plant='sim'):
     from . import coupled, report
+    if backend == 'batch' and plant != 'sim':
+        raise SystemExit('error: --backend batch is the simulator; --plant external needs '
+                         '--backend ros')
     folder = folder or report.run_folder(out_root, spec.name)
-    progress(f'coupled stability {spec.name} ({backend} backend) -> {folder}')
+    progress(f'coupled stability {spec.name} ({backend} backend, plant {plant}) -> {folder}')
     if backend == 'batch':
         results = coupled.run_batch(spec, progress=progress, sampled_theory=sampled_theory)
     else:
         results = coupled.run_ros(spec, folder, env, progress=progress,
-                                  sampled_theory=sampled_theory)
+                                  sampled_theory=sampled_theory, plant=plant)
     cs = spec.coupled_stability
     images, lines = [], []
     for i, r in enumerate(results):
@@ -124,10 +127,22 @@ def coupled_stability_main(argv=None):
     ap.add_argument('--domain', type=int)
     ap.add_argument('--sampled-theory', action='store_true',
                     help='also compare with the sampled-loop passive range (slower)')
+    ap.add_argument('--plant', choices=['sim', 'external'], default='sim',
+                    help='external: the plant (e.g. ethercat_bridge) is already running; '
+                         'an operator couples the environments, enables the drive and '
+                         'strikes the pedal where there is no plant/impact service')
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'coupled_stability')
-    folder, _ = run_coupled(spec, a.out, a.backend or spec.backend, _env(a.domain), Progress(),
-                            a.sampled_theory)
+    from .ros_runner import ExperimentSkipped
+    backend = a.backend or spec.backend
+    if a.plant != 'sim' and a.backend is None:
+        backend = 'ros'
+    try:
+        folder, _ = run_coupled(spec, a.out, backend, _env(a.domain), Progress(),
+                                a.sampled_theory, plant=a.plant)
+    except ExperimentSkipped as exc:
+        print(f'skipped: {exc}', file=sys.stderr)
+        return 3
     print(f'report: {folder / "report.md"}')
     return 0
 
@@ -157,11 +172,21 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
             nodes = None if plant == 'sim' else ('vsic_controller', 'reference_generator')
             with Suite(pf, folder / 'logs' / slug, env, bag_path=folder / 'bags' / slug,
                        nodes=nodes) as suite:
+                t0 = 0.0
                 if plant != 'sim':
-                    if not hardware_step(f'couple the pedal to the external motion source and '
-                                         f'start the {ex.signal} ({X.duration(ex):.1f} s)'):
+                    if not hardware_step('couple the pedal to the external motion source; '
+                                         'the drive is enabled next'):
                         raise SystemExit('excitation needs an external motion source on '
-                                         'hardware; skipped')
+                                         'hardware; skipped, nothing was moved')
+                    if not hardware_step('enable the drive: the controller starts '
+                                         'commanding torque'):
+                        raise SystemExit('the drive was not enabled by an operator; skipped')
+                    suite.probe.enable(True)
+                    if not hardware_step(f'start the {ex.signal} on the motion source '
+                                         f'({X.duration(ex):.1f} s) as you confirm: its '
+                                         f'time zero is the next plant/state'):
+                        raise SystemExit('excitation needs the motion source started; skipped')
+                    t0 = suite.wait_first_state()   # the plant's own clock (wall time)
                 T = X.duration(ex)
                 last = [0.0]
 
@@ -169,8 +194,10 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                     if t - last[0] >= 5.0:
                         last[0] = t
                         progress(f'  {label}: sim time {t:5.1f} / {T:.1f} s')
-                suite.wait_sim_time(T, timeout=None, progress=tick)   # stalls abort
-                data = suite.probe.arrays(0.0, T)
+                suite.wait_sim_time(t0 + T, timeout=None,
+                                    progress=lambda t: tick(t - t0))   # stalls abort
+                data = suite.probe.arrays(t0, t0 + T)
+                data['t'] = data['t'] - t0
             bag_summaries[label] = suite.bag_summary
         r = X.analyse(label, data, ex, cfg)
         results.append(r)
@@ -215,6 +242,9 @@ def chirp_excitation_main(argv=None):
     ap.add_argument('--domain', type=int)
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'excitation')
+    if a.plant != 'sim' and a.backend != 'ros':
+        print('error: --plant external needs --backend ros', file=sys.stderr)
+        return 2
     folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(), plant=a.plant)
     print(f'report: {folder / "report.md"}')
     return 0
@@ -235,27 +265,31 @@ def system_id_main(argv=None):
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'system_id')
     from . import report
-    from .ros_runner import hardware_step
+    from .ros_runner import ExperimentSkipped
     from .system_identification import identify, write_identified_params
     progress = Progress()
-    if a.plant != 'sim':
-        hardware_step('lock the actuator and hang the pre-determined torques on the pedal')
-        print('system_id on hardware needs the recorded torques/deflections; this build '
-              'identifies on the simulator only', file=sys.stderr)
-        return 3
+    external = a.plant != 'sim'
+    if external and a.backend != 'ros':
+        print('error: --plant external needs --backend ros', file=sys.stderr)
+        return 2
     folder = report.run_folder(a.out, spec.name)
-    progress(f'system identification {spec.name} -> {folder}')
+    progress(f'system identification {spec.name} (plant {a.plant}) -> {folder}')
     bags = {}
     if a.backend == 'ros':
         from .system_identification import closed_loop_chirp_ros, static_stiffness_ros
         env = _env(a.domain)
-        progress('static stiffness (locked actuator, plant/impact torques)')
-        tau, defl, bags['static'] = static_stiffness_ros(spec.system_id, spec.base_config,
-                                                         folder, env, progress)
-        progress(f'closed-loop velocity chirp {spec.system_id.f_start_hz:g}-'
-                 f'{spec.system_id.f_end_hz:g} Hz, {spec.system_id.duration:g} s')
-        t, w_ref, w_m, bags['chirp'] = closed_loop_chirp_ros(spec.system_id, spec.base_config,
-                                                             folder, env, progress)
+        try:
+            progress('static stiffness (locked actuator, '
+                     + ('torques hung by the operator)' if external else 'plant/impact torques)'))
+            tau, defl, bags['static'] = static_stiffness_ros(
+                spec.system_id, spec.base_config, folder, env, progress, external=external)
+            progress(f'closed-loop velocity chirp {spec.system_id.f_start_hz:g}-'
+                     f'{spec.system_id.f_end_hz:g} Hz, {spec.system_id.duration:g} s')
+            t, w_ref, w_m, bags['chirp'] = closed_loop_chirp_ros(
+                spec.system_id, spec.base_config, folder, env, progress, external=external)
+        except ExperimentSkipped as exc:
+            print(f'skipped: {exc}', file=sys.stderr)
+            return 3
         ident = identify(spec.system_id, spec.base_config, static=(tau, defl),
                          chirp=(t, w_ref, w_m))
     else:
@@ -267,9 +301,10 @@ def system_id_main(argv=None):
     t = ident['truth']
     report.write_markdown(folder, f'System identification: {spec.name}', [
         ('Results', f'- K = {ident["stiffness"]:.2f} Nm/rad (R^2 {ident["stiffness_r2"]:.4f}; '
-                    f'simulated plant {t["stiffness"]:g})\n'
+                    f'{"params-file" if external else "simulated"} plant {t["stiffness"]:g})\n'
                     f'- J = {ident["inertia"]:.3e} kg m^2, B = {ident["damping"]:.4g} Nms/rad '
-                    f'(closed-loop first-order fit R^2 {ident["closed_loop_r2"]:.4f}; simulated '
+                    f'(closed-loop first-order fit R^2 {ident["closed_loop_r2"]:.4f}; '
+                    f'{"params file" if external else "simulated"} '
                     f'{t["inertia"]:g}, {t["damping"]:g}), Pm = {ident["motion_kp"]:g}\n'
                     f'- params file: {out.name}')])
     progress(f'K = {ident["stiffness"]:.2f} Nm/rad (R^2 {ident["stiffness_r2"]:.4f}), '

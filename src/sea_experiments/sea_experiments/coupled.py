@@ -33,6 +33,7 @@ from .stability import (StabilityCriterion, StabilityVerdict, boundary_error, cl
                         combine_environments, extract_boundaries)
 
 WARM_UP = 0.5          # s of sim time after a (re)start before the first trial
+EXTERNAL_SUITE = ('reference_generator', 'vsic_controller')   # the plant is somebody else's
 CONTROLLER_PREFIXES = ('torque_controller.', 'motion_controller.', 'velocity_filter.')
 REFERENCE_PREFIXES = ('environment.',)
 
@@ -205,21 +206,63 @@ def _set_point(suite, point: dict, log):
                 raise RuntimeError(f'{node} reports {got} after SetParameters {vals}')
 
 
-def _trial(suite, cs, crit) -> StabilityVerdict:
-    """Settle, impact through plant/impact, record, classify."""
+def _trial(suite, cs, crit, external: bool = False) -> StabilityVerdict:
+    """Settle, impact (plant/impact, or the operator's strike on hardware without it),
+    record, classify."""
     t_set = suite.probe.sim_time()
     suite.wait_sim_time(t_set + cs.settle)
-    t_imp = suite.probe.impact()
+    if suite.probe.has_impact_service() or not external:
+        t_imp = suite.probe.impact()
+    else:
+        from .ros_runner import hardware_step
+        if not hardware_step(f'strike the pedal once (about {cs.impact_torque:g} Nm for '
+                             f'{cs.impact_duration:g} s) right after confirming'):
+            suite.abort('the plant has no plant/impact service and no operator is there to '
+                        'strike the pedal')
+        t_imp = suite.probe.sim_time()
     suite.wait_sim_time(t_imp + cs.record)
     a = suite.probe.arrays(t_imp, t_imp + cs.record)
     return classify_response(a['t'], a['tau_s'], t_imp, crit,
                              aborted=_safe_state_seen(a['tau_m']))
 
 
+ENVIRONMENT_UNITS = {'inertia': 'kg m^2', 'spring': 'Nm/rad'}
+
+
+def _couple_external(cs, ev) -> None:
+    """On a plant that is not the simulator the environment is bolted on by a person."""
+    from .ros_runner import ExperimentSkipped, hardware_step
+    what = (f'couple the {cs.environment_type} of {ev:g} '
+            f'{ENVIRONMENT_UNITS[cs.environment_type]} to the pedal')
+    if not hardware_step(what):
+        raise ExperimentSkipped(f'coupled stability on an external plant needs an operator to '
+                                f'{what}; nothing was moved')
+
+
+def _enable_external(suite) -> None:
+    """The real drive is enabled only on request: ask, then call plant/enable."""
+    from .ros_runner import ExperimentSkipped, hardware_step
+    if not hardware_step('enable the drive: the controller starts commanding torque'):
+        raise ExperimentSkipped('the drive was not enabled by an operator; nothing was moved')
+    suite.probe.enable(True)
+
+
 def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
-            sampled_theory: bool = False, record_bag: bool = True) -> list[MapResult]:
-    """The map over ROS against the node suite (see module doc)."""
-    from .ros_runner import ExperimentAborted, Suite, write_params_file
+            sampled_theory: bool = False, record_bag: bool = True,
+            plant: str = 'sim') -> list[MapResult]:
+    """The map over ROS against the node suite (see module doc).
+
+    ``plant='external'``: the plant (EtherCAT bridge, or a simulator somebody else
+    started) is already running; only the controller and the reference generator are
+    brought up. The operator couples each environment, enables the drive after every
+    (re)start and, where the plant has no ``plant/impact`` service, strikes the pedal
+    (``ros_runner.hardware_step``); without an operator the run stops before anything
+    moves (``ExperimentSkipped``).
+    """
+    from .ros_runner import Suite, write_params_file
+    if plant not in ('sim', 'external'):
+        raise ValueError(f"plant is 'sim' or 'external', not {plant!r}")
+    external = plant == 'external'
     cs = spec.coupled_stability
     crit = criterion_of(spec)
     results = []
@@ -233,12 +276,15 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
             coupling = ({'coupling.type': 'inertia', 'coupling.mass': float(ev)}
                         if cs.environment_type == 'inertia' else
                         {'coupling.type': 'spring', 'coupling.stiffness': float(ev)})
-            plant = dict(coupling, **{'impact.torque': cs.impact_torque,
-                                      'impact.duration': cs.impact_duration,
-                                      'lockstep.timeout': 20.0,    # a loaded machine
-                                      # start stepping only when controller, reference
-                                      # generator, probe (and recorder) all listen
-                                      'lockstep.wait_subscribers': 4 if record_bag else 3})
+            plant_params = None if external else dict(
+                coupling, **{'impact.torque': cs.impact_torque,
+                             'impact.duration': cs.impact_duration,
+                             'lockstep.timeout': 20.0,    # a loaded machine
+                             # start stepping only when controller, reference
+                             # generator, probe (and recorder) all listen
+                             'lockstep.wait_subscribers': 4 if record_bag else 3})
+            if external:
+                _couple_external(cs, ev)
             verdicts = [[None] * ny for _ in range(nx)]
             suite = None
             n_start = 0
@@ -252,14 +298,18 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                                 cfg0 = base.with_values(**point)
                                 tag = f's{s_i}_e{e_i}_{n_start}'
                                 pf = write_params_file(run_dir / 'params' / f'{tag}.yaml', cfg0,
-                                                       plant_sim=plant)
+                                                       plant_sim=plant_params)
                                 suite = Suite(pf, run_dir / 'logs' / tag, env,
                                               bag_path=(run_dir / 'bags' / tag) if record_bag
-                                              else None).start()
-                                suite.wait_sim_time(WARM_UP)
+                                              else None,
+                                              nodes=EXTERNAL_SUITE if external else None).start()
+                                if external:
+                                    _enable_external(suite)
+                                t0 = suite.wait_first_state()
+                                suite.wait_sim_time(t0 + WARM_UP)
                             else:
                                 _set_point(suite, point, log)
-                            v = _trial(suite, cs, crit)
+                            v = _trial(suite, cs, crit, external)
                             if not v.stable:        # restart from rest for the next point
                                 suite.close()
                                 suite = None

@@ -43,6 +43,11 @@ SHARED = ('plant.', 'loop.', 'command_mode')
 SIM_SUITE = ('plant_sim', 'reference_generator', 'vsic_controller')
 
 
+class ExperimentSkipped(RuntimeError):
+    """A step only a person can do was not done (no operator): stopped before anything
+    moved."""
+
+
 class ExperimentAborted(RuntimeError):
     """A node disappeared or stopped answering; the plant was put in its safe state."""
 
@@ -258,6 +263,10 @@ class SuiteProbe:
             raise ExperimentAborted(f'plant/impact refused: {res.message}')
         return self.sim_time()
 
+    def has_impact_service(self, timeout: float = 1.0) -> bool:
+        """Whether the plant offers plant/impact (the simulator does, the bridge not)."""
+        return self.impact_client.wait_for_service(timeout_sec=timeout)
+
     def enable(self, on: bool = True, timeout: float = 5.0) -> str:
         req = self._SetBool.Request()
         req.data = bool(on)
@@ -323,7 +332,8 @@ class Suite:
         self.env = dict(env)
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
         self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
-                               log_dir=str(log_dir), nodes=nodes or SIM_SUITE)
+                               log_dir=str(log_dir),
+                               nodes=SIM_SUITE if nodes is None else nodes)
         self.bag_path = bag_path
         self.namespace = namespace
         self.stall_timeout = stall_timeout
@@ -335,7 +345,7 @@ class Suite:
 
     def start(self, timeout: float = 90.0) -> 'Suite':
         self.probe = SuiteProbe(self.namespace, domain_id=int(self.env['ROS_DOMAIN_ID']))
-        if 'vsic_controller' not in self.bringup.nodes and 'plant_sim' in self.bringup.nodes:
+        if 'vsic_controller' not in self.bringup.nodes:
             self.probe.command_publisher()      # the experiment is the plant's controller
         if self.bag_path is not None:
             self.recorder = Recorder(self.bag_path, self.env, self.namespace)
@@ -366,13 +376,25 @@ class Suite:
 
     def abort(self, reason: str):
         self.aborted = reason
-        if self.probe is not None and self.bringup.running('plant_sim'):
+        # the simulator if it is ours and still running; an external plant always
+        if self.probe is not None and ('plant_sim' not in self.bringup.nodes
+                                       or self.bringup.running('plant_sim')):
             try:
                 self.probe.estop()
             except Exception:  # noqa: BLE001 - best effort, the plant's watchdog also trips
                 pass
         self.close()
         raise ExperimentAborted(reason + ' -> plant safe state requested, bag closed')
+
+    def wait_first_state(self, timeout: float | None = None) -> float:
+        """Block until the first plant/state arrived; returns its stamp (s)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.probe.latest_stamp_ns < 0:
+            self.check()
+            if end is not None and time.monotonic() > end:
+                self.abort(f'no plant/state within {timeout:g} s')
+            time.sleep(0.02)
+        return self.probe.sim_time()
 
     def wait_sim_time(self, t: float, timeout: float | None = None, progress=None):
         """Block until plant/state reached sim time t (checking the suite meanwhile)."""
@@ -402,7 +424,12 @@ class Suite:
 
 def hardware_step(message: str, interactive: bool | None = None) -> bool:
     """A step only a person can do. Prompt on a terminal; otherwise skip with a message.
-    Returns True if the operator confirmed."""
+    Returns True if the operator confirmed. ``SEA_VSIC_OPERATOR=confirm`` in the
+    environment confirms every step with a log line (a scripted operator: tests that
+    stand a simulator in for the hardware)."""
+    if os.environ.get('SEA_VSIC_OPERATOR') == 'confirm':   # a scripted operator (tests)
+        print(f'[hardware step confirmed by SEA_VSIC_OPERATOR] {message}', flush=True)
+        return True
     interactive = sys.stdin.isatty() if interactive is None else interactive
     if not interactive:
         print(f'[hardware step skipped, no operator] {message}', flush=True)

@@ -17,7 +17,7 @@ load (prompted). Writes a ROS 2 params file with the identified plant.* values.
 
 from __future__ import annotations
 
-import math
+import time
 from pathlib import Path
 
 import numpy as np
@@ -93,32 +93,64 @@ def write_identified_params(path: str | Path, ident: dict, cfg: SystemConfig) ->
     return path
 
 
-def _plant_only(folder, tag, cfg, plant, env):
+def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
+    """The plant alone, answered by the experiment: plant_sim brought up here, or, with
+    ``external``, nothing brought up (the operator's plant is already running)."""
     from .ros_runner import Suite, write_params_file
     pf = write_params_file(Path(folder) / 'params' / f'{tag}.yaml', cfg,
-                           plant_sim=dict(plant, **{'coupling.type': 'free',
-                                                    'lockstep.timeout': 20.0,
-                                                    'lockstep.wait_subscribers': 2}))
+                           plant_sim=None if external else dict(
+                               plant, **{'coupling.type': 'free', 'lockstep.timeout': 20.0,
+                                         'lockstep.wait_subscribers': 2}))
     return Suite(pf, Path(folder) / 'logs' / tag, env, bag_path=Path(folder) / 'bags' / tag,
-                 nodes=('plant_sim',))
+                 nodes=() if external else ('plant_sim',))
 
 
-def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print):
+def _operator(message: str, skipped: str):
+    from .ros_runner import ExperimentSkipped, hardware_step
+    if not hardware_step(message):
+        raise ExperimentSkipped(skipped)
+
+
+def _start_external(suite, what: str):
+    """Operator steps before the experiment answers an external plant's states."""
+    _operator(f'set the drive up for {what}', f'{what} needs an operator; nothing was moved')
+    _operator('enable the drive: the experiment starts commanding velocity',
+              'the drive was not enabled by an operator; nothing was moved')
+    suite.probe.enable(True)
+
+
+def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print,
+                         external: bool = False):
     """Locked actuator over ROS: plant_sim alone in velocity mode with a stiff PI drive,
     the experiment answering every state with w_ref = 0; each torque through
-    SetParameters impact.torque + plant/impact (impact.duration = hold time)."""
+    SetParameters impact.torque + plant/impact (impact.duration = hold time).
+
+    ``external``: the plant is already running (the pedal); the operator locks the
+    actuator (a stiff drive velocity loop holding w_ref = 0), enables the drive and
+    hangs each torque of the spec on the pedal, confirming once it hangs steady; a
+    plant that offers plant/impact (a simulator standing in) gets the torques from it."""
     c = cfg.with_values(command_mode='velocity')
     plant = {'sim.drive_gains': 'own', 'sim.drive_kp': 50 * cfg.motion_controller.kp,
              'sim.drive_ki': 50.0, 'impact.duration': HOLD_TIME}
     defl = []
-    with _plant_only(folder, 'static', c, plant, env) as suite:
+    with _plant_only(folder, 'static', c, plant, env, external) as suite:
         suite.probe.set_responder('velocity', lambda t: 0.0)
-        suite.wait_sim_time(0.2)
+        if external:
+            _start_external(suite, 'a locked actuator (stiff velocity loop, w_ref = 0)')
+        t_start = suite.wait_first_state()
+        suite.wait_sim_time(t_start + 0.2)
+        by_service = not external or suite.probe.has_impact_service()
         for tau in spec.torques:
-            res = suite.probe.set_parameters('plant_sim', {'impact.torque': float(tau)})
-            if not all(ok for _, ok, _ in res):
-                raise RuntimeError(f'plant_sim rejected impact.torque={tau}: {res}')
-            t0 = suite.probe.impact()
+            if by_service:
+                res = suite.probe.set_parameters('plant_sim', {'impact.torque': float(tau)})
+                if not all(ok for _, ok, _ in res):
+                    raise RuntimeError(f'plant_sim rejected impact.torque={tau}: {res}')
+                t0 = suite.probe.impact()
+            else:
+                _operator(f'hang {tau:+g} Nm on the pedal and hold it for {HOLD_TIME:g} s; '
+                          'confirm once it hangs steady',
+                          'static stiffness needs the torques hung on the pedal by an operator')
+                t0 = suite.probe.sim_time()
             suite.wait_sim_time(t0 + HOLD_TIME)
             a = suite.probe.arrays(t0 + 0.5 * HOLD_TIME, t0 + 0.95 * HOLD_TIME)
             defl.append(float(np.mean(a['th_e'] - a['th_m'])))
@@ -127,24 +159,41 @@ def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pro
     return np.array(spec.torques, float), np.array(defl), suite.bag_summary
 
 
-def closed_loop_chirp_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print):
+def closed_loop_chirp_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print,
+                          external: bool = False):
     """Velocity-reference chirp over ROS: plant_sim alone in velocity mode (drive loop
-    Pm = motion_controller.kp), the experiment publishing w_ref for every state."""
+    Pm = motion_controller.kp), the experiment publishing w_ref for every state.
+    ``external``: the operator's plant, its drive velocity loop set to Pm, pedal free.
+    The chirp's time zero is the first state the experiment answers."""
     c = cfg.with_values(command_mode='velocity')
     T = spec.duration
+    t_zero = [None]
 
     def w_ref(t):
         return float(spec.amplitude * signal.chirp(min(t, T), spec.f_start_hz, T, spec.f_end_hz,
                                                    method='logarithmic', phi=-90.0))
-    with _plant_only(folder, 'chirp', c, {'sim.drive_gains': 'controller'}, env) as suite:
-        suite.probe.set_responder('velocity', w_ref)
+
+    def answer(t):          # plant stamps: sim time from 0, or the bridge's wall clock
+        if t_zero[0] is None:
+            t_zero[0] = t
+        return w_ref(t - t_zero[0])
+    with _plant_only(folder, 'chirp', c, {'sim.drive_gains': 'controller'}, env,
+                     external) as suite:
+        if external:
+            _start_external(suite, f'the closed-loop chirp (drive velocity loop Pm = '
+                                   f'{cfg.motion_controller.kp:g} Nms/rad, pedal free)')
+        suite.probe.set_responder('velocity', answer)
+        suite.wait_first_state()
+        while t_zero[0] is None:
+            suite.check()
+            time.sleep(0.01)
         last = [0.0]
 
         def tick(t):
-            if t - last[0] >= 5.0:
-                last[0] = t
-                progress(f'  chirp sim time {t:5.1f} / {T:.1f} s')
-        suite.wait_sim_time(T, progress=tick)
-        a = suite.probe.arrays(0.0, T)
-    t = a['t']
+            if t - t_zero[0] - last[0] >= 5.0:
+                last[0] = t - t_zero[0]
+                progress(f'  chirp sim time {last[0]:5.1f} / {T:.1f} s')
+        suite.wait_sim_time(t_zero[0] + T, progress=tick)
+        a = suite.probe.arrays(t_zero[0], t_zero[0] + T)
+    t = a['t'] - t_zero[0]
     return t, np.array([w_ref(x) for x in t]), a['w_m'], suite.bag_summary
