@@ -34,8 +34,12 @@ def dedupe(msgs):
     return [(k, out[k]) for k in sorted(out)]
 
 
-def run_pipeline(ros_env, log_dir):
+def run_pipeline(ros_env, log_dir, clock=None):
     probe = Probe()
+    if clock is not None:      # /clock as a ROS 2 sim-time user receives it
+        from rosgraph_msgs.msg import Clock
+        probe.node.create_subscription(
+            Clock, '/clock', lambda m: clock.append(c.stamp_to_ns(m.clock)), 10000)
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(log_dir)) as b:
             b.wait_connected(timeout=40)
@@ -84,10 +88,15 @@ def test_lockstep_velocity_mode_matches_core(ros_env, tmp_path):
     global FILES
     files = [os.path.join(ROOT, 'config', 'structures', 'pp_spring_velocity_mode.yaml')]
     saved, FILES = FILES, files
+    clock = []
     try:
-        got = run_pipeline(ros_env, tmp_path)
+        got = run_pipeline(ros_env, tmp_path, clock)
     finally:
         FILES = saved
+    # lockstep publishes /clock at each state's stamp while somebody listens
+    stamps = {k for k, _ in got[c.STATE_TOPIC]}
+    assert len(clock) >= STEPS - 100 and set(clock) <= stamps, (len(clock), clock[:5])
+    assert clock == sorted(clock)
     direct = run_lockstep(files, STEPS, OVERRIDES)
     w_ref = np.array([v[2][0] for _, v in got[c.COMMAND_TOPIC][:STEPS]])   # velocity field
     assert np.max(np.abs(w_ref)) > 1e-3

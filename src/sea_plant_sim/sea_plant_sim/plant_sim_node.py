@@ -123,6 +123,7 @@ class PlantSimNode(LoopNode):
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.STATE_TOPIC, c.loop_qos(depth))
+        self._clock_checked_ns, self._clock_readers = -10**18, 0
         self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
         self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
@@ -267,8 +268,17 @@ class PlantSimNode(LoopNode):
         self._last_send_ns = now
         self.stats.tick(now)
         self.pub.publish(msg)
-        if self.clock_pub is not None:
+        if self.clock_pub is not None and self._clock_wanted(now):
             self.clock_pub.publish(Clock(clock=msg.header.stamp))
+
+    def _clock_wanted(self, now_ns: int) -> bool:
+        """Publish /clock only while somebody listens (re-asked every 0.1 s): with no
+        reader the publish is ~10 % of the plant's time per lockstep step for nothing.
+        A late joiner gets /clock from its next refresh on."""
+        if now_ns - self._clock_checked_ns > 100_000_000:
+            self._clock_checked_ns = now_ns
+            self._clock_readers = self.clock_pub.get_subscription_count()
+        return self._clock_readers > 0
 
     def _finish(self):
         self.finished = True
