@@ -126,8 +126,10 @@ class PlantSimNode(LoopNode):
         self._clock_checked_ns, self._clock_readers = -10**18, 0
         self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
+        # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path)
         self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
-                                                 self._on_command, c.input_qos(self.mode, depth))
+                                                 self._on_command, c.input_qos(self.mode, depth),
+                                                 raw=True)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
@@ -240,12 +242,12 @@ class PlantSimNode(LoopNode):
         return res
 
     # -- common step ----------------------------------------------------------------------
-    def _measure(self, stamp_ns: int) -> JointState:
+    def _measure(self, stamp_ns: int) -> c.PlantState:
         m = self.sim.measure()
         s = c.PlantState(stamp_ns, m.th_m, m.th_e, m.w_m, m.w_e, m.tau_m, m.tau_s)
         if abs(m.th_e - m.th_m) > self.params.values['safety.max_deflection']:
             self._latch(f'deflection {abs(m.th_e - m.th_m):.4g} rad > safety.max_deflection')
-        return c.make_state(s)
+        return s
 
     def _integrate(self, value):
         with self._lock:
@@ -257,19 +259,21 @@ class PlantSimNode(LoopNode):
             self.last_applied = applied
             self.sim.step(applied)
 
-    def _publish_state(self, msg):
-        self._state_msg = msg
+    def _publish_state(self, s: c.PlantState):
+        """Publish one state (the CDR bytes of contract.make_state: the fast path)."""
+        if self._state_msg is None or self._state_msg[0] is not s:
+            self._state_msg = (s, c.serialize_state(s))    # kept for lockstep re-sends
         now = time.monotonic_ns()
         if self.mode == 'realtime':
-            self._sent_at[c.stamp_to_ns(msg.header.stamp)] = now
+            self._sent_at[s.stamp_ns] = now
             if len(self._sent_at) > 256:
                 for key in sorted(self._sent_at)[:-128]:
                     del self._sent_at[key]
         self._last_send_ns = now
         self.stats.tick(now)
-        self.pub.publish(msg)
+        self.pub.publish(self._state_msg[1])
         if self.clock_pub is not None and self._clock_wanted(now):
-            self.clock_pub.publish(Clock(clock=msg.header.stamp))
+            self.clock_pub.publish(Clock(clock=c.ns_to_stamp(s.stamp_ns)))
 
     def _clock_wanted(self, now_ns: int) -> bool:
         """Publish /clock only while somebody listens (re-asked every 0.1 s): with no
@@ -317,11 +321,11 @@ class PlantSimNode(LoopNode):
                         f'{self.k * self.Ts:.6f} s) within {limit:g} s')
         if (now - self._last_send_ns) * 1e-9 > v['lockstep.resend']:
             self.resends += 1
-            self._publish_state(self._state_msg)
+            self._publish_state(self._state_msg[0])
 
-    def _on_command(self, msg: JointState):
+    def _on_command(self, data: bytes):
         rx = time.monotonic_ns()
-        cmd, why = c.parse_command(msg, self.command_mode)
+        cmd, why = c.parse_command_cdr(data, self.command_mode)
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, why)
             return

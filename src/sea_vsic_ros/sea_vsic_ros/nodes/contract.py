@@ -14,7 +14,9 @@ node counts in its diagnostics, and the message is dropped.
 from __future__ import annotations
 
 import math
+import struct
 from dataclasses import dataclass
+from functools import lru_cache
 
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy
 from sensor_msgs.msg import JointState
@@ -80,6 +82,161 @@ def step_stamp_ns(k: int, period_ns: int) -> int:
 
 def period_ns(rate_hz: float) -> int:
     return int(round(1e9 / float(rate_hz)))
+
+
+# -- serialized fast path ----------------------------------------------------------------
+# rclpy's publish(msg) converts the Python message to C and serializes it: ~90 us for a
+# JointState here, against ~45 us for publish(bytes) of the same CDR. The loop nodes
+# publish these bytes; subscribers receive ordinary JointState messages. Each layout is
+# the XCDR1 little-endian encoding of the message the make_* function of the same name
+# builds (test_contract checks that rclpy deserializes them to equal messages).
+
+@lru_cache(maxsize=None)
+def _jointstate_layout(names: tuple[str, ...], n_pos: int, n_vel: int, n_eff: int,
+                       frame_id: str = '') -> tuple[struct.Struct, tuple[bytes, ...]]:
+    """(struct.Struct, constant strings) for the CDR of a JointState with these names and
+    array lengths: pack(encapsulation, sec, nanosec, frame_id, len(names), *names,
+    len(position), *position, ...). Alignment is relative to the byte after the 4-byte
+    encapsulation header; an empty array gets no alignment padding (as Fast CDR)."""
+    fmt = ['<4s']                        # encapsulation: CDR_LE, options 0
+    pos = 0
+
+    def align(n):
+        nonlocal pos
+        pad = (-pos) % n
+        if pad:
+            fmt.append(f'{pad}x')
+            pos += pad
+
+    def raw(f, size):
+        nonlocal pos
+        fmt.append(f)
+        pos += size
+
+    def string(text):
+        b = text.encode()
+        align(4)
+        raw(f'{4 + len(b) + 1}s', 4 + len(b) + 1)
+        return struct.pack('<I', len(b) + 1) + b + b'\x00'
+
+    consts = []
+    raw('iI', 8)                         # header.stamp
+    consts.append(string(frame_id))
+    align(4)
+    raw('I', 4)
+    for n in names:
+        consts.append(string(n))
+    for count in (n_pos, n_vel, n_eff):
+        align(4)
+        raw('I', 4)
+        if count:
+            align(8)
+            raw(f'{count}d', 8 * count)
+    layout = struct.Struct(''.join(fmt))
+    return layout, tuple(consts)
+
+
+def _jointstate_cdr(stamp_ns: int, names: tuple[str, ...], position=(), velocity=(),
+                    effort=()) -> bytes:
+    layout, (frame, *name_bytes) = _jointstate_layout(names, len(position), len(velocity),
+                                                      len(effort))
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    return layout.pack(b'\x00\x01\x00\x00', sec, nanosec, frame, len(names), *name_bytes,
+                       len(position), *position, len(velocity), *velocity,
+                       len(effort), *effort)
+
+
+def serialize_state(s: 'PlantState') -> bytes:
+    """CDR of ``make_state(s)``, for ``Publisher.publish(bytes)``."""
+    return _jointstate_cdr(s.stamp_ns, STATE_NAMES, (float(s.th_m), float(s.th_e)),
+                           (float(s.w_m), float(s.w_e)), (float(s.tau_m), float(s.tau_s)))
+
+
+def serialize_reference(stamp_ns: int, tau_d: float) -> bytes:
+    """CDR of ``make_reference(stamp_ns, tau_d)``."""
+    return _jointstate_cdr(stamp_ns, (END_EFFECTOR,), effort=(float(tau_d),))
+
+
+def serialize_command(cmd: 'Command') -> bytes:
+    """CDR of ``make_command(cmd)``."""
+    if cmd.mode == 'torque':
+        return _jointstate_cdr(cmd.stamp_ns, (MOTOR,), effort=(float(cmd.value),))
+    if cmd.mode == 'velocity':
+        return _jointstate_cdr(cmd.stamp_ns, (MOTOR,), velocity=(float(cmd.value),))
+    raise ValueError(f'unknown command mode {cmd.mode!r}')  # pragma: no cover
+
+
+def _unpack_jointstate(data: bytes, names: tuple[str, ...], n_pos: int, n_vel: int,
+                       n_eff: int):
+    """(stamp_ns, position, velocity, effort) if ``data`` is exactly the CDR layout of
+    that JointState shape (little endian, frame_id ''), else None (the caller falls back
+    to full deserialization, which also explains what is wrong)."""
+    layout, consts = _jointstate_layout(names, n_pos, n_vel, n_eff)
+    if not layout.size <= len(data) <= layout.size + 8 or data[:2] != b'\x00\x01':
+        return None                      # up to 8 bytes of trailing alignment tolerated
+    v = layout.unpack_from(data)
+    k = 5 + len(names)                   # encap, sec, nanosec, frame_id, len(names), names
+    if v[3] != consts[0] or v[4] != len(names) or v[5:k] != consts[1:] or v[k] != n_pos:
+        return None
+    pos = v[k + 1:k + 1 + n_pos]
+    k += 1 + n_pos
+    if v[k] != n_vel:
+        return None
+    vel = v[k + 1:k + 1 + n_vel]
+    k += 1 + n_vel
+    if v[k] != n_eff:
+        return None
+    return v[1] * 1_000_000_000 + v[2], pos, vel, v[k + 1:k + 1 + n_eff]
+
+
+def _deserialize(data: bytes):
+    from rclpy.serialization import deserialize_message
+    try:
+        return deserialize_message(data, JointState)
+    except Exception:  # noqa: BLE001 - any undecodable payload is a malformed message
+        return None
+
+
+def parse_state_cdr(data: bytes) -> tuple['PlantState | None', str]:
+    """``parse_state`` of a serialized message (a ``raw=True`` subscription): a fixed
+    layout check and ``struct.unpack`` for the normal message, full deserialization and
+    ``parse_state`` (same verdicts and reasons) for anything else."""
+    fast = _unpack_jointstate(data, STATE_NAMES, 2, 2, 2)
+    if fast is None:
+        msg = _deserialize(data)
+        return (None, 'undecodable state message') if msg is None else parse_state(msg)
+    stamp, pos, vel, eff = fast
+    if not _all_finite((*pos, *vel, *eff)):
+        return None, 'state has non-finite values'
+    return PlantState(stamp, *pos, *vel, *eff), ''
+
+
+def parse_reference_cdr(data: bytes) -> tuple[tuple[int, float] | None, str]:
+    """``parse_reference`` of a serialized message (see ``parse_state_cdr``)."""
+    fast = _unpack_jointstate(data, (END_EFFECTOR,), 0, 0, 1)
+    if fast is None:
+        msg = _deserialize(data)
+        return (None, 'undecodable reference message') if msg is None else \
+            parse_reference(msg)
+    stamp, _, _, (tau_d,) = fast
+    if not math.isfinite(tau_d):
+        return None, 'reference tau_d is non-finite'
+    return (stamp, float(tau_d)), ''
+
+
+def parse_command_cdr(data: bytes, mode: str) -> tuple['Command | None', str]:
+    """``parse_command`` of a serialized message (see ``parse_state_cdr``)."""
+    fast = _unpack_jointstate(data, (MOTOR,), 0, 1, 0) if mode == 'velocity' else \
+        _unpack_jointstate(data, (MOTOR,), 0, 0, 1)
+    if fast is None:
+        msg = _deserialize(data)
+        return (None, 'undecodable command message') if msg is None else \
+            parse_command(msg, mode)
+    stamp, _, vel, eff = fast
+    value = (vel or eff)[0]
+    if not math.isfinite(value):
+        return None, 'command value is non-finite'
+    return Command(stamp, mode, float(value)), ''
 
 
 # -- plant/state -------------------------------------------------------------------------

@@ -134,7 +134,8 @@ class EthercatBridgeNode(LoopNode):
         self._setup_diagnostics(1.0 / rate)
         qos = c.loop_qos(int(v['qos_depth']))
         self.state_pub = self.create_publisher(c.JointState, c.STATE_TOPIC, qos)
-        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos)
+        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command, qos,
+                                 raw=True)   # serialized CDR: contract.parse_command_cdr
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
@@ -167,8 +168,8 @@ class EthercatBridgeNode(LoopNode):
         if not self.connected:   # no controller yet: keep the bus cycling, publish nothing
             self.unpublished += 1
             return
-        msg = c.make_state(c.PlantState(s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m,
-                                        s.tau_s))
+        msg = c.serialize_state(c.PlantState(s.stamp_ns, s.th_m, s.th_e, s.w_m, s.w_e,
+                                             s.tau_m, s.tau_s))       # CDR fast path
         try:
             self.state_pub.publish(msg)
         except Exception:  # noqa: BLE001 - the context goes away first on SIGINT
@@ -176,8 +177,8 @@ class EthercatBridgeNode(LoopNode):
                 raise
 
     # -- executor callbacks ---------------------------------------------------------
-    def _on_command(self, msg):
-        cmd, reason = c.parse_command(msg, self.mode)
+    def _on_command(self, data: bytes):
+        cmd, reason = c.parse_command_cdr(data, self.mode)
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, reason)
             return

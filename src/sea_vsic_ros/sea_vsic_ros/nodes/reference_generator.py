@@ -64,8 +64,9 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
+        # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path)
         self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth))
+                                                   c.input_qos(self.mode, depth), raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
@@ -107,9 +108,9 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
                                f'{staged}')
 
-    def _on_state(self, msg: JointState):
+    def _on_state(self, data: bytes):
         t_in = time.monotonic_ns()
-        s, why = c.parse_state(msg)
+        s, why = c.parse_state_cdr(data)
         if s is None:
             self.rejected_msgs(c.STATE_TOPIC, why)
             return
@@ -135,7 +136,7 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
             self.last_refusal = 'non-finite tau_d'
             return
         self._last_stamp = s.stamp_ns
-        self._last_msg = c.make_reference(s.stamp_ns, tau_d)
+        self._last_msg = c.serialize_reference(s.stamp_ns, tau_d)   # CDR fast path
         self.pub.publish(self._last_msg)
         self.references += 1
         self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)

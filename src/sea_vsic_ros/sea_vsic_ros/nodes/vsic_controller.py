@@ -79,10 +79,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
+        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path)
         self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth))
+                                                   c.input_qos(self.mode, depth), raw=True)
         self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
-                                 c.input_qos(self.mode, depth))
+                                 c.input_qos(self.mode, depth), raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -145,8 +146,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
                                f'{staged}')
 
     # -- loop ---------------------------------------------------------------------------
-    def _on_reference(self, msg: JointState):
-        ref, why = c.parse_reference(msg)
+    def _on_reference(self, data: bytes):
+        ref, why = c.parse_reference_cdr(data)
         if ref is None:
             self.rejected_msgs(c.REFERENCE_TOPIC, why)
             return
@@ -168,9 +169,9 @@ class VSICControllerNode(GuardedNode, LoopNode):
                 for k in sorted(self._refs)[:-32]:
                     del self._refs[k]
 
-    def _on_state(self, msg: JointState):
+    def _on_state(self, data: bytes):
         t_in = time.monotonic_ns()
-        s, why = c.parse_state(msg)
+        s, why = c.parse_state_cdr(data)
         if s is None:
             self.rejected_msgs(c.STATE_TOPIC, why)
             return
@@ -222,7 +223,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
             return
         if out.saturated:
             self.saturated += 1
-        self._last_msg = c.make_command(c.Command(s.stamp_ns, self.command_mode, out.command))
+        self._last_msg = c.serialize_command(                 # CDR fast path
+            c.Command(s.stamp_ns, self.command_mode, out.command))
         self.pub.publish(self._last_msg)
         self.commands += 1
         self.last_stamp_ns = s.stamp_ns
