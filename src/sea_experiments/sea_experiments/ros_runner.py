@@ -139,7 +139,7 @@ class SuiteProbe:
         self.last_advance = None         # ... of the last state with a new stamp
         self.latest_stamp_ns = -1
         qos = c.loop_qos(10000)
-        self.node.create_subscription(JointState, c.STATE_TOPIC, self._on_state, qos)
+        self.node.create_subscription(JointState, c.STATE_TOPIC, self._on_state, qos, raw=True)
         self.node.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_ref, qos)
         self.set_clients = {
             n: self.node.create_client(SetParameters, f'{self.ns}/{n}/set_parameters')
@@ -182,17 +182,30 @@ class SuiteProbe:
         self.command_publisher()
         self._responder = (mode, value_of_time)
 
-    def _on_state(self, msg):
-        if len(msg.position) != 2 or len(msg.effort) != 2:
-            return
-        k = self.c.stamp_to_ns(msg.header.stamp)
+    def _on_state(self, data: bytes):
+        # raw subscription: the contract's fast parser; anything it refuses (a non-finite
+        # or otherwise odd state) is still recorded as it came, from the full message
+        s, _ = self.c.parse_state_cdr(data)
+        if s is not None:
+            k, row = s.stamp_ns, (s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m, s.tau_s)
+        else:
+            from rclpy.serialization import deserialize_message
+            try:
+                msg = deserialize_message(data, self._JointState)
+            except Exception:  # noqa: BLE001 - undecodable: nothing to record
+                return
+            if len(msg.position) != 2 or len(msg.effort) != 2:
+                return
+            k = self.c.stamp_to_ns(msg.header.stamp)
+            row = (msg.position[0], msg.position[1], msg.velocity[0] if msg.velocity
+                   else np.nan, msg.velocity[1] if len(msg.velocity) > 1 else np.nan,
+                   msg.effort[0], msg.effort[1])
         if self._responder is not None:
             mode, fn = self._responder
-            self._cmd_pub.publish(self.c.make_command(self.c.Command(k, mode, float(fn(k * 1e-9)))))
+            self._cmd_pub.publish(self.c.serialize_command(
+                self.c.Command(k, mode, float(fn(k * 1e-9)))))
         with self.lock:
-            self.state[k] = (msg.position[0], msg.position[1], msg.velocity[0] if msg.velocity
-                             else np.nan, msg.velocity[1] if len(msg.velocity) > 1 else np.nan,
-                             msg.effort[0], msg.effort[1])
+            self.state[k] = row
             if k > self.latest_stamp_ns:
                 self.latest_stamp_ns = k
                 self.last_advance = time.monotonic()
