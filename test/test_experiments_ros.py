@@ -24,11 +24,19 @@ TINY_MAP = {
 
 
 def test_ros_and_batch_backends_agree_on_shared_points(ros_env, tmp_path):
-    spec = parse_experiment(TINY_MAP, 'tiny')
+    doc = dict(TINY_MAP, coupled_stability=dict(
+        TINY_MAP['coupled_stability'],
+        y={'parameter': 'environment.stiffness', 'values': [240.0, 255.0, 300.0]}))
+    spec = parse_experiment(doc, 'tiny')
     (ros,) = coupled.run_ros(spec, tmp_path, ros_env, progress=print)
     (batch,) = coupled.run_batch(spec)
     detail = [[v.as_dict() for v in row] for row in ros.verdicts]
-    assert ros.stable.tolist() == batch.stable.tolist() == [[True, False]], detail
+    assert ros.stable.tolist() == batch.stable.tolist() == [[True, True, False]], detail
+    # the same response, not only the same verdict: 255 is reached by SetParameters
+    # on the running suite (the impact time comes from the plant's own answer; a probe
+    # whose queue lags the lockstep plant once put the record window before the impact)
+    for r, b in zip(ros.verdicts[0][:2], batch.verdicts[0][:2]):
+        assert r.decay_rate == pytest.approx(b.decay_rate, rel=0.05, abs=0.02), detail
     # every run's bag was closed and reads back with the counts the recorder received
     bags = sorted(p for p in (tmp_path / 'bags').iterdir() if p.is_dir())
     assert bags

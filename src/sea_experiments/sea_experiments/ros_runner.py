@@ -270,11 +270,14 @@ class SuiteProbe:
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
     def impact(self, timeout: float = 5.0) -> float:
-        """plant/impact; returns the sim time at which it was queued."""
+        """plant/impact; returns the plant time (s) from which it acts: the stamp the
+        plant reports (``stamp_ns=`` in its answer), else this probe's newest stamp."""
+        import re
         res = self._call(self.impact_client, self._Trigger.Request(), timeout)
         if not res.success:
             raise ExperimentAborted(f'plant/impact refused: {res.message}')
-        return self.sim_time()
+        m = re.search(r'stamp_ns=(\d+)', res.message)
+        return int(m.group(1)) * 1e-9 if m else self.sim_time()
 
     def has_impact_service(self, timeout: float = 1.0) -> bool:
         """Whether the plant offers plant/impact (the simulator does, the bridge not)."""

@@ -237,8 +237,13 @@ class PlantSimNode(LoopNode):
     def _on_impact(self, req, res):
         with self._lock:
             self.impacts_pending += 1
+            last = self._state_msg[0].stamp_ns if self._state_msg is not None else 0
         res.success = True
-        res.message = 'impact queued for the next integration step'
+        # the stamp of the newest published state: the impact acts from the integration
+        # step after it (one step later if that step was already running). A client
+        # must take the impact time from here, not from the newest state it has itself
+        # received: a subscriber's queue can run far behind a fast lockstep plant.
+        res.message = f'impact queued for the next integration step; stamp_ns={last}'
         return res
 
     # -- common step ----------------------------------------------------------------------
