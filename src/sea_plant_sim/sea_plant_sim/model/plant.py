@@ -360,7 +360,14 @@ class PlantSimulator:
         h = self.h
         Fc = self.options.coulomb_friction
         t0 = self.k * self.Ts
-        d0 = self._env_input(t0)
+        if m.case == 'M':
+            # the motion source at every sub-step boundary in one vectorised call (the
+            # trajectories are numpy/scipy functions: ~60 us per scalar call)
+            d_at = np.asarray(self.environment.trajectory.position(
+                t0 + h * np.arange(self.nsub + 1)), dtype=float)
+            d0 = float(d_at[0])
+        else:
+            d0 = self._env_input(t0)
         x = self.x
         total = 0.0
         for j in range(self.nsub):
@@ -369,7 +376,7 @@ class PlantSimulator:
             tau = torque_of(x, j)
             total += tau
             if m.case == 'M':
-                d1 = self._env_input(tb)
+                d1 = float(d_at[j + 1])
             else:
                 d0 = d1 = self._env_input(ta) + self._impact_torque(ta, tb)
             tau_net = tau
