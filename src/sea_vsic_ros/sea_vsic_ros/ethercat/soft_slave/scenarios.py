@@ -201,7 +201,7 @@ def scenario_rendering(args) -> dict:
                'tau_m_peak': max(abs(r[4]) for r in on) if on else None,
                'tau_m_peak_first_100ms': max(abs(r[4]) for r in [x for x in log if x[3]][:100])
                if on else None,
-               'wkc_misses': b.wkc_misses, 'latched': b.latched,
+               'wkc_misses': b.wkc_misses, 'cycles': len(log), 'latched': b.latched,
                'trip_reason': b.trip_reason, **{k: v for k, v in b.snapshot().items()
                                                  if k.startswith('period_')}}
         b.set_enabled(False)
