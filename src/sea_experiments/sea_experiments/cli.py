@@ -152,7 +152,7 @@ def coupled_stability_main(argv=None):
 def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='sim'):
     from . import excitation as X
     from . import report
-    from .ros_runner import Suite, hardware_step, write_params_file
+    from .ros_runner import Suite, enable_drive, operator_step, write_params_file
     folder = folder or report.run_folder(out_root, spec.name)
     ex = spec.excitation
     cases = ex.cases or ()
@@ -174,18 +174,14 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                        nodes=nodes) as suite:
                 t0 = 0.0
                 if plant != 'sim':
-                    if not hardware_step('couple the pedal to the external motion source; '
-                                         'the drive is enabled next'):
-                        raise SystemExit('excitation needs an external motion source on '
-                                         'hardware; skipped, nothing was moved')
-                    if not hardware_step('enable the drive: the controller starts '
-                                         'commanding torque'):
-                        raise SystemExit('the drive was not enabled by an operator; skipped')
-                    suite.probe.enable(True)
-                    if not hardware_step(f'start the {ex.signal} on the motion source '
-                                         f'({X.duration(ex):.1f} s) as you confirm: its '
-                                         f'time zero is the next plant/state'):
-                        raise SystemExit('excitation needs the motion source started; skipped')
+                    operator_step('couple the pedal to the external motion source; the drive '
+                                  'is enabled next', 'excitation needs an external motion '
+                                  'source on hardware; nothing was moved')
+                    enable_drive(suite, 'controller starts commanding torque')
+                    operator_step(f'start the {ex.signal} on the motion source '
+                                  f'({X.duration(ex):.1f} s) as you confirm: its time zero is '
+                                  f'the next plant/state',
+                                  'excitation needs the motion source started')
                     t0 = suite.wait_first_state()   # the plant's own clock (wall time)
                 T = X.duration(ex)
                 last = [0.0]
@@ -245,7 +241,13 @@ def chirp_excitation_main(argv=None):
     if a.plant != 'sim' and a.backend != 'ros':
         print('error: --plant external needs --backend ros', file=sys.stderr)
         return 2
-    folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(), plant=a.plant)
+    from .ros_runner import ExperimentSkipped
+    try:
+        folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(),
+                                   plant=a.plant)
+    except ExperimentSkipped as exc:
+        print(f'skipped: {exc}', file=sys.stderr)
+        return 3
     print(f'report: {folder / "report.md"}')
     return 0
 

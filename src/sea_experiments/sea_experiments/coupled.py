@@ -211,7 +211,7 @@ def _trial(suite, cs, crit, external: bool = False) -> StabilityVerdict:
     record, classify."""
     t_set = suite.probe.sim_time()
     suite.wait_sim_time(t_set + cs.settle)
-    if suite.probe.has_impact_service() or not external:
+    if not external or suite.probe.has_impact_service():
         t_imp = suite.probe.impact()
     else:
         from .ros_runner import hardware_step
@@ -231,20 +231,11 @@ ENVIRONMENT_UNITS = {'inertia': 'kg m^2', 'spring': 'Nm/rad'}
 
 def _couple_external(cs, ev) -> None:
     """On a plant that is not the simulator the environment is bolted on by a person."""
-    from .ros_runner import ExperimentSkipped, hardware_step
+    from .ros_runner import operator_step
     what = (f'couple the {cs.environment_type} of {ev:g} '
             f'{ENVIRONMENT_UNITS[cs.environment_type]} to the pedal')
-    if not hardware_step(what):
-        raise ExperimentSkipped(f'coupled stability on an external plant needs an operator to '
-                                f'{what}; nothing was moved')
-
-
-def _enable_external(suite) -> None:
-    """The real drive is enabled only on request: ask, then call plant/enable."""
-    from .ros_runner import ExperimentSkipped, hardware_step
-    if not hardware_step('enable the drive: the controller starts commanding torque'):
-        raise ExperimentSkipped('the drive was not enabled by an operator; nothing was moved')
-    suite.probe.enable(True)
+    operator_step(what, f'coupled stability on an external plant needs an operator to '
+                        f'{what}; nothing was moved')
 
 
 def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
@@ -259,7 +250,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
     (``ros_runner.hardware_step``); without an operator the run stops before anything
     moves (``ExperimentSkipped``).
     """
-    from .ros_runner import Suite, write_params_file
+    from .ros_runner import Suite, enable_drive, write_params_file
     if plant not in ('sim', 'external'):
         raise ValueError(f"plant is 'sim' or 'external', not {plant!r}")
     external = plant == 'external'
@@ -304,7 +295,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                                               else None,
                                               nodes=EXTERNAL_SUITE if external else None).start()
                                 if external:
-                                    _enable_external(suite)
+                                    enable_drive(suite, 'controller starts commanding torque')
                                 t0 = suite.wait_first_state()
                                 suite.wait_sim_time(t0 + WARM_UP)
                             else:

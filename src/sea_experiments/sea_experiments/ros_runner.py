@@ -404,12 +404,7 @@ class Suite:
 
     def wait_first_state(self, timeout: float | None = None) -> float:
         """Block until the first plant/state arrived; returns its stamp (s)."""
-        end = None if timeout is None else time.monotonic() + timeout
-        while self.probe.latest_stamp_ns < 0:
-            self.check()
-            if end is not None and time.monotonic() > end:
-                self.abort(f'no plant/state within {timeout:g} s')
-            time.sleep(0.02)
+        self.wait_sim_time(0.0, timeout)     # sim_time() is -1 ns before the first state
         return self.probe.sim_time()
 
     def wait_sim_time(self, t: float, timeout: float | None = None, progress=None):
@@ -452,6 +447,21 @@ def hardware_step(message: str, interactive: bool | None = None) -> bool:
         return False
     input(f'[hardware step] {message} -- press Enter when done ')
     return True
+
+
+def operator_step(message: str, skipped: str) -> None:
+    """``hardware_step`` that stops the experiment when nobody confirms it:
+    ``ExperimentSkipped(skipped)``."""
+    if not hardware_step(message):
+        raise ExperimentSkipped(skipped)
+
+
+def enable_drive(suite: 'Suite', commanding: str) -> None:
+    """A real drive is enabled only on request: the operator confirms, then plant/enable.
+    ``commanding`` says who starts commanding what, e.g. 'controller ... torque'."""
+    operator_step(f'enable the drive: the {commanding}',
+                  'the drive was not enabled by an operator; nothing was moved')
+    suite.probe.enable(True)
 
 
 _DOMAIN_LOCKS: list = []

@@ -105,18 +105,11 @@ def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
                  nodes=() if external else ('plant_sim',))
 
 
-def _operator(message: str, skipped: str):
-    from .ros_runner import ExperimentSkipped, hardware_step
-    if not hardware_step(message):
-        raise ExperimentSkipped(skipped)
-
-
 def _start_external(suite, what: str):
     """Operator steps before the experiment answers an external plant's states."""
-    _operator(f'set the drive up for {what}', f'{what} needs an operator; nothing was moved')
-    _operator('enable the drive: the experiment starts commanding velocity',
-              'the drive was not enabled by an operator; nothing was moved')
-    suite.probe.enable(True)
+    from .ros_runner import enable_drive, operator_step
+    operator_step(f'set the drive up for {what}', f'{what} needs an operator; nothing was moved')
+    enable_drive(suite, 'experiment starts commanding velocity')
 
 
 def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, progress=print,
@@ -129,6 +122,7 @@ def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pro
     actuator (a stiff drive velocity loop holding w_ref = 0), enables the drive and
     hangs each torque of the spec on the pedal, confirming once it hangs steady; a
     plant that offers plant/impact (a simulator standing in) gets the torques from it."""
+    from .ros_runner import operator_step
     c = cfg.with_values(command_mode='velocity')
     plant = {'sim.drive_gains': 'own', 'sim.drive_kp': 50 * cfg.motion_controller.kp,
              'sim.drive_ki': 50.0, 'impact.duration': HOLD_TIME}
@@ -147,9 +141,10 @@ def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pro
                     raise RuntimeError(f'plant_sim rejected impact.torque={tau}: {res}')
                 t0 = suite.probe.impact()
             else:
-                _operator(f'hang {tau:+g} Nm on the pedal and hold it for {HOLD_TIME:g} s; '
-                          'confirm once it hangs steady',
-                          'static stiffness needs the torques hung on the pedal by an operator')
+                operator_step(f'hang {tau:+g} Nm on the pedal and hold it for {HOLD_TIME:g} s; '
+                              'confirm once it hangs steady',
+                              'static stiffness needs the torques hung on the pedal by an '
+                              'operator')
                 t0 = suite.probe.sim_time()
             suite.wait_sim_time(t0 + HOLD_TIME)
             a = suite.probe.arrays(t0 + 0.5 * HOLD_TIME, t0 + 0.95 * HOLD_TIME)
@@ -183,8 +178,7 @@ def closed_loop_chirp_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pr
             _start_external(suite, f'the closed-loop chirp (drive velocity loop Pm = '
                                    f'{cfg.motion_controller.kp:g} Nms/rad, pedal free)')
         suite.probe.set_responder('velocity', answer)
-        suite.wait_first_state()
-        while t_zero[0] is None:
+        while t_zero[0] is None:            # set by the first state answered
             suite.check()
             time.sleep(0.01)
         last = [0.0]
