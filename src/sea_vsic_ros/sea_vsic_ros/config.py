@@ -20,6 +20,7 @@ Kref/Bref/Mref/wa = ``environment.*``.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
@@ -308,16 +309,13 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
     return flat
 
 
-def safe_load_strict(stream):
-    """``yaml.safe_load`` that refuses a mapping with the same key twice.
-
-    PyYAML keeps the last of two equal keys without a word, so a file saying
-    ``kp: 0.0576`` and later ``kp: 0.0176`` would run with one of them silently.
-    Raises ``yaml.YAMLError`` (a ``ConstructorError``) naming the key and its line.
-    """
+@functools.lru_cache(maxsize=None)
+def _strict_loader():
+    """A SafeLoader subclass whose mappings refuse a key given twice (built once; yaml is
+    imported here so that the core stays importable without PyYAML)."""
     import yaml
 
-    class _StrictLoader(yaml.SafeLoader):
+    class StrictLoader(yaml.SafeLoader):
         pass
 
     def construct_mapping(loader, node, deep=False):
@@ -336,9 +334,20 @@ def safe_load_strict(stream):
             seen[key] = key_node.start_mark.line
         return yaml.SafeLoader.construct_mapping(loader, node, deep)
 
-    _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
-                                  construct_mapping)
-    return yaml.load(stream, Loader=_StrictLoader)
+    StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
+                                 construct_mapping)
+    return StrictLoader
+
+
+def safe_load_strict(stream):
+    """``yaml.safe_load`` that refuses a mapping with the same key twice.
+
+    PyYAML keeps the last of two equal keys without a word, so a file saying
+    ``kp: 0.0576`` and later ``kp: 0.0176`` would run with one of them silently.
+    Raises ``yaml.YAMLError`` (a ``ConstructorError``) naming the key and its line.
+    """
+    import yaml
+    return yaml.load(stream, Loader=_strict_loader())
 
 
 def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
