@@ -22,6 +22,14 @@ TINY_MAP = {
         'environments': {'type': 'inertia', 'values': [0.01]},
         'impact': {'torque': 2.0, 'duration': 0.01}, 'settle': 0.1, 'record': 1.2}}
 
+#: brake-pedal spring rendering, a 6 s chirp over 4-15.5 rad/s (enough windows, short run)
+SHORT_CHIRP = {'name': 'ros_chirp', 'kind': 'excitation',
+               'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
+                          'environment.stiffness': 100.0},
+               'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
+                              'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
+                              'cycles_per_window': 2}}
+
 
 def test_ros_and_batch_backends_agree_on_shared_points(ros_env, tmp_path):
     doc = dict(TINY_MAP, coupled_stability=dict(
@@ -46,13 +54,7 @@ def test_ros_and_batch_backends_agree_on_shared_points(ros_env, tmp_path):
 
 
 def test_ros_chirp_matches_analysis_and_bag_is_complete(ros_env, tmp_path):
-    doc = {'name': 'ros_chirp', 'kind': 'excitation',
-           'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
-                      'environment.stiffness': 100.0},
-           'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
-                          'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
-                          'cycles_per_window': 2}}
-    spec = parse_experiment(doc, 'ros_chirp')
+    spec = parse_experiment(SHORT_CHIRP, 'ros_chirp')
     cfg = spec.base_config
     pf = write_params_file(tmp_path / 'p.yaml', cfg,
                            plant_sim=X.excitation_parameters(spec.excitation))
@@ -159,13 +161,7 @@ def test_coupled_stability_on_an_external_plant_without_an_operator_moves_nothin
 def test_chirp_on_an_external_motion_source(ros_env, tmp_path, monkeypatch):
     from sea_experiments.cli import run_excitation
     monkeypatch.setenv('SEA_VSIC_OPERATOR', 'confirm')
-    doc = {'name': 'ext_chirp', 'kind': 'excitation',
-           'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
-                      'environment.stiffness': 100.0},
-           'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
-                          'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
-                          'cycles_per_window': 2}}
-    spec = parse_experiment(doc, 'ext_chirp')
+    spec = parse_experiment(dict(SHORT_CHIRP, name='ext_chirp'), 'ext_chirp')
     # the "operator" set the motion source up on the external plant beforehand
     params = dict(X.excitation_parameters(spec.excitation), **{
         'lockstep.timeout': 20.0, 'lockstep.wait_subscribers': 4})

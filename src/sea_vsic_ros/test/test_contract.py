@@ -16,7 +16,8 @@ def test_state_round_trip_and_stamps():
     assert c.stamp_to_ns(c.ns_to_stamp(5_000_000_123)) == 5_000_000_123
 
 
-@pytest.mark.parametrize('mutate', [
+#: malformed / non-finite plant/state messages, as mutations of a valid one
+BAD_STATES = [
     lambda m: setattr(m, 'name', ['motor']),
     lambda m: setattr(m, 'name', ['end_effector', 'motor']),
     lambda m: setattr(m, 'position', [0.0]),
@@ -24,7 +25,10 @@ def test_state_round_trip_and_stamps():
     lambda m: setattr(m, 'velocity', []),
     lambda m: setattr(m, 'position', [float('nan'), 0.0]),
     lambda m: setattr(m, 'effort', [0.0, float('inf')]),
-])
+]
+
+
+@pytest.mark.parametrize('mutate', BAD_STATES)
 def test_malformed_state_refused(mutate):
     m = c.make_state(c.PlantState(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     mutate(m)
@@ -106,12 +110,7 @@ def test_serialized_parsers_agree_with_the_message_parsers():
                         c.parse_command(cmd, plant_mode)
 
 
-@pytest.mark.parametrize('mutate', [
-    lambda m: setattr(m, 'name', ['motor']),
-    lambda m: setattr(m, 'name', ['end_effector', 'motor']),
-    lambda m: setattr(m, 'position', [0.0]),
-    lambda m: setattr(m, 'effort', [0.0, 0.0, 0.0]),
-    lambda m: setattr(m, 'velocity', []),
+@pytest.mark.parametrize('mutate', BAD_STATES + [
     lambda m: setattr(m.header, 'frame_id', 'pedal'),     # off the fast path, still valid
 ])
 def test_serialized_malformed_state_takes_the_full_path(mutate):
