@@ -18,5 +18,6 @@
       recovery_min_interval: 0.5
       recovery_max_attempts: 6
       reconfigure_attempts: 2
+      bring_up_attempts: 3         # bus error / short PDO mapping at start-up -> again
       rt_priority: 80              # SCHED_FIFO for the cycle thread (root / CAP_SYS_NICE)
     limits: {torque: 30.0, velocity: 50.0, deflection: 0.3}

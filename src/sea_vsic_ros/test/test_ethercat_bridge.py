@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 
 from sea_vsic_ros.ethercat import cia402
-from sea_vsic_ros.ethercat.bridge import BridgeError, BridgeParams, EthercatBridge
+from sea_vsic_ros.ethercat.bridge import (BridgeError, BridgeParams, EthercatBridge,
+                                        MappingSizeError)
 from sea_vsic_ros.ethercat.fake_transport import FakeTransport
 from sea_vsic_ros.ethercat.slave_config import load_slave_config
 from sea_vsic_ros.ethercat.transport import OP, SAFEOP, ProcessDataLengthError
@@ -278,3 +279,23 @@ def test_command_limit_ramps_up_after_enable():
     assert 0 < raw[first] < 0.2 * full                  # no step to the full command
     assert raw[first + 50] == pytest.approx(0.5 * full, abs=0.1 * full)
     assert raw[-1] == full
+
+
+def test_bring_up_tries_a_short_mapping_again_and_gives_up_after_its_attempts():
+    clock = Clock()
+    fake = FakeTransport(clock=clock)
+    fake.short_maps = 1                   # SOEM lost one SDO of the mapping readout
+    logs = []
+    bridge = EthercatBridge(fake, CFG, BridgeParams(), clock=clock, log=logs.append)
+    bridge.bring_up()
+    assert bridge.phase == 'operational' and fake.io_sizes(0) == (9, 19)
+    assert fake.scans == 2 and any('attempt 1/3 failed' in m and '(9, 15)' in m
+                                   for m in logs), logs
+    fake = FakeTransport(clock=clock)
+    fake.short_maps = 3
+    bridge = EthercatBridge(fake, CFG, BridgeParams(bring_up_attempts=3), clock=clock)
+    with pytest.raises(MappingSizeError, match=r'\(9, 15\) bytes .* config \(9, 19\)'):
+        bridge.bring_up()
+    assert fake.scans == 3 and bridge.phase == 'down'
+    with pytest.raises(ValueError, match='bring_up_attempts'):
+        BridgeParams(bring_up_attempts=0)

@@ -176,3 +176,25 @@ def test_netns_helper_says_why_it_cannot_run(monkeypatch):
     monkeypatch.setattr(netns.os, 'geteuid', lambda: 0)
     monkeypatch.setattr(netns.shutil, 'which', lambda name: None)
     assert 'iproute2' in netns.why_unavailable()
+
+
+def test_lost_mailbox_read_is_repeated_on_the_repeat_request():
+    # SOEM's ecx_mbxreceive: the frame that emptied the read mailbox never came back;
+    # it toggles SM1 repeat request (0x080E bit 1), waits for the ack (0x080F bit 1),
+    # then reads the same response again
+    esc = SoftEsc(log=lambda m: None)
+    to_preop(esc)
+    first = sdo(esc, 0x40, 0x1018, 2)                     # consumed: mailbox empty now
+    assert fprd(esc, SM_MBX_IN.start, SM_MBX_IN.length)[1] == 0
+    status, activate = fprd(esc, 0x080D, 2)[0]
+    assert fpwr(esc, 0x080D, bytes([status, activate ^ 0x02])) == 1   # toggle request
+    assert fprd(esc, 0x080F, 1)[0][0] & 0x02 == (activate ^ 0x02) & 0x02   # acknowledged
+    again, wkc = fprd(esc, SM_MBX_IN.start, SM_MBX_IN.length)
+    assert wkc == 1 and again == first and esc.mailbox_repeats == 1
+    assert fprd(esc, SM_MBX_IN.start, SM_MBX_IN.length)[1] == 0       # emptied again
+    # a new request after the repeat gets its own answer, and re-writing the SM1
+    # configuration (activate byte back to 0x01) is not a repeat request
+    assert sdo(esc, 0x40, 0x1018, 1)[12:16] != first[12:16]
+    fpwr(esc, 0x0808, sm_bytes(SM_MBX_IN))
+    assert esc.mailbox_repeats == 1 and not fprd(esc, 0x080D, 1)[0][0] & 0x08
+    assert fprd(esc, 0x080F, 1)[0][0] & 0x02 == 0

@@ -41,6 +41,10 @@ class BridgeError(RuntimeError):
     """Bring-up failed in a way recovery cannot fix (wrong slave, wrong mapping)."""
 
 
+class MappingSizeError(BridgeError):
+    """The mapped process-data sizes differ from the slave config's PDOs."""
+
+
 @dataclass(frozen=True)
 class BridgeParams:
     rate_hz: float = 1000.0
@@ -61,6 +65,7 @@ class BridgeParams:
     exchange_timeout_s: float = 0.0008        # process-data receive timeout
     op_timeout_s: float = 2.0                 # SAFE-OP -> OP during bring-up/recovery
     enable_ramp_s: float = 0.2                # command limit ramps 0 -> full after enable
+    bring_up_attempts: int = 3                # bus errors / size mismatch -> try again
 
     def __post_init__(self):
         if self.command_mode not in cia402.MODE_FOR_COMMAND:
@@ -76,8 +81,10 @@ class BridgeParams:
             raise ValueError('enable_ramp_s: must be >= 0')
         if self.recovery_min_interval_s < 0:
             raise ValueError('recovery_min_interval_s: must be >= 0')
-        if int(self.wkc_miss_limit) < 1 or int(self.recovery_max_attempts) < 1:
-            raise ValueError('wkc_miss_limit and recovery_max_attempts must be >= 1')
+        if min(int(self.wkc_miss_limit), int(self.recovery_max_attempts),
+               int(self.bring_up_attempts)) < 1:
+            raise ValueError('wkc_miss_limit, recovery_max_attempts and bring_up_attempts '
+                             'must be >= 1')
 
 
 @dataclass(frozen=True)
@@ -188,7 +195,27 @@ class EthercatBridge:
             self.t.sdo_write(self.pos, w.index, w.sub_index, w.encode())
 
     def bring_up(self) -> None:
-        """open -> scan -> identity -> startup SDOs + PDO mapping -> SAFE-OP -> OP."""
+        """open -> scan -> identity -> startup SDOs + PDO mapping -> SAFE-OP -> OP.
+
+        A bus error or a mapped size that differs from the config is tried again, up to
+        ``bring_up_attempts`` in all: SOEM reads the PDO mapping over CoE and silently
+        counts an SDO it lost as an empty PDO. A wrong slave (identity) is not retried.
+        """
+        attempts = int(self.p.bring_up_attempts)
+        for attempt in range(1, attempts + 1):
+            try:
+                self._bring_up_once()
+                return
+            except (TransportError, MappingSizeError) as exc:
+                self.log(f'bring-up attempt {attempt}/{attempts} failed: {exc}')
+                try:
+                    self.t.close()
+                except Exception:  # noqa: BLE001 - closing a half-open master
+                    pass
+                if attempt == attempts:
+                    raise
+
+    def _bring_up_once(self) -> None:
         self.phase = 'down'
         self.t.open()
         ids = self.t.scan()
@@ -209,8 +236,9 @@ class EthercatBridge:
         self.t.map()
         sizes = self.t.io_sizes(self.pos)
         if sizes != (self.outputs.size, self.inputs.size):
-            raise BridgeError(f'mapped process data {sizes} bytes (out, in) differs from the '
-                              f'config ({self.outputs.size}, {self.inputs.size})')
+            raise MappingSizeError(f'mapped process data {sizes} bytes (out, in) differs '
+                                   f'from the config ({self.outputs.size}, '
+                                   f'{self.inputs.size})')
         self._go_op(after_map=True)
         self.log(f'bring-up done: {ident.name!r} in OP, {sizes[0]} output / {sizes[1]} '
                  f'input bytes, expected WKC {self.t.expected_wkc}')

@@ -5,7 +5,9 @@ remappable PDOs, CiA 402 state machine, SEA model), driven at object level inste
 through frames, plus an AL state machine and a process-data watchdog with the same
 rules as the ESC emulation. Faults are injected by the test: ``link_up = False``
 (every exchange and probe answers WKC 0), ``drop_next(n)``, ``restart_slave()``
-(power cycle: INIT, station address lost, mapping back to defaults), ``drive.fault()``.
+(power cycle: INIT, station address lost, mapping back to defaults), ``drive.fault()``,
+``short_maps = n`` (the next n ``map`` calls count the last TxPDO entry as missing, as
+SOEM does when it loses an SDO of the CoE mapping readout).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ class FakeTransport(Transport):
         self.link_up = True
         self.reachable = True
         self._drop = 0
+        self.short_maps = 0
         self.al_state, self.al_error, self.al_code = INIT, False, 0
         self._hook = None
         self._sizes = None
@@ -107,6 +110,9 @@ class FakeTransport(Transport):
         if self._hook:
             self._hook()
         self._sizes = (self.drive.mapped_bytes('rx'), self.drive.mapped_bytes('tx'))
+        if self.short_maps > 0:
+            self.short_maps -= 1
+            self._sizes = (self._sizes[0], self._sizes[1] - self.drive.mapping('tx')[-1][2] // 8)
         self._image = bytes(self._sizes[0])
         self._set_al(SAFEOP)
 

@@ -98,6 +98,10 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('ethercat.reconfigure_attempts', d.reconfigure_attempts, 'int',
                   'attempts at reconfiguration before escalating to full re-initialisation',
                   lo=0, hi=1000, **ro),
+        ParamSpec('ethercat.bring_up_attempts', d.bring_up_attempts, 'int',
+                  'start-up attempts on a bus error or a mapped size that differs from '
+                  'the slave config (a wrong slave identity is not retried)',
+                  lo=1, hi=100, **ro),
     ]
 
 
@@ -123,6 +127,7 @@ class EthercatBridgeNode(LoopNode):
             recovery_min_interval_s=v['ethercat.recovery_min_interval'],
             recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
             reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
+            bring_up_attempts=int(v['ethercat.bring_up_attempts']),
             enable_ramp_s=v['ethercat.enable_ramp'],
             exchange_timeout_s=min(0.8 / rate, 0.002))
         if transport is None:

@@ -9,7 +9,10 @@ Registers with behaviour (everything else is plain memory, read-only ones are
 protected): station address 0x0010, DL status 0x0110, AL control 0x0120 -> AL status
 0x0130 / status code 0x0134, watchdog divider 0x0400 and process-data watchdog time
 0x0420 (-> watchdog status 0x0440), SII EEPROM interface 0x0500-0x050F, FMMUs 0x0600,
-sync managers 0x0800 (status byte = mailbox full flag), mailbox buffers in process RAM.
+sync managers 0x0800 (status byte = mailbox full flag), mailbox buffers in process RAM,
+the read-mailbox repeat request (SM1 activate bit 1 -> PDI control bit 1, ETG.1000.4
+6.7.2: the master lost the frame that emptied the mailbox; the ESC refills it with the
+last response, which SOEM's ``ecx_mbxreceive`` relies on).
 
 AL state machine (ETG.1000.6): INIT -> PRE-OP needs the mailbox SMs as the SII states
 them (else error 0x0016); PRE-OP -> SAFE-OP needs SM2/SM3 lengths equal to the current
@@ -93,6 +96,8 @@ class SoftEsc:
         self.last_step = None
         self.watchdog_trips = 0
         self.frames = 0
+        self._mbx_last_response = None   # kept for a repeat request
+        self.mailbox_repeats = 0
 
     # ---- AL state machine -------------------------------------------------
     def _set_al(self, state, error, code):
@@ -208,12 +213,20 @@ class SoftEsc:
         if in_mbx and status0 & 0x08:
             return False
         saved = [(s, bytes(self.mem[s:s + k])) for s, k in _READ_ONLY]
-        sm_status = [self.mem[0x0805 + 8 * i] for i in range(8)]
+        # SM status (byte 5) and PDI control (byte 7) belong to the ESC, not the master
+        sm_owned = [(a, self.mem[a]) for i in range(8) for a in (0x0805 + 8 * i,
+                                                                   0x0807 + 8 * i)]
+        repeat_before = self.mem[0x080E] & 0x02
         self.mem[addr:end] = data
         for s, b in saved:
             self.mem[s:s + len(b)] = b
-        for i in range(8):
-            self.mem[0x0805 + 8 * i] = sm_status[i]
+        for a, v in sm_owned:
+            self.mem[a] = v
+        if addr <= 0x080E < end:
+            if addr <= 0x0808:     # SM1 (re)configured: no repeat, ack follows request
+                self.mem[0x080F] = (self.mem[0x080F] & ~0x02) | (self.mem[0x080E] & 0x02)
+            elif (self.mem[0x080E] & 0x02) != repeat_before:
+                self._mailbox_repeat()
         if addr <= 0x0120 < end:
             self._al_control(struct.unpack_from('<H', self.mem, 0x0120)[0])
         if addr <= 0x0502 < end:
@@ -240,8 +253,18 @@ class SoftEsc:
         r_start, r_len = self._sm(1)[:2]
         if not r_len:
             return
-        self.mem[r_start:r_start + r_len] = (response + bytes(r_len))[:r_len]
+        self._mbx_last_response = (response + bytes(r_len))[:r_len]
+        self.mem[r_start:r_start + r_len] = self._mbx_last_response
         self.mem[0x080D] |= 0x08
+
+    def _mailbox_repeat(self):
+        """SM1 repeat request toggled: refill the read mailbox, acknowledge (PDI bit 1)."""
+        r_start, r_len = self._sm(1)[:2]
+        if self._mbx_last_response is not None and r_len == len(self._mbx_last_response):
+            self.mem[r_start:r_start + r_len] = self._mbx_last_response
+            self.mem[0x080D] |= 0x08
+            self.mailbox_repeats += 1
+        self.mem[0x080F] = (self.mem[0x080F] & ~0x02) | (self.mem[0x080E] & 0x02)
 
     # ---- logical access (FMMU) ----------------------------------------------
     def _logical(self, cmd, laddr, buf, dpos, n):

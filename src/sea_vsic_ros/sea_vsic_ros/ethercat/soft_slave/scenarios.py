@@ -83,7 +83,8 @@ class Slave:
 def _bridge(cfg_path=CFG, **kw) -> EthercatBridge:
     sys_cfg = SystemConfig()
     params = BridgeParams(stiffness=sys_cfg.plant.stiffness,
-                          transmission_ratio=sys_cfg.plant.transmission_ratio, **kw)
+                          transmission_ratio=sys_cfg.plant.transmission_ratio,
+                          wkc_miss_limit=RT['wkc_miss_limit'], **kw)
     logs = []
     b = EthercatBridge(PysoemTransport(MASTER_IF), load_slave_config(cfg_path), params,
                        log=lambda m: logs.append(f'{time.monotonic():.3f} {m}'))
@@ -118,7 +119,7 @@ def _enable_and_wait(b, timeout=1.5):
     return {'enable_ok': ok, 'enable_msg': msg, 'operation_enabled': bool(reached)}
 
 
-RT = {'priority': 0}
+RT = {'priority': 0, 'wkc_miss_limit': BridgeParams.wkc_miss_limit}
 
 
 def _cycle(b, cb):
@@ -151,6 +152,8 @@ def scenario_bringup(args) -> dict:
                          'kv_sdo': round(__import__('struct').unpack(
                              '<f', b.t.sdo_read(0, 0x2010, 0))[0], 6),
                          'tau_s_consistent': abs(s.tau_s - 252.0 * (s.th_e - s.th_m)) < 1e-6,
+                         'cycles': b.cycles, 'latched': b.latched,
+                         'trip_reason': b.trip_reason,
                          'samples': len(feeder.samples), **en}
             b.set_enabled(False)
             b.t.close()
@@ -327,8 +330,11 @@ def main(argv=None) -> int:
                     help='SCHED_FIFO priority for the cycle thread and the slave (bench)')
     ap.add_argument('--mode', choices=('torque', 'velocity'), default='torque',
                     help='command mode of the rendering scenario (CST or CSV)')
+    ap.add_argument('--wkc-miss-limit', type=int, default=BridgeParams.wkc_miss_limit,
+                    help='consecutive working-counter misses that trip the bridge')
     args = ap.parse_args(argv)
     RT['priority'] = args.rt_priority
+    RT['wkc_miss_limit'] = args.wkc_miss_limit
     res = SCENARIOS[args.name](args)
     print('RESULT ' + json.dumps(res, default=str), flush=True)
     return 0
