@@ -89,14 +89,18 @@ class RealtimeLoop:
 
 def set_realtime_priority(priority: int, logger=None) -> int:
     """SCHED_FIFO ``priority`` for every thread of this process (DDS receive threads
-    included); 0 = leave the normal scheduler. Returns the number of threads changed.
+    included) that does not run at that or a higher SCHED_FIFO priority already; 0 =
+    leave the normal scheduler. Returns the number of threads changed.
     Needs root or CAP_SYS_NICE; a failure is logged, not fatal."""
     import os
     if priority <= 0:
         return 0
     changed = 0
     for tid in os.listdir('/proc/self/task'):
-        try:
+        try:   # a thread that already runs higher (a cycle thread) keeps its priority
+            if os.sched_getscheduler(int(tid)) == os.SCHED_FIFO and \
+                    os.sched_getparam(int(tid)).sched_priority >= int(priority):
+                continue
             os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(int(priority)))
             changed += 1
         except (PermissionError, ProcessLookupError, OSError) as exc:

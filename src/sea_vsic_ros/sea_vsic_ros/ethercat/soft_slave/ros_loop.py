@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
 import tempfile
 import threading
@@ -26,6 +25,15 @@ from .netns import MASTER_IF
 from .scenarios import CFG, Slave, _config_dir
 
 
+def cpu_times() -> tuple[float, float]:
+    """(all, steal) CPU time of the machine so far [s], from /proc/stat: steal is the
+    time the hypervisor ran something else while this VM wanted the CPU."""
+    with open('/proc/stat') as fh:
+        fields = [int(x) for x in fh.readline().split()[1:]]
+    tick = os.sysconf('SC_CLK_TCK')
+    return sum(fields[:8]) / tick, (fields[7] if len(fields) > 7 else 0) / tick
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument('--seconds', type=float, default=3.0)
@@ -33,8 +41,10 @@ def main(argv=None) -> int:
     ap.add_argument('--rate', type=float, default=1000.0, help='loop.rate_hz of all nodes')
     ap.add_argument('--command-timeout', type=float, default=0.05)
     ap.add_argument('--node-rt-priority', type=int, default=0,
-                    help='SCHED_FIFO priority for all threads of the controller and the '
-                    'reference generator (chrt); the bridge sets its own cycle thread')
+                    help='rt_priority parameter of all three nodes: SCHED_FIFO for all their '
+                    'threads (DDS included); the bridge cycle thread keeps --rt-priority')
+    ap.add_argument('--wkc-miss-limit', type=int, default=3,
+                    help='ethercat.wkc_miss_limit of the bridge')
     args = ap.parse_args(argv)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -49,6 +59,7 @@ def main(argv=None) -> int:
     override.write(f"""/**:
   ros__parameters:
     loop: {{rate_hz: {args.rate}, mode: realtime}}
+    rt_priority: {args.node_rt_priority}
 /**/ethercat_bridge:
   ros__parameters:
     ethercat:
@@ -56,6 +67,7 @@ def main(argv=None) -> int:
       slave_config: {CFG}
       rt_priority: {args.rt_priority}
       command_timeout: {args.command_timeout}
+      wkc_miss_limit: {args.wkc_miss_limit}
 """)
     override.close()
     slave = Slave(amplitude=0.05, frequency=0.5, rt_priority=args.rt_priority).start()
@@ -67,10 +79,6 @@ def main(argv=None) -> int:
                         nodes=['ethercat_bridge', 'reference_generator', 'vsic_controller'],
                         env=os.environ) as b:
             b.wait_connected(timeout=60)
-            if args.node_rt_priority > 0:   # all threads of controller + reference
-                for name in ('reference_generator', 'vsic_controller'):
-                    subprocess.run(['chrt', '-a', '-f', '-p', str(args.node_rt_priority),
-                                    str(b.pid(name))], check=False, capture_output=True)
             ctx = rclpy.Context()
             rclpy.init(context=ctx)
             node = rclpy.create_node('ros_loop_probe', namespace='/sea', context=ctx)
@@ -109,6 +117,7 @@ def main(argv=None) -> int:
             time.sleep(1.0)
             r = call(SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True))
             t_enable = time.time()
+            cpu0 = cpu_times()
             result['enable'] = [r.success, r.message]
             time.sleep(args.seconds)
             t_estop_request = time.time()
@@ -133,7 +142,10 @@ def main(argv=None) -> int:
             after = [x for x in rows if x[0] > t_estop + 0.1]
             num = sum(th * ts for _, th, ts, _ in on)
             den = sum(th * th for _, th, _, _ in on)
+            cpu1 = cpu_times()
             result.update({
+                'host_steal_fraction': round((cpu1[1] - cpu0[1]) /
+                                             max(1e-9, cpu1[0] - cpu0[0]), 4),
                 'states': len(rows), 'states_enabled': len(on),
                 'state_rate_hz': len(on) / max(1e-9, (on[-1][0] - on[0][0])) if on else 0,
                 'kref': 100.0, 'slope_enabled': num / den if den else None,
