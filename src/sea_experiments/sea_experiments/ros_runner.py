@@ -92,7 +92,8 @@ def write_params_file(path: str | Path, cfg: SystemConfig,
     return path
 
 
-def _param_msg(name, value):
+def param_msg(name, value):
+    """rcl_interfaces Parameter of a Python bool / int / float / str value."""
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     v = ParameterValue()
     if isinstance(value, bool):
@@ -258,7 +259,7 @@ class SuiteProbe:
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout: float = 10.0):
         """SetParameters on ``node``; returns [(name, successful, reason)]."""
         req = self._SetParameters.Request()
-        req.parameters = [_param_msg(k, v) for k, v in values.items()]
+        req.parameters = [param_msg(k, v) for k, v in values.items()]
         res = self._call(self.set_clients[node], req, timeout)
         return [(k, r.successful, r.reason) for k, r in zip(values, res.results)]
 
@@ -464,12 +465,13 @@ def enable_drive(suite: 'Suite', commanding: str) -> None:
     suite.probe.enable(True)
 
 
+DOMAIN_RANGE = range(110, 200)   # below 232 (port limit); away from the interactive 42
 _DOMAIN_LOCKS: list = []
 
 
-def lock_free_domain(domains=range(110, 200)) -> int:
-    """A ROS_DOMAIN_ID nobody else on this machine holds (the lock-file scheme of the
-    repo's conftest.py), held until this process exits."""
+def acquire_domain(domains=DOMAIN_RANGE):
+    """(ROS_DOMAIN_ID, lock file) of a domain nobody else on this machine holds: an
+    exclusive lock file per id; the domain is held until the file is closed."""
     import fcntl
     import tempfile
     lock_dir = os.path.join(tempfile.gettempdir(), 'sea_vsic_domains')
@@ -483,9 +485,15 @@ def lock_free_domain(domains=range(110, 200)) -> int:
         except OSError:
             fh.close()
             continue
-        _DOMAIN_LOCKS.append(fh)
-        return d
+        return d, fh
     raise RuntimeError('no free ROS_DOMAIN_ID')
+
+
+def lock_free_domain(domains=DOMAIN_RANGE) -> int:
+    """A free ROS_DOMAIN_ID (``acquire_domain``), held until this process exits."""
+    d, fh = acquire_domain(domains)
+    _DOMAIN_LOCKS.append(fh)
+    return d
 
 
 def suite_env(domain: int | None = None) -> dict:

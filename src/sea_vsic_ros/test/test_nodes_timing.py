@@ -22,13 +22,13 @@ def worker(name, prio):
 for name, prio in (('cycle', 30), ('plain', 0), ('low', 5)):
     threading.Thread(target=worker, args=(name, prio), daemon=True).start()
 ready.wait(5)
+threads = len(os.listdir('/proc/self/task'))
 changed = set_realtime_priority(10)
 seen = {n: [os.sched_getscheduler(t) == os.SCHED_FIFO, os.sched_getparam(t).sched_priority]
         for n, t in tids.items()}
 seen['main'] = [os.sched_getscheduler(0) == os.SCHED_FIFO, os.sched_getparam(0).sched_priority]
 done.set()
-print(json.dumps({'changed': changed, 'seen': seen,
-                  'threads': len(os.listdir('/proc/self/task'))}))
+print(json.dumps({'changed': changed, 'seen': seen, 'threads': threads}))
 '''
 
 
