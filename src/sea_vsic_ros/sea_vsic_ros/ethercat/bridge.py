@@ -493,7 +493,7 @@ class EthercatBridge:
                 self._reconfigure()
             else:
                 self.t.close()
-                self.bring_up()
+                self._bring_up_once()     # recovery counts its own attempts
         except (TransportError, BridgeError, OSError) as exc:
             self.last_recovery_error = f'{level}: {exc}'
             self.log(f'recovery attempt {self.recovery_attempts} ({level}) failed: {exc}')

@@ -112,7 +112,8 @@ class FakeTransport(Transport):
         self._sizes = (self.drive.mapped_bytes('rx'), self.drive.mapped_bytes('tx'))
         if self.short_maps > 0:
             self.short_maps -= 1
-            self._sizes = (self._sizes[0], self._sizes[1] - self.drive.mapping('tx')[-1][2] // 8)
+            last_entry_bytes = self.drive.mapping('tx')[-1][2] // 8
+            self._sizes = (self._sizes[0], self._sizes[1] - last_entry_bytes)
         self._image = bytes(self._sizes[0])
         self._set_al(SAFEOP)
 

@@ -264,6 +264,7 @@ class SoftEsc:
             self.mem[r_start:r_start + r_len] = self._mbx_last_response
             self.mem[0x080D] |= 0x08
             self.mailbox_repeats += 1
+            self.log(f'mailbox repeat request {self.mailbox_repeats}: last response again')
         self.mem[0x080F] = (self.mem[0x080F] & ~0x02) | (self.mem[0x080E] & 0x02)
 
     # ---- logical access (FMMU) ----------------------------------------------
