@@ -63,6 +63,22 @@ def test_bringup_identity_sdos_and_two_pdo_mappings(segment):
     assert main['kv_sdo'] == pytest.approx(0.0576)                  # startup SDO landed
 
 
+def test_lost_mailbox_replies_are_repeated_by_soems_repeat_request(segment):
+    # the slave loses the first 4 frames that emptied its read mailbox (SDO answers);
+    # SOEM toggles the SM1 repeat request and reads the answer again each time, so the
+    # start-up SDOs and the CoE readout of the mapping land on the first bring-up.
+    # (Without the repeat in the soft ESC: each loss is a WkcError of an SDO; 6 exceed
+    # the bridge's 3 bring-up attempts.)
+    res = scenario(segment, 'bringup', '--drop-mailbox-replies', '4')
+    main = res['main']
+    assert main['sizes'] == [9, 19] and res['ee_encoder']['sizes'] == [5, 14], res
+    assert main['kv_sdo'] == pytest.approx(0.0576) and main['operation_enabled']
+    events = res['mailbox_events']
+    assert sum('dropped the reply' in e for e in events) == 4, events
+    assert sum('mailbox repeat request' in e for e in events) == 4, events
+    assert not any('attempt' in m and 'failed' in m for m in main['bridge_log']), main
+
+
 def test_vsic_loop_through_the_bridge_renders_the_virtual_spring(segment):
     res = scenario(segment, 'rendering', '--seconds', '3')
     assert res['operation_enabled'] and not res['latched'], (res['trip_reason'], res)

@@ -18,7 +18,10 @@ from .esc import ETH_P_ECAT, SoftEsc
 
 
 def serve(iface: str, *, amplitude: float, frequency: float, tick: float = 0.0005,
-          stop=lambda: False) -> None:
+          drop_mailbox_replies: int = 0, stop=lambda: False) -> None:
+    """Answer frames on ``iface`` until ``stop()``. ``drop_mailbox_replies``: the first n
+    replies that emptied the read mailbox are not sent (a lost frame, for the test of
+    the master's mailbox repeat request)."""
     sock = socket.socket(socket.AF_PACKET, socket.SOCK_RAW, socket.htons(ETH_P_ECAT))
     sock.bind((iface, ETH_P_ECAT))
     sock.settimeout(tick)
@@ -36,6 +39,10 @@ def serve(iface: str, *, amplitude: float, frequency: float, tick: float = 0.000
             frame = None
         if frame:
             reply = esc.handle_frame(frame)
+            if reply is not None and esc.mailbox_emptied and drop_mailbox_replies > 0:
+                drop_mailbox_replies -= 1
+                esc.log('dropped the reply that emptied the read mailbox (test fault)')
+                reply = None
             if reply is not None:
                 try:
                     sock.send(reply)
@@ -52,6 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument('--frequency', type=float, default=0.5, help='operator motion [Hz]')
     ap.add_argument('--rt-priority', type=int, default=0,
                     help='SCHED_FIFO priority of the slave process (0 = normal scheduling)')
+    ap.add_argument('--drop-mailbox-replies', type=int, default=0,
+                    help='lose the first N replies that emptied the read mailbox (test)')
     args = ap.parse_args(argv)
     if args.rt_priority > 0:
         try:
@@ -62,7 +71,7 @@ def main(argv=None) -> int:
     signal.signal(signal.SIGTERM, lambda *_: stopping.append(1))
     signal.signal(signal.SIGINT, lambda *_: stopping.append(1))
     serve(args.iface, amplitude=args.amplitude, frequency=args.frequency,
-          stop=lambda: bool(stopping))
+          drop_mailbox_replies=args.drop_mailbox_replies, stop=lambda: bool(stopping))
     return 0
 
 

@@ -98,6 +98,7 @@ class SoftEsc:
         self.frames = 0
         self._mbx_last_response = None   # kept for a repeat request
         self.mailbox_repeats = 0
+        self.mailbox_emptied = False     # the last frame emptied the read mailbox
 
     # ---- AL state machine -------------------------------------------------
     def _set_al(self, state, error, code):
@@ -202,6 +203,7 @@ class SoftEsc:
                 return None  # empty read mailbox: not served (no WKC)
             if end >= mbx_start + mbx_len:
                 self.mem[0x080D] &= ~0x08
+                self.mailbox_emptied = True
         return bytes(self.mem[addr:end])
 
     def _write(self, addr, data):
@@ -314,6 +316,7 @@ class SoftEsc:
         if hdr >> 12 != 1:
             return None
         self.frames += 1
+        self.mailbox_emptied = False
         station, = struct.unpack_from('<H', self.mem, 0x0010)
         pos = 16
         while pos + 12 <= len(buf):

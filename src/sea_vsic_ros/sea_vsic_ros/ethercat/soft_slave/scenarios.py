@@ -45,10 +45,12 @@ EE_CFG = _config_dir() / 'sea_pedal_drive_ee_encoder.yaml'
 class Slave:
     """The soft slave as a child process (own process group, so it dies with us)."""
 
-    def __init__(self, amplitude=0.05, frequency=0.5, log_path=None, rt_priority=0):
+    def __init__(self, amplitude=0.05, frequency=0.5, log_path=None, rt_priority=0,
+                 drop_mailbox_replies=0):
         self.args = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave', SLAVE_IF,
                      '--amplitude', str(amplitude), '--frequency', str(frequency),
-                     '--rt-priority', str(rt_priority)]
+                     '--rt-priority', str(rt_priority),
+                     '--drop-mailbox-replies', str(drop_mailbox_replies)]
         self.log_path = log_path or f'/tmp/soft_slave_{os.getpid()}.log'
         self.proc = None
         self.starts = 0
@@ -134,7 +136,8 @@ def _run_cycle(b, feeder, seconds):
 
 
 def scenario_bringup(args) -> dict:
-    slave = Slave(rt_priority=args.rt_priority).start()
+    slave = Slave(rt_priority=args.rt_priority,
+                  drop_mailbox_replies=args.drop_mailbox_replies).start()
     out = {}
     try:
         for name, path in (('main', CFG), ('ee_encoder', EE_CFG)):
@@ -154,12 +157,13 @@ def scenario_bringup(args) -> dict:
                          'tau_s_consistent': abs(s.tau_s - 252.0 * (s.th_e - s.th_m)) < 1e-6,
                          'cycles': b.cycles, 'latched': b.latched,
                          'trip_reason': b.trip_reason,
-                         'samples': len(feeder.samples), **en}
+                         'samples': len(feeder.samples), 'bridge_log': b.logs[-6:], **en}
             b.set_enabled(False)
             b.t.close()
     finally:
         slave.stop()
     out['slave_events'] = [e for e in slave.events() if 'AL' in e][-8:]
+    out['mailbox_events'] = [e for e in slave.events() if 'mailbox' in e]
     return out
 
 
@@ -332,6 +336,8 @@ def main(argv=None) -> int:
                     help='command mode of the rendering scenario (CST or CSV)')
     ap.add_argument('--wkc-miss-limit', type=int, default=BridgeParams.wkc_miss_limit,
                     help='consecutive working-counter misses that trip the bridge')
+    ap.add_argument('--drop-mailbox-replies', type=int, default=0,
+                    help='bringup: the slave loses its first N mailbox-emptying replies')
     args = ap.parse_args(argv)
     RT['priority'] = args.rt_priority
     RT['wkc_miss_limit'] = args.wkc_miss_limit
