@@ -35,23 +35,30 @@ def now():
     return time.time_ns() * 1e-9
 
 
+START_ENABLES = 3   # start-up latches the test clears with plant/enable before it gives up
+
+
 def running_unlatched(probe, extra=lambda d: True):
-    """Until the real-time plant applies commands unlatched (> 300 of them).
+    """Until the real-time plant applies commands unlatched (300 more since the last enable).
 
     The controller's first answers after discovery can be later than the watchdog on a
     loaded 2-core box, and the plant then rightly latches its safe state; an operator
-    enables it once, and so does this test (once: a second latch fails the test).
+    enables it, and so does this test, up to START_ENABLES times, each printed (under
+    scripts/host_steal.py at 50 % with 60 ms stalls a second latch was seen). This is the
+    start-up, not what the tests check; every latch after it fails them.
     """
-    first = probe.wait_diagnostics('plant_sim', lambda d: int(d.get('commands', 0)) > 300
-                                   or d.get('latched', 'no') != 'no', 20)
-    if first.get('latched', 'no') != 'no':
-        print(f"\nstart-up latch ({first['latched']}): plant/enable once")
+    base = 0
+    for n in range(START_ENABLES + 1):
+        d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no' or (
+            int(d.get('commands', 0)) > base + 300 and extra(d)), 20)
+        if d.get('latched', 'no') == 'no':
+            return d
+        assert n < START_ENABLES, f'plant latched {n + 1} times at start-up: {d["latched"]}'
+        print(f"\nstart-up latch {n + 1} ({d['latched']}): plant/enable")
         assert probe.enable(True).success
-        base = int(first.get('commands', 0))
-    else:
-        base = 0
-    return probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no' and int(
-        d.get('commands', 0)) > base + 300 and extra(d), 20)
+        base = int(d.get('commands', 0))
+        probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') == 'no', 5)
+    raise AssertionError('unreachable')
 
 
 @pytest.mark.ros
