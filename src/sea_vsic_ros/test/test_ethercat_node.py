@@ -2,7 +2,8 @@
 
 plant/state is published once a controller/command publisher exists; plant/enable and
 plant/estop behave as on the simulator; malformed commands are counted and dropped;
-stale commands latch the safe state; diagnostics carry the cycle's own measurements.
+stale commands, and commands that answer too old a state, latch the safe state;
+diagnostics carry the cycle's own measurements.
 """
 
 import threading
@@ -88,11 +89,13 @@ def test_bridge_node_contract(graph):
     sending.set()
     alive = threading.Event()
     alive.set()
+    stamp_age_s = [0.0]     # age of the state each command claims to answer
 
     def feed():
         while alive.is_set():
             if sending.is_set():
-                pub.publish(c.make_command(c.Command(time.time_ns(), 'torque', 2.0)))
+                stamp = time.time_ns() - int(stamp_age_s[0] * 1e9)
+                pub.publish(c.make_command(c.Command(stamp, 'torque', 2.0)))
             time.sleep(0.005)
     feeder = threading.Thread(target=feed, daemon=True)
     feeder.start()
@@ -105,7 +108,9 @@ def test_bridge_node_contract(graph):
         bad = JointState()
         bad.name = ['wrong']
         bad.effort = [1.0]
-        pub.publish(bad)
+        for _ in range(20):   # keep-last-1 input: a valid command may overwrite one
+            pub.publish(bad)
+            time.sleep(0.005)
         _wait(lambda: node.rejected_msgs.total >= 1, 2, 'rejected command')
         sending.clear()                                 # controller goes quiet
         _wait(lambda: node.bridge.latched, 2, 'stale-command latch')
@@ -115,6 +120,15 @@ def test_bridge_node_contract(graph):
         sending.set()
         time.sleep(0.3)                                 # commands again: still latched
         assert node.bridge.latched and fake.drive.od.get(0x6071) == 0
+        assert _call(probe, SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True)).success
+        _wait(lambda: not node.bridge.latched and fake.drive.od.get(0x6071) != 0, 3, 'resume')
+        # commands keep arriving, but they answer states 0.5 s old (> 0.1 s timeout):
+        # none is applied, and the stale-command watchdog latches the safe state
+        stamp_age_s[0] = 0.5
+        _wait(lambda: node.bridge.latched, 2, 'old-answer latch')
+        assert node.bridge.trip_reason.startswith('stale_command') and node.old_commands > 0
+        _wait(lambda: fake.drive.od.get(0x6071) == 0, 1, 'zero torque')
+        stamp_age_s[0] = 0.0
         assert _call(probe, SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True)).success
         _wait(lambda: not node.bridge.latched and fake.drive.od.get(0x6071) != 0, 3, 'resume')
         r = _call(probe, Trigger, c.ESTOP_SERVICE, Trigger.Request())
@@ -127,6 +141,6 @@ def test_bridge_node_contract(graph):
     _wait(lambda: len(diags) >= 1, 3, 'diagnostics')
     values = {kv.key: kv.value for kv in diags[-1].values}
     for key in ('period_p50_ms', 'period_p99_ms', 'wkc_misses', 'al_state', 'phase',
-                'trip_reason', 'rejected_messages'):
+                'trip_reason', 'rejected_messages', 'old_commands'):
         assert key in values, key
     assert values['al_state'].startswith('OP')
