@@ -299,3 +299,14 @@ def test_bring_up_tries_a_short_mapping_again_and_gives_up_after_its_attempts():
     assert fake.scans == 3 and bridge.phase == 'down'
     with pytest.raises(ValueError, match='bring_up_attempts'):
         BridgeParams(bring_up_attempts=0)
+
+
+def test_command_answering_a_too_old_state_is_refused():
+    bridge, fake, clock = make(command_timeout_s=0.05)
+    enable(bridge, clock, command=1.0)
+    now_ns = bridge.stamp_clock()
+    assert not bridge.set_command(2.0, stamp_ns=now_ns - 60_000_000)   # 60 ms > 50 ms
+    assert bridge.old_commands == 1 and bridge.snapshot()['old_commands'] == 1
+    assert bridge.set_command(2.0, stamp_ns=now_ns - 10_000_000)       # 10 ms: applied
+    assert bridge.old_commands == 1
+    assert not bridge.set_command(float('nan'), stamp_ns=now_ns)        # still refused

@@ -126,7 +126,8 @@ def test_bridge_node_contract(graph):
         # none is applied, and the stale-command watchdog latches the safe state
         stamp_age_s[0] = 0.5
         _wait(lambda: node.bridge.latched, 2, 'old-answer latch')
-        assert node.bridge.trip_reason.startswith('stale_command') and node.old_commands > 0
+        assert node.bridge.trip_reason.startswith('stale_command')
+        assert node.bridge.old_commands > 0
         _wait(lambda: fake.drive.od.get(0x6071) == 0, 1, 'zero torque')
         stamp_age_s[0] = 0.0
         assert _call(probe, SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True)).success

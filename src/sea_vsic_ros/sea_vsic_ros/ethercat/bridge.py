@@ -184,6 +184,7 @@ class EthercatBridge:
         self.wkc_misses = 0
         self.wkc_consecutive = 0
         self.length_errors = 0
+        self.old_commands = 0             # refused: answers to states older than the timeout
         self.statusword = 0
         self.last_sample: PlantSample | None = None
         self._last_th_e: tuple[float, float] | None = None
@@ -281,10 +282,18 @@ class EthercatBridge:
         self._last_step = None
 
     # ---------------------------------------------------------------- ROS-side API
-    def set_command(self, value: float, now: float | None = None) -> bool:
-        """Latest controller command (output side); non-finite values are refused."""
+    def set_command(self, value: float, now: float | None = None,
+                    stamp_ns: int | None = None) -> bool:
+        """Latest controller command (output side); non-finite values are refused, and so
+        is a command whose ``stamp_ns`` (the state it answers, ``stamp_clock`` time) is
+        older than ``command_timeout_s``: a backlog must never be applied as fresh, and
+        the stale-command watchdog (arrival time) then trips if nothing fresher comes."""
         value = float(value)
         if not math.isfinite(value):
+            return False
+        if stamp_ns is not None and \
+                (self.stamp_clock() - stamp_ns) * 1e-9 > self.p.command_timeout_s:
+            self.old_commands += 1
             return False
         with self._lock:
             self._command = value
@@ -548,7 +557,7 @@ class EthercatBridge:
             'trips': dict(self.trips), 'recoveries': dict(self.recoveries),
             'recovery_attempts': self.recovery_attempts,
             'last_recovery_error': self.last_recovery_error,
-            'length_errors': self.length_errors,
+            'length_errors': self.length_errors, 'old_commands': self.old_commands,
             'saturated_commands': self.outputs.stats.saturated,
             'non_finite_commands': self.outputs.stats.non_finite,
         }

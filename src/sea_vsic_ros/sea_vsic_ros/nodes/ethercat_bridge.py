@@ -141,13 +141,12 @@ class EthercatBridgeNode(LoopNode):
                                                c.loop_qos(int(v['qos_depth'])))
         # keep-last 1 best-effort, as the real-time simulator: a reliable deep queue lets
         # a slow executor build a backlog of old commands, which the arrival-time
-        # watchdog alone would apply as fresh. _on_command also drops answers to states
+        # watchdog alone would apply as fresh. The bridge also refuses answers to states
         # older than the timeout (the simulator's pipeline, under host CPU steal, saw
         # commands answering states up to 1.2 s old)
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
                                  c.input_qos('realtime'),
                                  raw=True)   # serialized CDR: contract.parse_command_cdr
-        self.old_commands = 0    # answers to states older than ethercat.command_timeout
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
@@ -194,14 +193,8 @@ class EthercatBridgeNode(LoopNode):
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, reason)
             return
-        age = (self.bridge.stamp_clock() - cmd.stamp_ns) * 1e-9
-        self.stats.latency(max(0.0, age))
-        if age > self.bridge.p.command_timeout_s:
-            # it answers a state older than the stale-command timeout: not applied, so
-            # the cycle's stale-command watchdog trips if nothing fresher comes
-            self.old_commands += 1
-            return
-        self.bridge.set_command(cmd.value)
+        self.stats.latency(max(0.0, (self.bridge.stamp_clock() - cmd.stamp_ns) * 1e-9))
+        self.bridge.set_command(cmd.value, stamp_ns=cmd.stamp_ns)
 
     def _on_enable(self, request, response):
         response.success, response.message = self.bridge.set_enabled(bool(request.data))
@@ -219,7 +212,6 @@ class EthercatBridgeNode(LoopNode):
         snap['cycle_overruns'] = self.cycle.overruns
         snap['cycle_exceptions'] = self.cycle.errors
         snap['cycle_scheduling'] = self.cycle.rt_status
-        snap['old_commands'] = self.old_commands
         if snap['phase'] == 'failed':
             return ERROR, f'bus recovery gave up: {snap["last_recovery_error"]}', snap
         if snap['phase'] != 'operational':
