@@ -53,12 +53,14 @@ def running_unlatched(probe, extra=lambda d: True):
             int(d.get('commands', 0)) > base + 300 and extra(d)), 20)
         if d.get('latched', 'no') == 'no':
             return d
-        assert n < START_ENABLES, f'plant latched {n + 1} times at start-up: {d["latched"]}'
+        if n == START_ENABLES:
+            break
         print(f"\nstart-up latch {n + 1} ({d['latched']}): plant/enable")
         assert probe.enable(True).success
         base = int(d.get('commands', 0))
         probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') == 'no', 5)
-    raise AssertionError('unreachable')
+    raise AssertionError(f'plant latched {START_ENABLES + 1} times at start-up: '
+                         f'{d["latched"]}')
 
 
 @pytest.mark.ros
