@@ -38,9 +38,11 @@ def segment():
 MISS_LIMIT = 20
 
 
-def miss_bound(cycles):
-    """Isolated working-counter misses allowed: 2 % of the cycles, at least 10."""
-    return max(10, 0.02 * cycles)
+def miss_bound(cycles, host_steal):
+    """Isolated working-counter misses allowed: 2 % of the cycles, at least 10, plus the
+    share of the run's CPU time the host took (/proc/stat steal): a slave the host does
+    not run cannot answer. CI-like load here: 38 of 1,169 cycles at ~340 cycles/s."""
+    return max(10, (0.02 + host_steal) * cycles)
 
 
 def scenario(ns, name, *extra, timeout=60):
@@ -59,7 +61,7 @@ def test_bringup_identity_sdos_and_two_pdo_mappings(segment):
     for r in (main, ee):
         assert r['al'].startswith('OP') and r['expected_wkc'] == 3
         assert r['operation_enabled'] and r['tau_s_consistent'] and not r['latched'], r
-        assert r['wkc_misses'] <= miss_bound(r['cycles']), r
+        assert r['wkc_misses'] <= miss_bound(r['cycles'], res['host_steal_fraction']), r
     assert main['kv_sdo'] == pytest.approx(0.0576)                  # startup SDO landed
 
 
@@ -73,9 +75,13 @@ def test_lost_mailbox_replies_are_repeated_by_soems_repeat_request(segment):
     main = res['main']
     assert main['sizes'] == [9, 19] and res['ee_encoder']['sizes'] == [5, 14], res
     assert main['kv_sdo'] == pytest.approx(0.0576) and main['operation_enabled']
+    # each of the 4 losses is answered by a repeat request before anything else; a frame
+    # the loaded host loses on its own is repeated too (5 repeats seen once)
     events = res['mailbox_events']
-    assert sum('dropped the reply' in e for e in events) == 4, events
-    assert sum('mailbox repeat request' in e for e in events) == 4, events
+    drops = [i for i, e in enumerate(events) if 'dropped the reply' in e]
+    assert len(drops) == 4, events
+    assert all(i + 1 < len(events) and 'mailbox repeat request' in events[i + 1]
+               for i in drops), events
     assert not any('attempt' in m and 'failed' in m for m in main['bridge_log']), main
 
 
@@ -90,7 +96,7 @@ def test_vsic_loop_through_the_bridge_renders_the_virtual_spring(segment):
     # isolated working-counter misses come from the shared box (bench_ethercat.py on a
     # quiet box: 0 in 60 s; 6 of ~3,400 cycles were seen in a full run, 10 of 1,912
     # under a simulated 50 % host CPU steal)
-    assert res['wkc_misses'] <= miss_bound(res['cycles']), res
+    assert res['wkc_misses'] <= miss_bound(res['cycles'], res['host_steal_fraction']), res
 
 
 def test_stalled_master_trips_the_slave_watchdog_then_recovers_on_enable(segment):

@@ -22,16 +22,7 @@ import threading
 import time
 
 from .netns import MASTER_IF
-from .scenarios import CFG, Slave, _config_dir
-
-
-def cpu_times() -> tuple[float, float]:
-    """(all, steal) CPU time of the machine so far [s], from /proc/stat: steal is the
-    time the hypervisor ran something else while this VM wanted the CPU."""
-    with open('/proc/stat') as fh:
-        fields = [int(x) for x in fh.readline().split()[1:]]
-    tick = os.sysconf('SC_CLK_TCK')
-    return sum(fields[:8]) / tick, (fields[7] if len(fields) > 7 else 0) / tick
+from .scenarios import CFG, Slave, _config_dir, cpu_times, steal_fraction
 
 
 def main(argv=None) -> int:
@@ -144,8 +135,7 @@ def main(argv=None) -> int:
             den = sum(th * th for _, th, _, _ in on)
             cpu1 = cpu_times()
             result.update({
-                'host_steal_fraction': round((cpu1[1] - cpu0[1]) /
-                                             max(1e-9, cpu1[0] - cpu0[0]), 4),
+                'host_steal_fraction': steal_fraction(cpu0, cpu1),
                 'states': len(rows), 'states_enabled': len(on),
                 'state_rate_hz': len(on) / max(1e-9, (on[-1][0] - on[0][0])) if on else 0,
                 'kref': 100.0, 'slope_enabled': num / den if den else None,

@@ -42,6 +42,20 @@ CFG = _config_dir() / 'sea_pedal_drive.yaml'
 EE_CFG = _config_dir() / 'sea_pedal_drive_ee_encoder.yaml'
 
 
+def cpu_times() -> tuple[float, float]:
+    """(all, steal) CPU time of the machine so far [s], from /proc/stat: steal is the
+    time the hypervisor ran something else while this VM wanted the CPU."""
+    with open('/proc/stat') as fh:
+        fields = [int(x) for x in fh.readline().split()[1:]]
+    tick = os.sysconf('SC_CLK_TCK')
+    return sum(fields[:8]) / tick, (fields[7] if len(fields) > 7 else 0) / tick
+
+
+def steal_fraction(before: tuple[float, float], after: tuple[float, float]) -> float:
+    """Share of the machine's CPU time the host took between two ``cpu_times()``."""
+    return round((after[1] - before[1]) / max(1e-9, after[0] - before[0]), 4)
+
+
 class Slave:
     """The soft slave as a child process (own process group, so it dies with us)."""
 
@@ -139,6 +153,7 @@ def scenario_bringup(args) -> dict:
     slave = Slave(rt_priority=args.rt_priority,
                   drop_mailbox_replies=args.drop_mailbox_replies).start()
     out = {}
+    cpu0 = cpu_times()
     try:
         for name, path in (('main', CFG), ('ee_encoder', EE_CFG)):
             b = _bridge(path)
@@ -162,6 +177,7 @@ def scenario_bringup(args) -> dict:
             b.t.close()
     finally:
         slave.stop()
+    out['host_steal_fraction'] = steal_fraction(cpu0, cpu_times())
     out['slave_events'] = [e for e in slave.events() if 'AL' in e][-8:]
     out['mailbox_events'] = [e for e in slave.events() if 'mailbox' in e]
     return out
@@ -189,12 +205,14 @@ def scenario_rendering(args) -> dict:
             log.append((s.th_e, s.tau_s, tau_d, s.enabled, s.tau_m))
 
         th = _cycle(b, on_sample)
+        cpu0 = cpu_times()
         th.start()
         time.sleep(0.2)
         en = _enable_and_wait(b)
         time.sleep(args.seconds)
         th.stop()
         th.join()
+        steal = steal_fraction(cpu0, cpu_times())
         on = [r for r in log if r[3]][-int(2.5 * 1000):]
         off = [r for r in log if not r[3]][:500]
         slope = lambda rows: (sum(a * c for a, c, *_ in rows) /  # noqa: E731
@@ -209,7 +227,8 @@ def scenario_rendering(args) -> dict:
                'tau_m_peak_first_100ms': max(abs(r[4]) for r in [x for x in log if x[3]][:100])
                if on else None,
                'wkc_misses': b.wkc_misses, 'cycles': len(log), 'latched': b.latched,
-               'trip_reason': b.trip_reason, **{k: v for k, v in b.snapshot().items()
+               'trip_reason': b.trip_reason, 'host_steal_fraction': steal,
+               **{k: v for k, v in b.snapshot().items()
                                                  if k.startswith('period_')}}
         b.set_enabled(False)
         b.t.close()
