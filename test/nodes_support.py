@@ -15,10 +15,11 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from sea_experiments.ros_runner import param_msg
+from sea_experiments.ros_runner import RESEND_AFTER_S, call_service, param_msg
 from sea_vsic_ros.nodes import contract as c
 
 NS = '/sea'
+PARAMETER_SERVICES = (GetParameters, SetParameters, SetParametersAtomically)
 
 
 class Probe:
@@ -37,6 +38,7 @@ class Probe:
                                                       c.loop_qos(depth)) for t in record}
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
         self.pubs = {}
+        self.clients = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self._stop = False
@@ -97,20 +99,17 @@ class Probe:
             time.sleep(poll)
         raise AssertionError(f'timeout after {timeout} s waiting for {what}')
 
-    def call(self, srv_type, name, request, timeout=10.0):
-        cli = self.node.create_client(srv_type, name)
-        try:
-            if not cli.wait_for_service(timeout_sec=timeout):
-                raise AssertionError(f'service {name} not available')
-            fut = cli.call_async(request)
-            t_end = time.monotonic() + timeout
-            while not fut.done():
-                if time.monotonic() > t_end:
-                    raise AssertionError(f'service {name} did not answer')
-                time.sleep(0.005)
-            return fut.result()
-        finally:
-            self.node.destroy_client(cli)
+    def call(self, srv_type, name, request, timeout=10.0, idempotent=None):
+        """One service call (client kept for the next). An idempotent request (by default
+        the parameter services) is asked again when its reply is lost (``call_service``);
+        plant/enable true and plant/impact never are."""
+        key = (srv_type, name)
+        if key not in self.clients:
+            self.clients[key] = self.node.create_client(srv_type, name)
+        if idempotent is None:
+            idempotent = srv_type in PARAMETER_SERVICES
+        return call_service(self.clients[key], request, timeout,
+                            RESEND_AFTER_S if idempotent else None, AssertionError)
 
     def set_parameters(self, node, **values):
         """SetParameters (what `ros2 param set` calls): list of SetParametersResult."""
@@ -158,10 +157,12 @@ class Probe:
         return res
 
     def enable(self, on=True):
-        return self.call(SetBool, f'{NS}/{c.ENABLE_SERVICE}', SetBool.Request(data=on))
+        return self.call(SetBool, f'{NS}/{c.ENABLE_SERVICE}', SetBool.Request(data=on),
+                         idempotent=not on)
 
     def trigger(self, name):
-        return self.call(Trigger, f'{NS}/{name}', Trigger.Request())
+        return self.call(Trigger, f'{NS}/{name}', Trigger.Request(),
+                         idempotent=name in (c.START_SERVICE, c.ESTOP_SERVICE))
 
     def publish(self, topic, msg):
         if topic not in self.pubs:

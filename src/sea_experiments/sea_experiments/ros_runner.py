@@ -109,6 +109,38 @@ def param_msg(name, value):
     return Parameter(name=name, value=v)
 
 
+#: seconds after which an unanswered idempotent request (parameter services) is sent again
+RESEND_AFTER_S = 2.0
+
+
+def call_service(client, request, timeout: float, resend_after: float | None = None,
+                 error: type[Exception] = RuntimeError):
+    """Call ``client`` from a thread other than the one spinning its node; the answer.
+
+    DDS can lose a reply when the server's reply writer has not yet matched this client's
+    reply reader (ros2/ros2#1253), most often on a client's first request. With
+    ``resend_after`` (only for idempotent requests: GetParameters, or SetParameters whose
+    second application changes nothing) an unanswered request is withdrawn and sent again
+    after that many seconds; either way ``error`` is raised after ``timeout`` s.
+    """
+    end = time.monotonic() + timeout
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise error(f'service {client.srv_name} not available')
+    sent = 0
+    while True:
+        fut = client.call_async(request)
+        sent += 1
+        give_up = min(end, time.monotonic() + resend_after) if resend_after else end
+        while not fut.done() and time.monotonic() < give_up:
+            time.sleep(0.002)
+        if fut.done():
+            return fut.result()
+        client.remove_pending_request(fut)
+        if time.monotonic() >= end:
+            raise error(f'service {client.srv_name} did not answer in {timeout:g} s '
+                        f'({sent} request{"s" if sent > 1 else ""})')
+
+
 class SuiteProbe:
     """The experiment's own rclpy node: records the loop topics, sets parameters, calls
     the plant services. Own context, spun on a thread."""
@@ -245,29 +277,21 @@ class SuiteProbe:
             self.command.clear()
 
     # -- services -----------------------------------------------------------------------
-    def _call(self, client, request, timeout):
-        if not client.wait_for_service(timeout_sec=timeout):
-            raise ExperimentAborted(f'service {client.srv_name} not available')
-        fut = client.call_async(request)
-        end = time.monotonic() + timeout
-        while not fut.done():
-            if time.monotonic() > end:
-                raise ExperimentAborted(f'service {client.srv_name} did not answer in {timeout} s')
-            time.sleep(0.002)
-        return fut.result()
+    def _call(self, client, request, timeout, resend_after=None):
+        return call_service(client, request, timeout, resend_after, ExperimentAborted)
 
     def set_parameters(self, node: str, values: Mapping[str, Any], timeout: float = 10.0):
         """SetParameters on ``node``; returns [(name, successful, reason)]."""
         req = self._SetParameters.Request()
         req.parameters = [param_msg(k, v) for k, v in values.items()]
-        res = self._call(self.set_clients[node], req, timeout)
+        res = self._call(self.set_clients[node], req, timeout, RESEND_AFTER_S)
         return [(k, r.successful, r.reason) for k, r in zip(values, res.results)]
 
     def get_parameters(self, node: str, names, timeout: float = 10.0) -> dict:
         from rclpy.parameter import parameter_value_to_python
         req = self._GetParameters.Request()
         req.names = list(names)
-        res = self._call(self.get_clients[node], req, timeout)
+        res = self._call(self.get_clients[node], req, timeout, RESEND_AFTER_S)
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
     def impact(self, timeout: float = 5.0) -> float:
@@ -290,7 +314,9 @@ class SuiteProbe:
         return self._call(self.enable_client, req, timeout).message
 
     def estop(self, timeout: float = 2.0) -> str:
-        return self._call(self.estop_client, self._Trigger.Request(), timeout).message
+        # latching twice changes nothing: ask again soon if the reply is lost
+        return self._call(self.estop_client, self._Trigger.Request(), timeout,
+                          timeout / 4).message
 
     def close(self):
         self._stop = True

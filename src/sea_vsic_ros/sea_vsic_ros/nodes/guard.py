@@ -13,6 +13,7 @@ No passivity math lives here: ``sea_vsic_ros.analysis`` owns it.
 from __future__ import annotations
 
 import math
+import time
 from typing import Any, Callable, Iterable
 
 from rcl_interfaces.msg import ParameterEvent, ParameterType
@@ -42,18 +43,28 @@ class PeerParameters:
 
     ``values`` is None until the first complete GetParameters answer. ``on_change`` is
     called (on the executor) whenever a tracked value changes.
+
+    A request without an answer after ``request_timeout_s`` is withdrawn and sent again:
+    DDS can lose a service reply when the server's reply writer has not yet matched the
+    client's reply reader (ros2/ros2#1253), and a lost reply would otherwise leave the
+    node waiting for its peer for ever. GetParameters is idempotent, so a late answer to
+    a withdrawn request is harmless (rclpy drops it).
     """
 
     def __init__(self, node, peer_fqn: str, names: Iterable[str],
-                 on_change: Callable[[dict], None] | None = None, retry_s: float = 0.2):
+                 on_change: Callable[[dict], None] | None = None, retry_s: float = 0.2,
+                 request_timeout_s: float = 1.0):
         self._node = node
         self.peer = peer_fqn
         self.names = tuple(names)
         self.values: dict[str, Any] | None = None
+        self.requests = 0            # GetParameters requests sent
+        self.unanswered = 0          # of them withdrawn after request_timeout_s
+        self.request_timeout_s = float(request_timeout_s)
         self._on_change = on_change
-        self._event_updated: set[str] = set()
         self._pending_events: dict[str, Any] = {}
         self._future = None
+        self._sent_at = 0.0
         self._client = node.create_client(GetParameters, f'{peer_fqn}/get_parameters')
         self._sub = node.create_subscription(ParameterEvent, '/parameter_events',
                                              self._on_event, qos_profile_parameter_events)
@@ -63,15 +74,35 @@ class PeerParameters:
     def known(self) -> bool:
         return self.values is not None
 
+    def status(self) -> str:
+        """Where the start-up query stands, for the 'waiting for ...' log line."""
+        if self.values is not None:
+            return 'known'
+        if self.requests == 0:
+            return f'{self._client.srv_name} not discovered yet'
+        if self.unanswered:
+            return (f'{self.unanswered} of {self.requests} requests to '
+                    f'{self._client.srv_name} unanswered, re-sent')
+        return f'asked {self._client.srv_name}'
+
     def _poll(self):
         if self.values is not None:
             self._timer.cancel()
             return
         if self._future is not None and not self._future.done():
-            return
+            if time.monotonic() - self._sent_at < self.request_timeout_s:
+                return
+            self._client.remove_pending_request(self._future)
+            self._future = None
+            self.unanswered += 1
+            self._node.get_logger().warning(
+                f'no answer from {self._client.srv_name} in {self.request_timeout_s:g} s '
+                f'(request {self.requests}); asking again')
         if not self._client.service_is_ready():
             return
         self._future = self._client.call_async(GetParameters.Request(names=list(self.names)))
+        self._sent_at = time.monotonic()
+        self.requests += 1
         self._future.add_done_callback(self._on_response)
 
     def _on_response(self, future):
@@ -228,7 +259,9 @@ class GuardedNode:
 
     def _peer_missing(self) -> str | None:
         """For the connection watch: what the guard still waits for (None = nothing)."""
-        return None if self._startup_checked else f'{self.peer_what} (passivity guard)'
+        if self._startup_checked:
+            return None
+        return f'{self.peer_what} (passivity guard; {self.peer.status()})'
 
     def _check_change(self, cfg: SystemConfig, flat: dict, changed: frozenset,
                       guarded: Iterable[str]):
