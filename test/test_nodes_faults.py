@@ -140,7 +140,8 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
     try:
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=40)
-            running_unlatched(probe)
+            trips = int(running_unlatched(probe)['watchdog_trips'])   # start-up latches
+            stale = int(probe.last_diagnostics('vsic_controller')['stale_inputs'])
             before = {n: int(probe.last_diagnostics(n).get('rejected_messages', 0))
                       for n in ('plant_sim', 'vsic_controller', 'reference_generator')}
             bad = malformed_messages()
@@ -170,8 +171,8 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
             assert r[0].successful, r[0].reason
             time.sleep(1.2)
             d = probe.last_diagnostics('plant_sim')
-            assert d['latched'] == 'no' and d['watchdog_trips'] == '0'
-            assert probe.last_diagnostics('vsic_controller')['stale_inputs'] == '0'
+            assert d['latched'] == 'no' and int(d['watchdog_trips']) == trips
+            assert int(probe.last_diagnostics('vsic_controller')['stale_inputs']) == stale
 
             # late / lost reference: freeze the reference generator for 0.4 s
             b.kill('reference_generator', signal.SIGSTOP)
