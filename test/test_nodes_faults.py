@@ -141,7 +141,8 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
         with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=40)
             trips = int(running_unlatched(probe)['watchdog_trips'])   # start-up latches
-            stale = int(probe.last_diagnostics('vsic_controller')['stale_inputs'])
+            stale = int(probe.wait_diagnostics('vsic_controller',
+                                               lambda d: 'stale_inputs' in d)['stale_inputs'])
             before = {n: int(probe.last_diagnostics(n).get('rejected_messages', 0))
                       for n in ('plant_sim', 'vsic_controller', 'reference_generator')}
             bad = malformed_messages()
