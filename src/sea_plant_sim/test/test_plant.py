@@ -200,3 +200,22 @@ def test_unstable_drive_loop_is_rejected():
     cfg = CFG.with_values(command_mode='velocity')
     with pytest.raises(DiscretisationError):
         PlantSimulator(cfg, PlantOptions(drive_rate_hz=1000.0, drive_kp=5.0), Free())
+
+
+def test_motion_source_period_map_equals_the_substep_loop():
+    """The composed one-period map (torque held, FOH motion source over the sub-steps)
+    is the sub-step loop it replaces, over a run with a varying command."""
+    traj = Sine(0.02, 17.0, ramp_time=0.05)
+    fast = PlantSimulator(CFG, PlantOptions(substeps=10), MotionSource(traj))
+    loop = PlantSimulator(CFG, PlantOptions(substeps=10), MotionSource(traj))
+    rng = np.random.default_rng(3)
+    for k in range(2000):
+        tau = float(rng.normal(0.0, 20.0))
+        fast.step(tau)
+        loop.tau_applied = tau
+        loop._substeps(lambda x, j: tau)           # the general path, same step
+        loop.k += 1
+        loop.t = loop.k * loop.Ts
+        scale = max(1e-9, float(np.max(np.abs(loop.x))))
+        assert np.max(np.abs(fast.x - loop.x)) <= 1e-12 * scale, k
+    assert np.max(np.abs(fast.x)) > 1e-3              # it moved

@@ -225,6 +225,8 @@ class PlantSimulator:
         self.h = self.Ts / self.nsub
         self.Phi, self.G_tau, self.G_d0, self.G_d1 = self.model.discretise(self.h)
         self.PhiT, self.G_tauT, self.G_d0T, _ = self.model.discretise(self.Ts)
+        if self.mode != 'velocity' and self.model.case == 'M':
+            self._period_map = self._substep_composition()
         self.q_m = (2 * math.pi / (options.motor_counts_per_rev * n)
                     if options.motor_counts_per_rev else 0.0)
         self.q_e = (2 * math.pi / options.end_effector_counts_per_rev
@@ -353,7 +355,36 @@ class PlantSimulator:
             d = self._env_input(self.t)
             self.x = self.PhiT @ self.x + self.G_tauT * tau + self.G_d0T * d
             return
+        if m.case == 'M' and self.options.coulomb_friction == 0.0:
+            A, B, W = self._period_map
+            self.x = A @ self.x + B * tau + W @ self._motion_at_substeps()
+            return
         self._substeps(lambda x, j: tau)
+
+    def _motion_at_substeps(self) -> np.ndarray:
+        """The motion source at the nsub + 1 sub-step boundaries of the current period,
+        in one vectorised call (the trajectories are numpy/scipy functions: ~60 us per
+        scalar call)."""
+        t0 = self.k * self.Ts
+        return np.asarray(self.environment.trajectory.position(
+            t0 + self.h * np.arange(self.nsub + 1)), dtype=float)
+
+    def _substep_composition(self):
+        """(A, B, W): the ``nsub`` FOH sub-steps of one period with tau held, composed:
+        x+ = A x + B tau + W @ d_at, with d_at the motion source at the nsub + 1
+        sub-step boundaries. The same map as the sub-step loop, in three products
+        instead of 4 * nsub (the simulator's 1 kHz real-time step spent ~30 % of its
+        CPU in that loop)."""
+        N, n = self.nsub, self.model.n
+        P = [np.eye(n)]
+        for _ in range(N):
+            P.append(self.Phi @ P[-1])                   # P[k] = Phi^k
+        B = sum(P[N - 1 - j] @ self.G_tau for j in range(N))
+        W = np.zeros((n, N + 1))
+        for j in range(N):   # sub-step j uses d_j (weight G_d0) and d_j+1 (weight G_d1)
+            W[:, j] += P[N - 1 - j] @ self.G_d0
+            W[:, j + 1] += P[N - 1 - j] @ self.G_d1
+        return P[N], B, W
 
     def _substeps(self, torque_of) -> None:
         m = self.model
@@ -361,10 +392,7 @@ class PlantSimulator:
         Fc = self.options.coulomb_friction
         t0 = self.k * self.Ts
         if m.case == 'M':
-            # the motion source at every sub-step boundary in one vectorised call (the
-            # trajectories are numpy/scipy functions: ~60 us per scalar call)
-            d_at = np.asarray(self.environment.trajectory.position(
-                t0 + h * np.arange(self.nsub + 1)), dtype=float)
+            d_at = self._motion_at_substeps()
             d0 = float(d_at[0])
         else:
             d0 = self._env_input(t0)
