@@ -3,8 +3,8 @@
 
     python benchmarks/bench_sim.py [--points 1000] [--steps 2000]
 
-Single point: PlantSimulator.step alone (torque mode, fast path and 10 sub-steps with
-Coulomb friction), and the full ClosedLoop (plant + VE + VSIC step). Batch: BatchSimulator
+Single point: PlantSimulator.step alone (torque mode: fast path, 10 sub-steps with
+Coulomb friction, and a motion source whose 10 FOH sub-steps are one composed map), and the full ClosedLoop (plant + VE + VSIC step). Batch: BatchSimulator
 closed loop over --points parameter points (inertia environments, spring rendering with a
 filtered velocity). Target: >= 5 million point-steps/s at 1000 points.
 """
@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from sea_vsic_ros.config import SystemConfig
-from sea_plant_sim.model import BatchSimulator, Inertia, PlantOptions, PlantSimulator
+from sea_plant_sim.model import (BatchSimulator, Inertia, MotionSource, PlantOptions,
+                                 PlantSimulator, Sine)
 from sea_plant_sim.model.closed_loop import ClosedLoop
 
 
@@ -42,6 +43,9 @@ def main():
         sim = PlantSimulator(cfg, opts, Inertia(0.1))
         rate = best_rate(lambda n: [sim.step(0.1) for _ in range(n)], args.steps)
         print(f'single point {label:38s} {rate:12,.0f} steps/s')
+    sim = PlantSimulator(cfg, PlantOptions(), MotionSource(Sine(0.02, 12.566, ramp_time=0.1)))
+    rate = best_rate(lambda n: [sim.step(0.1) for _ in range(n)], args.steps)
+    print(f'single point {"plant step, motion source (sine)":38s} {rate:12,.0f} steps/s')
     cl = ClosedLoop(cfg, environment=Inertia(0.1))
     rate = best_rate(lambda n: [cl.step() for _ in range(n)], args.steps)
     print(f'single point {"closed loop (plant + VE + VSIC)":38s} {rate:12,.0f} steps/s')

@@ -6,6 +6,7 @@ torque in every later sample) until plant/enable true, after which commands appl
 """
 
 import os
+import re
 import sys
 
 import pytest
@@ -24,8 +25,31 @@ OVERRIDES = {'plant_sim': {'coupling.type': 'inertia', 'coupling.mass': 0.05,
                                      'environment.stiffness': 100.0}}
 
 
+PERIOD_NS = 1_000_000                    # loop.rate_hz 1000 in brake_pedal.yaml
+
+
 def stamp(msg):
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def states_after(probe, res, seconds, skip=0):
+    """The states of the ``seconds`` after the stamp a plant service reported in its
+    answer (``stamp_ns=``; the first ``skip`` ns left out). The probe's own count of
+    states can run hundreds of samples behind a lockstep plant, so a count taken when
+    the answer arrives marks nothing."""
+    assert res.success, res.message
+    t0 = int(re.search(r'stamp_ns=(\d+)', res.message).group(1))
+    t1 = t0 + int(seconds * 1e9)
+    probe.wait_for(lambda: any(stamp(m) >= t1 for m in probe.snapshot(c.STATE_TOPIC)[-50:]),
+                   30, f'states up to {seconds} s after stamp {t0} ({res.message})')
+    out = [m for m in probe.snapshot(c.STATE_TOPIC) if t0 + skip < stamp(m) <= t1]
+    assert len(out) == (t1 - t0 - skip) // PERIOD_NS, 'lockstep lost states'
+    return out
+
+
+def impact_response(probe, seconds):
+    """plant/impact, then the states of the ``seconds`` after it."""
+    return states_after(probe, probe.trigger(c.IMPACT_SERVICE), seconds)
 
 
 @pytest.mark.ros
@@ -39,10 +63,7 @@ def test_impact_then_estop_latches_until_enable(ros_env, tmp_path):
             rest = probe.snapshot(c.STATE_TOPIC)
             assert max(abs(m.position[1]) for m in rest) < 1e-6, 'pedal not at rest'
 
-            assert probe.trigger(c.IMPACT_SERVICE).success
-            n0 = probe.count(c.STATE_TOPIC)
-            probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > n0 + 300, 30, 'impact response')
-            kicked = probe.snapshot(c.STATE_TOPIC)[n0:]
+            kicked = impact_response(probe, 0.3)
             peak = max(abs(m.position[1]) for m in kicked)
             assert peak > 1e-4, f'impact moved the pedal only {peak} rad'
             assert any(abs(m.effort[0]) > 1e-3 for m in kicked), 'controller never answered'
@@ -51,19 +72,14 @@ def test_impact_then_estop_latches_until_enable(ros_env, tmp_path):
             assert res.success
             d = probe.wait_diagnostics('plant_sim', lambda d: 'estop' in d.get('latched', ''),
                                        10.0)
-            n1 = probe.count(c.STATE_TOPIC)
-            probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > n1 + 200, 30, 'latched states')
-            latched = probe.snapshot(c.STATE_TOPIC)[n1:]
+            latched = states_after(probe, res, 0.2, skip=2 * PERIOD_NS)
             # the pedal still moves (it was kicked) but the motor torque is zero throughout
             assert all(m.effort[0] == 0.0 for m in latched), 'torque applied while latched'
             assert max(abs(m.velocity[1]) for m in latched) > 0.0
 
             assert probe.enable(True).success
             probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no', 10.0)
-            n2 = probe.count(c.STATE_TOPIC)
-            assert probe.trigger(c.IMPACT_SERVICE).success   # the controller must answer it
-            probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > n2 + 200, 30, 'enabled states')
-            after = probe.snapshot(c.STATE_TOPIC)[n2:]
+            after = impact_response(probe, 0.2)          # the controller must answer it
             assert any(abs(m.effort[0]) > 1e-3 for m in after), 'no command after enable'
             stamps = [stamp(m) for m in probe.snapshot(c.STATE_TOPIC)]
             assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)

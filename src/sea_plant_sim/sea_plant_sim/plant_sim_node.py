@@ -218,8 +218,12 @@ class PlantSimNode(LoopNode):
 
     def _on_estop(self, req, res):
         self._latch('estop')
+        with self._lock:
+            last = self._state_msg[0].stamp_ns if self._state_msg is not None else 0
         res.success = True
-        res.message = 'safe state latched (estop); plant/enable true to clear'
+        # as for plant/impact: the newest published state's stamp; zero torque holds
+        # from the integration step after it (one later if that step was running)
+        res.message = f'safe state latched (estop); plant/enable true to clear; stamp_ns={last}'
         return res
 
     def _on_start(self, req, res):
