@@ -82,7 +82,8 @@ def test_lost_replies_are_asked_again(graph):
     seen = []
     peer = PeerParameters(node, PEER, VALUES, seen.append, retry_s=0.05,
                           request_timeout_s=0.3)
-    assert _wait(lambda: peer.known, 10), (peer.status(), asked)
+    # on_change runs on the executor just after values are set: wait for both
+    assert _wait(lambda: peer.known and seen, 10), (peer.status(), asked)
     assert peer.values == VALUES and seen == [VALUES]
     assert peer.requests == 3 and peer.unanswered == 2 and len(asked) == 3
     assert peer.status() == 'known'
