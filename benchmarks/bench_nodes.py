@@ -34,9 +34,9 @@ from sea_vsic_ros.bringup import Bringup  # noqa: E402
 
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
 # the brake pedal's own coupling (a human-leg mass-spring-damper, linear: ~20 us per
-# plant step). An ideal motion source costs ~0.4-0.6 ms per plant step in the current
-# simulator (trajectory evaluated per sub-step), which alone caps lockstep near 1 kHz;
-# --motion-source measures that case.
+# plant step). An ideal motion source costs ~0.15 ms per plant step (the trajectory at
+# the 11 sub-step boundaries, one composed period map); --motion-source measures that
+# case, the configuration of test_nodes_faults.
 MOVING = {}
 FINISHED = re.compile(r'finished: (\d+) steps in ([0-9.]+) s \(([0-9.]+) steps/s\)')
 
