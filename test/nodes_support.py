@@ -15,8 +15,9 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from sea_experiments.ros_runner import RESEND_AFTER_S, call_service, param_msg
+from sea_experiments.ros_runner import param_msg
 from sea_vsic_ros.nodes import contract as c
+from sea_vsic_ros.nodes.clients import RESEND_AFTER_S, SpinThread, call_service
 
 NS = '/sea'
 PARAMETER_SERVICES = (GetParameters, SetParameters, SetParametersAtomically)
@@ -41,13 +42,7 @@ class Probe:
         self.clients = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._stop = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+        self._spin = SpinThread(self.executor).start()
 
     def _cb(self, topic):
         def cb(msg):
@@ -170,8 +165,7 @@ class Probe:
         self.pubs[topic].publish(msg)
 
     def close(self):
-        self._stop = True
-        self.thread.join(2.0)
+        self._spin.stop()
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)

@@ -8,7 +8,6 @@ purpose: the caller must withdraw the unanswered request, ask again and get the
 answer; without the re-send it never would.
 """
 
-import threading
 import time
 
 import pytest
@@ -17,7 +16,7 @@ from rcl_interfaces.msg import ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 
-from sea_experiments.ros_runner import call_service
+from sea_vsic_ros.nodes.clients import SpinThread, call_service
 from sea_vsic_ros.nodes.guard import PeerParameters
 
 pytestmark = pytest.mark.ros
@@ -56,13 +55,9 @@ def graph(ros_domain):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(peer)
     ex.add_node(node)
-    stop = threading.Event()
-    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02)
-                                            for _ in iter(stop.is_set, True)], daemon=True)
-    spin.start()
+    spin = SpinThread(ex, 0.02).start()
     yield node, asked, drop
-    stop.set()
-    spin.join(2)
+    spin.stop()
     ex.shutdown()
     node.destroy_node()
     peer.destroy_node()

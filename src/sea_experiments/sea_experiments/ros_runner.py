@@ -33,6 +33,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from sea_vsic_ros.config import SystemConfig
+from sea_vsic_ros.nodes.clients import RESEND_AFTER_S, SpinThread, call_service
 
 NODE_SECTIONS = {
     'vsic_controller': ('torque_controller.', 'motion_controller.', 'velocity_filter.',
@@ -109,38 +110,6 @@ def param_msg(name, value):
     return Parameter(name=name, value=v)
 
 
-#: seconds after which an unanswered idempotent request (parameter services) is sent again
-RESEND_AFTER_S = 2.0
-
-
-def call_service(client, request, timeout: float, resend_after: float | None = None,
-                 error: type[Exception] = RuntimeError):
-    """Call ``client`` from a thread other than the one spinning its node; the answer.
-
-    DDS can lose a reply when the server's reply writer has not yet matched this client's
-    reply reader (ros2/ros2#1253), most often on a client's first request. With
-    ``resend_after`` (only for idempotent requests: GetParameters, or SetParameters whose
-    second application changes nothing) an unanswered request is withdrawn and sent again
-    after that many seconds; either way ``error`` is raised after ``timeout`` s.
-    """
-    end = time.monotonic() + timeout
-    if not client.wait_for_service(timeout_sec=timeout):
-        raise error(f'service {client.srv_name} not available')
-    sent = 0
-    while True:
-        fut = client.call_async(request)
-        sent += 1
-        give_up = min(end, time.monotonic() + resend_after) if resend_after else end
-        while not fut.done() and time.monotonic() < give_up:
-            time.sleep(0.002)
-        if fut.done():
-            return fut.result()
-        client.remove_pending_request(fut)
-        if time.monotonic() >= end:
-            raise error(f'service {client.srv_name} did not answer in {timeout:g} s '
-                        f'({sent} request{"s" if sent > 1 else ""})')
-
-
 class SuiteProbe:
     """The experiment's own rclpy node: records the loop topics, sets parameters, calls
     the plant services. Own context, spun on a thread."""
@@ -190,18 +159,7 @@ class SuiteProbe:
         self._responder = None
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._stop = False
-        self.thread = threading.Thread(target=self._spin, daemon=True)
-        self.thread.start()
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            try:
-                self.executor.spin_once(timeout_sec=0.05)
-            except Exception:  # noqa: BLE001 - context shut down under us
-                if self._stop:
-                    return
-                raise
+        self._spin = SpinThread(self.executor).start()
 
     def command_publisher(self):
         if self._cmd_pub is None:
@@ -319,8 +277,7 @@ class SuiteProbe:
                           timeout / 4).message
 
     def close(self):
-        self._stop = True
-        self.thread.join(2.0)
+        self._spin.stop()
         self.node.destroy_node()
         import rclpy
         rclpy.try_shutdown(context=self.context)

@@ -20,6 +20,7 @@ from std_srvs.srv import SetBool, Trigger
 from sea_vsic_ros.ethercat import cia402
 from sea_vsic_ros.ethercat.fake_transport import FakeTransport
 from sea_vsic_ros.nodes import contract as c
+from sea_vsic_ros.nodes.clients import SpinThread, call_service
 from sea_vsic_ros.nodes.ethercat_bridge import EthercatBridgeNode
 
 pytestmark = pytest.mark.ros
@@ -52,13 +53,9 @@ def graph(ros_domain):
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(probe)
-    stop = threading.Event()
-    spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.02)
-                                            for _ in iter(stop.is_set, True)], daemon=True)
-    spin.start()
+    spin = SpinThread(ex, 0.02).start()
     yield node, fake, probe, states, diags
-    stop.set()
-    spin.join(2)
+    spin.stop()
     node.shutdown()
     ex.shutdown()
     node.destroy_node()
@@ -67,11 +64,7 @@ def graph(ros_domain):
 
 
 def _call(probe, srv, name, req):
-    cli = probe.create_client(srv, name)
-    assert cli.wait_for_service(timeout_sec=5)
-    fut = cli.call_async(req)
-    _wait(fut.done, 5, name)
-    return fut.result()
+    return call_service(probe.create_client(srv, name), req, 5, error=AssertionError)
 
 
 def test_bridge_node_contract(graph):

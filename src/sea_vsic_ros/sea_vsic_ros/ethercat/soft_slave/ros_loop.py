@@ -45,6 +45,7 @@ def main(argv=None) -> int:
 
     from ... import bringup as bu
     from ...nodes import contract as c
+    from ...nodes.clients import SpinThread, call_service
     root = _config_dir().parent.parent
     override = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
     override.write(f"""/**:
@@ -90,20 +91,10 @@ def main(argv=None) -> int:
             node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
             ex = SingleThreadedExecutor(context=ctx)
             ex.add_node(node)
-            stop = threading.Event()
-            spin = threading.Thread(target=lambda: [ex.spin_once(timeout_sec=0.05)
-                                                    for _ in iter(stop.is_set, True)],
-                                    daemon=True)
-            spin.start()
+            spin = SpinThread(ex).start()
 
-            def call(srv, name, req):
-                cli = node.create_client(srv, name)
-                assert cli.wait_for_service(timeout_sec=10), name
-                fut = cli.call_async(req)
-                t_end = time.monotonic() + 10
-                while not fut.done() and time.monotonic() < t_end:
-                    time.sleep(0.005)
-                return fut.result()
+            def call(srv, name, req):   # enable / estop: never re-sent
+                return call_service(node.create_client(srv, name), req, 10)
 
             time.sleep(1.0)
             r = call(SetBool, c.ENABLE_SERVICE, SetBool.Request(data=True))
@@ -124,8 +115,7 @@ def main(argv=None) -> int:
                 if n_after >= 100 and diag_after:
                     break
                 time.sleep(0.05)
-            stop.set()
-            spin.join(2)
+            spin.stop()
             with lock:
                 rows = list(states)
                 dg = list(diags)
