@@ -218,12 +218,11 @@ class PlantSimNode(LoopNode):
 
     def _on_estop(self, req, res):
         self._latch('estop')
-        with self._lock:
-            last = self._state_msg[0].stamp_ns if self._state_msg is not None else 0
         res.success = True
-        # as for plant/impact: the newest published state's stamp; zero torque holds
-        # from the integration step after it (one later if that step was running)
-        res.message = f'safe state latched (estop); plant/enable true to clear; stamp_ns={last}'
+        # zero torque holds from the integration step after this stamp (one later if
+        # that step was already running), as for plant/impact
+        res.message = ('safe state latched (estop); plant/enable true to clear; '
+                       f'stamp_ns={self._newest_stamp_ns()}')
         return res
 
     def _on_start(self, req, res):
@@ -239,9 +238,9 @@ class PlantSimNode(LoopNode):
         return res
 
     def _on_impact(self, req, res):
-        with self._lock:
+        with self._lock:   # (re-entrant) queued and stamp read in one step boundary
             self.impacts_pending += 1
-            last = self._state_msg[0].stamp_ns if self._state_msg is not None else 0
+            last = self._newest_stamp_ns()
         res.success = True
         # the stamp of the newest published state: the impact acts from the integration
         # step after it (one step later if that step was already running). A client
@@ -249,6 +248,12 @@ class PlantSimNode(LoopNode):
         # received: a subscriber's queue can run far behind a fast lockstep plant.
         res.message = f'impact queued for the next integration step; stamp_ns={last}'
         return res
+
+    def _newest_stamp_ns(self) -> int:
+        """Stamp of the newest published state (0 before the first): a plant service's
+        answer carries it, so that a client knows from which step the action holds."""
+        with self._lock:
+            return self._state_msg[0].stamp_ns if self._state_msg is not None else 0
 
     # -- common step ----------------------------------------------------------------------
     def _measure(self, stamp_ns: int) -> c.PlantState:
