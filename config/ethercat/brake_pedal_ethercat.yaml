@@ -7,7 +7,16 @@
 /**/ethercat_bridge:
   ros__parameters:
     ethercat:
-      interface: eth0                                    # the EtherCAT port of the PC
+      # interface: the EtherCAT port of the PC. REQUIRED and deliberately not set here:
+      # the bridge refuses to start without it. EtherCAT frames are layer-2
+      # broadcasts; on a LAN port they reach every host of that network. Find the port
+      # with `ip link`: it is the interface whose link goes UP when the drive is
+      # powered, and `ip addr show <port>` lists no global inet/inet6 address on it.
+      # Give it with -p ethercat.interface:=<port> (a key written in this node section
+      # would win over -p: ROS 2 gives a node-specific key precedence), or uncomment:
+      # interface: enp3s0
+      # A port with a global IP address or the default route is refused unless
+      # allow_addressed_interface is true (-p ethercat.allow_addressed_interface:=true).
       slave_config: config/ethercat/sea_pedal_drive.yaml
       slave_position: 0
       command_timeout: 0.02        # 20 missed cycles -> safe state

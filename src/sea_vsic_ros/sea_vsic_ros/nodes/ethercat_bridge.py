@@ -22,8 +22,11 @@ from pathlib import Path
 from std_srvs.srv import SetBool, Trigger
 
 from ..config import SystemConfig
-from ..ethercat.bridge import BridgeParams, CycleThread, EthercatBridge
+from ..ethercat.bridge import BridgeError, BridgeParams, CycleThread, EthercatBridge
+from ..ethercat.port_check import FIND_PORT, check_port, check_raw_socket
 from ..ethercat.slave_config import load_slave_config
+from ..ethercat.transport import TransportError
+from ..startup import StartupError
 from . import contract as c
 from .diagnostics import ERROR, OK, WARN
 from .loopnode import LoopNode, common_specs
@@ -51,7 +54,10 @@ def resolve_config_path(name: str) -> Path:
     for base in filter(None, bases):
         if (Path(base) / path).exists():
             return Path(base) / path
-    raise FileNotFoundError(f'ethercat.slave_config {name!r} not found')
+    raise StartupError(f'ethercat.slave_config {name!r}: no such file (relative paths are '
+                       'tried from the working directory and the workspace root)',
+                       'give ethercat.slave_config the path of the slave config YAML, e.g. '
+                       'config/ethercat/sea_pedal_drive.yaml')
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
@@ -70,8 +76,13 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   'rad/s', 0.0, BIG, **ro),
         ParamSpec('limits.deflection', 0.5, 'double', '|th_e - th_m| above this -> safe '
                   'state', 'rad', 0.0, BIG, **ro),
-        ParamSpec('ethercat.interface', 'eth0', 'string', 'network interface of the '
-                  'EtherCAT segment', **ro),
+        # no default: EtherCAT frames are layer-2 broadcasts, and a guessed port (eth0)
+        # is the office LAN on most PCs
+        ParamSpec('ethercat.interface', '', 'string', 'network interface of the EtherCAT '
+                  "segment (required; 'ip link' lists them)", **ro),
+        ParamSpec('ethercat.allow_addressed_interface', False, 'bool', 'use an interface '
+                  'with a global IP address or the default route anyway (refused '
+                  'otherwise: that is a LAN port, not an EtherCAT segment)', **ro),
         ParamSpec('ethercat.slave_config', _default_slave_config(), 'string',
                   'slave config YAML (ICube ethercat_driver_ros2 conventions)', **ro),
         ParamSpec('ethercat.slave_position', 0, 'int', 'position of the drive on the bus',
@@ -105,6 +116,32 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
     ]
 
 
+def bring_up_failure(exc: BaseException, ifname: str, slave_config: str
+                     ) -> StartupError | None:
+    """The start-up error (cause and fix) a bring-up exception is; None for a bug."""
+    text = str(exc)
+    if isinstance(exc, BridgeError):
+        if 'vendor' in text or 'revision' in text:
+            fix = (f'put the identity of the drive (from its ESI file) into {slave_config}, '
+                   'or set ethercat.slave_position to the drive on the bus')
+        elif 'position' in text:
+            fix = 'set ethercat.slave_position to the drive (positions count from 0)'
+        else:
+            fix = f'make the PDO mapping in {slave_config} match the drive'
+        return StartupError(f'EtherCAT bring-up on {ifname!r} refused the slave: {text}', fix)
+    if isinstance(exc, TransportError):
+        if 'no EtherCAT slave answered' in text:
+            return StartupError(text + ' (no frame came back)',
+                                'check the cable and that the drive is powered; ' + FIND_PORT)
+        if 'cannot open' in text:
+            return StartupError(text, 'run the bridge as root or with CAP_NET_RAW and '
+                                'CAP_NET_ADMIN, on an interface that is up')
+        return StartupError(f'EtherCAT bring-up on {ifname!r} failed: {text}',
+                            'check the cable, the drive power and its error LED, then '
+                            'restart the bridge')
+    return None
+
+
 class EthercatBridgeNode(LoopNode):
     def __init__(self, *, transport=None, **kwargs):
         super().__init__('ethercat_bridge', **kwargs)
@@ -130,12 +167,22 @@ class EthercatBridgeNode(LoopNode):
             bring_up_attempts=int(v['ethercat.bring_up_attempts']),
             enable_ramp_s=v['ethercat.enable_ramp'],
             exchange_timeout_s=min(0.8 / rate, 0.002))
-        if transport is None:
-            from ..ethercat.transport import PysoemTransport
-            transport = PysoemTransport(v['ethercat.interface'])
         log = self.get_logger()
-        self.bridge = EthercatBridge(transport, self.slave_cfg, bp,
-                                     log=lambda m: log.info(m))
+        if transport is None:      # the real port: checked before the master opens it
+            ifname = v['ethercat.interface']
+            warning = check_port(ifname, bool(v['ethercat.allow_addressed_interface']))
+            if warning:
+                log.warning(warning)
+            check_raw_socket(ifname)
+            from ..ethercat.transport import PysoemTransport
+            transport = PysoemTransport(ifname)
+        try:
+            self.bridge = EthercatBridge(transport, self.slave_cfg, bp,
+                                         log=lambda m: log.info(m))
+        except BridgeError as exc:
+            raise StartupError(f'the slave config does not fit this bridge: {exc}',
+                               'map the needed channel in ethercat.slave_config, or change '
+                               'command_mode / loop.rate_hz') from None
         self._setup_diagnostics(1.0 / rate)
         self.state_pub = self.create_publisher(c.JointState, c.STATE_TOPIC,
                                                c.loop_qos(int(v['qos_depth'])))
@@ -161,9 +208,15 @@ class EthercatBridgeNode(LoopNode):
                                  rt_priority=int(v['ethercat.rt_priority']), bring_up=True)
         self.cycle.start()
         if not self.cycle.ready.wait(60.0):
-            raise RuntimeError('EtherCAT bring-up did not finish within 60 s')
+            self.cycle.stop()
+            raise StartupError('EtherCAT bring-up did not finish within 60 s',
+                               'check the bus (cable, drive power) and retry')
         if self.cycle.bring_up_error is not None:
-            raise self.cycle.bring_up_error
+            exc = self.cycle.bring_up_error
+            self.cycle.join(timeout=1.0)
+            transport.close()
+            raise bring_up_failure(exc, v['ethercat.interface'],
+                                   v['ethercat.slave_config']) or exc
         log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
                  f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
 

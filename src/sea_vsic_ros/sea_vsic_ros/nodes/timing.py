@@ -126,7 +126,9 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     ``executor`` parameter (or ``executor``), and on SIGINT/SIGTERM calls the node's
     ``shutdown()`` (which puts a plant into its safe state) before destroying it.
     """
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
+    with exit_on_startup_error():
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     loop_thread = None
     stop = threading.Event()
@@ -148,7 +150,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     try:
-        node = node_factory()
+        with exit_on_startup_error():
+            node = node_factory()
         if stop.is_set():
             return
         kind = executor or node.get_parameter('executor').value
