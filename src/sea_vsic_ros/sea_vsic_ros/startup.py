@@ -67,7 +67,8 @@ def classify(exc: BaseException) -> StartupError | None:
 
 
 def prog_name() -> str:
-    return os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else 'sea_vsic'
+    name = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else 'sea_vsic'
+    return name[:-3] if name.endswith('.py') else name   # python -m gives the file
 
 
 @contextmanager

@@ -48,9 +48,10 @@ def resolve_config_path(name: str) -> Path:
     """Absolute as given; a relative path from the working directory, else from the
     workspace root (SEA_VSIC_ROOT or the source tree above this file)."""
     path = Path(name)
-    if path.is_absolute() or path.exists():
+    if path.exists():
         return path
-    bases = [os.environ.get('SEA_VSIC_ROOT')] + [str(p) for p in Path(__file__).resolve().parents]
+    bases = [] if path.is_absolute() else \
+        [os.environ.get('SEA_VSIC_ROOT')] + [str(p) for p in Path(__file__).resolve().parents]
     for base in filter(None, bases):
         if (Path(base) / path).exists():
             return Path(base) / path
