@@ -103,3 +103,34 @@ def test_sigkill_loses_metadata_and_open_chunk(ros_env, tmp_path):
     assert (out / 'bag.mcap').exists()
     with pytest.raises(Exception):
         read_bag(out)
+
+
+def test_receive_times_are_wall_clock_in_order_inside_the_recording(ros_env, tmp_path):
+    """The log time of each message is its receive time on the system (wall) clock: it
+    lies inside [recorder started, recorder stopped] as this process's time.time_ns()
+    sees it, and it does not go backwards along the publisher's sequence. (A monotonic
+    or steady receive time, seconds since boot, lies decades before the span.)"""
+    out = tmp_path / 'bag'
+    t_start = time.time_ns()
+    rec = start_recorder(ros_env, out)
+    pub = traffic(ros_env, 600)
+    pub_out, _ = pub.communicate(timeout=40)
+    assert pub.returncode == 0, pub_out
+    time.sleep(0.3)
+    rec.send_signal(signal.SIGINT)
+    rec_out, _ = rec.communicate(timeout=30)
+    t_stop = time.time_ns()
+    assert rec.returncode == 0, rec_out
+    bag = read_bag(out)
+    for topic in ('/sea/plant/state', '/sea/reference/torque', '/sea/controller/command'):
+        st = joint_state_arrays(bag.messages[topic])
+        recv = st['recv_ns'].astype(np.int64)
+        assert len(recv) == 600, (topic, len(recv))
+        assert t_start <= recv.min() and recv.max() <= t_stop, \
+            (topic, t_start, int(recv.min()), int(recv.max()), t_stop)
+        seq = st['effort'][:, -1]                     # the publisher's counter k
+        assert np.array_equal(np.sort(seq), np.arange(600.0))
+        by_seq = recv[np.argsort(seq, kind='stable')]
+        assert np.all(np.diff(by_seq) >= 0), f'{topic}: receive times go backwards'
+        # spread like the 1 kHz publication (0.6 s), not collapsed or stretched
+        assert 0.3e9 < recv.max() - recv.min() < (t_stop - t_start)

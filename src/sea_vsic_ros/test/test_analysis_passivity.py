@@ -37,6 +37,11 @@ def t71(env_type='mass_spring_damper', **kw):
     ([1.0, 3.0, 1.0], [1.0, 1.0, 1.0], True, None),               # strictly PR biquad
     ([1.0, 0.1, 1.0], [1.0, 1.0, 1.0], True, None),               # lightly damped zeros, still PR
     ([1.0, 0.1, 1.0], [1.0, 1.0, 4.0], False, 'Re Z'),            # zeros below poles: Re < 0 band
+    # non-passive only at high frequency (above 1e4 rad/s; passive below):
+    ([-0.5e-4, 1.0], [0.5e-4, 1.0], False, 'Re Z'),               # damper behind a 0.1 ms delay
+    #                                      (Pade (1,1)): Re Z < 0 for w > 2/T = 2e4 rad/s
+    ([1.0, 1e4, 1e10], [1.0, 1e5, 4e10], False, 'Re Z'),          # the band biquad above, w x 1e5:
+    #                                      Re Z < 0 only for w in (1.02e5, 1.97e5) rad/s
 ])
 def test_textbook_impedances(num, den, passive, why):
     r = positive_real(Rational(num, den))
@@ -45,6 +50,24 @@ def test_textbook_impedances(num, den, passive, why):
         assert r.violated is None and r.margin >= 0
     else:
         assert why.lower() in r.violated.lower() and r.margin < 0
+
+
+def test_high_frequency_negative_bands_are_found_where_they_are():
+    # the damper behind a delay T: Re Z(jw) = (1 - (wT/2)^2) / (1 + (wT/2)^2)
+    r = positive_real(Rational([-0.5e-4, 1.0], [0.5e-4, 1.0]))
+    (lo, hi), = r.negative_bands
+    assert lo == pytest.approx(2e4, rel=1e-9) and hi == np.inf and r.worst_frequency > 1e4
+    # the scaled biquad: (1 - w^2)(4 - w^2) + 0.1 w^2 < 0 between its two roots, x 1e5
+    r = positive_real(Rational([1.0, 1e4, 1e10], [1.0, 1e5, 4e10]))
+    (lo, hi), = r.negative_bands
+    w2 = np.roots([1.0, -4.9, 4.0])
+    assert (lo, hi) == pytest.approx(tuple(1e5 * np.sqrt(np.sort(w2))), rel=1e-9)
+    assert lo < r.worst_frequency < hi
+    # below the band both are passive: the same biquad at w / 1e5 is the listed case
+    # (1e5 times lower), and the damper's Re Z is > 0 on [0, 2e4)
+    w = np.geomspace(1.0, 1.99e4, 200)
+    z = np.polyval([-0.5e-4, 1.0], 1j * w) / np.polyval([0.5e-4, 1.0], 1j * w)
+    assert np.all(z.real > 0)
 
 
 def test_common_factor_s_is_cancelled_exactly():

@@ -77,6 +77,34 @@ def test_torque_saturation_and_anti_windup():
     assert free.step(0.0, -0.05, 0.0).command > 5.0   # the wound-up one does not
 
 
+def test_velocity_mode_anti_windup():
+    """Velocity mode: w_ref = C_t(z) e_t clipped to +-limits.velocity. While the clip
+    holds the command, the PI torque controller's integral does not grow (conditional
+    integration), so the command leaves the limit on the first sample the error
+    reverses. Without it the integral winds up for 2 s and the command stays pinned at
+    +limit after the reversal."""
+    cfg = PEDAL.with_values(command_mode='velocity', **{'torque_controller.type': 'pi',
+                                                         'torque_controller.ki': 20.0})
+    vl = 0.5
+    ctl = VSICController(cfg, ControllerLimits(velocity_limit=vl))
+    free = VSICController(cfg)          # no limit: the integrator winds up
+    for _ in range(2000):               # e_t = K * 0.05 = 12.6 Nm for 2 s
+        out = ctl.step(0.0, 0.05, 0.0)
+        free.step(0.0, 0.05, 0.0)
+        assert out.command == vl and out.saturated
+    # the error reverses: P alone (kp * 12.6 Nm = 3.3 rad/s) takes it to the other limit
+    out = ctl.step(0.0, -0.05, 0.0)
+    assert out.command == -vl and out.saturated
+    wound = free.step(0.0, -0.05, 0.0).command
+    assert wound > 4.0 * vl             # the wound-up integral would have held +limit
+    # and it follows a small error at once, as a controller that never saturated
+    fresh = VSICController(cfg, ControllerLimits(velocity_limit=vl))
+    small = [ctl.step(0.0, 1e-4, 0.0).command for _ in range(5)]
+    ref = [fresh.step(0.0, 1e-4, 0.0).command for _ in range(5)]
+    assert all(abs(v) < vl for v in small)
+    assert np.max(np.abs(np.diff(small) - np.diff(ref))) < 1e-9
+
+
 def test_bumpless_gain_change():
     cfg = PEDAL.with_values(**{'torque_controller.type': 'pi', 'torque_controller.ki': 5.0})
     ctl = VSICController(cfg)
