@@ -31,7 +31,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.signals import SignalHandlerOptions
 
-from .bag import BagSink, qos_from_rclpy
+from .bag import BagError, BagSink, qos_from_rclpy
 
 
 def suite_topics(namespace: str) -> list[tuple[str, str]]:
@@ -118,13 +118,19 @@ class BagRecorder(Node):
 
 
 def main(argv=None):
-    rclpy.init(args=argv if argv is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    done = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = BagRecorder()
+    from sea_vsic_ros.startup import StartupError, exit_on_startup_error
+    with exit_on_startup_error('bag_recorder'):    # one line + exit 2, not a traceback
+        rclpy.init(args=argv if argv is not None else sys.argv,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        stop = threading.Event()
+        done = threading.Event()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+        try:
+            node = BagRecorder()
+        except BagError as exc:
+            raise StartupError(str(exc), 'give -p output:= a directory that does not exist '
+                               'yet and -p storage:= mcap or sqlite3') from None
     try:
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

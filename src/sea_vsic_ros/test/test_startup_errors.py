@@ -140,3 +140,15 @@ def test_parameter_out_of_range_and_unreadable_params_file(ros_env, exe):
     assert_one_line_error(r, exe, 'parameter refused', 'out of range', '--help')
     r = run_exe(exe, ['--params-file', '/sv/none/params.yaml'], ros_env)
     assert_one_line_error(r, exe, 'cannot read the params file', '--params-file')
+
+
+def test_bag_recorder_start_up_errors(ros_env, tmp_path):
+    rec = [sys.executable, '-m', 'sea_experiments.bag_recorder', '--ros-args']
+    (tmp_path / 'old_bag').mkdir()
+    for args, needles in (
+            (['-p', f'output:={tmp_path / "old_bag"}'], ('old_bag exists', 'does not exist')),
+            (['-p', f'output:={tmp_path / "new"}', '-p', 'storage:=foo'],
+             ("storage must be one of", 'mcap or sqlite3')),
+            (['--params-file', '/sv/none/params.yaml'], ('cannot read the params file',))):
+        r = subprocess.run(rec + args, capture_output=True, text=True, timeout=60, env=ros_env)
+        assert_one_line_error(r, 'bag_recorder', *needles)
