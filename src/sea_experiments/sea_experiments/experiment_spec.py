@@ -26,6 +26,8 @@ Schema (``kind`` selects the section that must be present)::
       record: s                     # after the impact
       criterion: {window:, skip:, noise_floor:, min_decay_rate:, ...}  # optional
       bound_side: upper | lower | both           # which boundary to score
+      search: {tolerance:, family: [..], min_decay_rate:, record:, rate_hz: {upper: Hz}}
+                                    # optional: the boundary search (sea_experiments.boundary)
 
     excitation:
       signal: chirp | stepped_sine
@@ -138,6 +140,17 @@ class CoupledStabilitySpec:
     record: float
     criterion: dict
     bound_side: str
+    search: 'SearchSpec' = field(default_factory=lambda: SearchSpec())
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """Boundary search of ``sea_experiments.boundary`` (defaults there)."""
+    tolerance: float = 0.005                 # bracket width / |y_b| at the end
+    family: tuple[float, ...] = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors
+    min_decay_rate: float = 0.005            # 1/s, the search criterion's threshold
+    record: float | None = None              # s after the impact (default: record)
+    rate_hz: Mapping[str, float] = field(default_factory=dict)   # side -> loop rate
 
 
 @dataclass(frozen=True)
@@ -289,7 +302,7 @@ def parse_experiment(doc: Any, source: str = '<experiment>', *,
 def _coupled(ck, body, known) -> CoupledStabilitySpec:
     p = 'coupled_stability'
     ck.mapping(p, body, {'x', 'y', 'series', 'environments', 'impact', 'settle', 'record',
-                         'criterion', 'bound_side'},
+                         'criterion', 'bound_side', 'search'},
                required=('x', 'y', 'environments', 'impact', 'record'))
     x = _axis(ck, f'{p}.x', body['x'], known)
     y = _axis(ck, f'{p}.y', body['y'], known)
@@ -331,7 +344,34 @@ def _coupled(ck, body, known) -> CoupledStabilitySpec:
     side = ck.choice(f'{p}.bound_side', body.get('bound_side', 'upper'),
                      ('upper', 'lower', 'both'))
     return CoupledStabilitySpec(x, y, series, etype, tuple(evals), torque, dur, settle, record,
-                                dict(crit), side)
+                                dict(crit), side, _search(ck, body.get('search') or {}, c, side))
+
+
+def _search(ck, body, crit, side) -> 'SearchSpec':
+    p = 'coupled_stability.search'
+    ck.mapping(p, body, {'tolerance', 'family', 'min_decay_rate', 'record', 'rate_hz'})
+    kw: dict[str, Any] = {}
+    if 'tolerance' in body:
+        kw['tolerance'] = ck.number(f'{p}.tolerance', body['tolerance'], positive=True)
+        if kw['tolerance'] >= 0.2:
+            ck.fail(f'{p}.tolerance', 'a relative bracket width, < 0.2')
+    if 'family' in body:
+        kw['family'] = tuple(ck.numbers(f'{p}.family', body['family'], positive=True))
+    if 'min_decay_rate' in body:
+        kw['min_decay_rate'] = ck.number(f'{p}.min_decay_rate', body['min_decay_rate'],
+                                         positive=True)
+    if 'record' in body:
+        kw['record'] = ck.number(f'{p}.record', body['record'], positive=True)
+        need = crit.skip + crit.min_windows * crit.window
+        if kw['record'] < need:
+            ck.fail(f'{p}.record', f'{kw["record"]:g} s is shorter than the criterion needs '
+                    f'({need:g} s)')
+    if 'rate_hz' in body:
+        sides = ('upper', 'lower') if side == 'both' else (side,)
+        rates = ck.mapping(f'{p}.rate_hz', body['rate_hz'], set(sides))
+        kw['rate_hz'] = {k: ck.number(f'{p}.rate_hz.{k}', v, positive=True)
+                         for k, v in rates.items()}
+    return SearchSpec(**kw)
 
 
 def _excitation(ck, body, known, rate) -> ExcitationSpec:

@@ -1,0 +1,520 @@
+"""Coupled-stability boundaries found by search (thesis ch. 3.3, 4.4, 8.2; issue #17).
+
+ROS-free. The grid map (``coupled.run_batch``) classifies a fixed grid against a few fixed
+environments; its boundary is only as good as its grid step and its probes. This module
+finds each column's boundary directly:
+
+The environment (``probe_environment``)
+    Just beyond the theoretical bound y_b (a relative step ``ONSET_STEP`` outside) the
+    port's Re Z(jw) has just gone negative in a narrow band; its most negative frequency
+    w* is where it first goes negative at y_b. The passive environment that puts the
+    coupled resonance there cancels Im Z(jw*): an inertia m = -Im Z / w* where Im Z < 0
+    (spring-like port), a spring k = w* Im Z where Im Z > 0 (mass-like port). The family
+    around it (``FAMILY`` factors) covers the boundary's worst case moving.
+
+    A band that opens at w = 0 (the low-frequency damping Bvir crossing zero: the spring
+    upper bounds, the damper lower bound) has w* = 0 and an infinite cancelling
+    environment (m = Kvir / w^2, or k -> 0 for a damper). The search then uses the
+    lowest frequency the record still resolves, w_rec = 2 pi ``DC_PERIODS`` / record,
+    and the environment that cancels Im Z there; the finite environment leaves the
+    coupled boundary a little on the stable side, which the report shows as error.
+
+The theory (``theory_of``)
+    The continuous bound (``passive_range``) and the sampled-loop bound of the same
+    band: the y where Re Z1(jw) of the sampled loop (the analysis library's
+    ``SampledLoop``, the loop's rate, delay 0 as in lockstep) first goes negative below
+    w_s, the lower edge of the sampling band. With as little physical damping at the port
+    as the SEA has (a spring between motor and pedal), Re Z1 < 0 just below Nyquist at
+    every parameter value (Colgate's condition: a small negative band, ~1e-4 Nms/rad at
+    1 kHz); that band does not move with y and is not the bound the figure is about, so
+    ``passive_range(model='sampled')`` finds no passive value at all. A column compares
+    with the continuous bound where the two differ by less than ``NEGLIGIBLE`` (sampling
+    negligible at that loop rate), else with the sampled one. A bound whose w* lies at or
+    above ``PROBE_LIMIT`` w_s cannot be probed at the loop rate: the sampling band
+    destabilises the environment that would probe it at every y. The experiment file
+    then names a rate for that side (``search.rate_hz``) and the column runs there.
+
+The search (``search_boundaries``)
+    Per column, a bracket (stable inside, unstable outside) from the theory, widened
+    until its ends classify as such, then multi-section (``SECTIONS`` interior points per
+    round, all columns and environments in one ``BatchSimulator`` run) until its width is
+    below ``tolerance`` |y_b|. A point is stable only if stable with every environment of
+    the family. The search criterion is the map's with a smaller ``min_decay_rate``
+    (``search.min_decay_rate``): the heavy environments that probe a band opening at
+    w = 0 decay slowly even when passive (sigma ~ Re Z / 2m).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .stability import STABLE, StabilityCriterion, StabilityVerdict, classify_response
+
+ONSET_STEP = 1e-3        # relative step beyond the bound where the band is looked at
+FAMILY = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors around the cancelling one
+DC_PERIODS = 4           # periods of the coupled oscillation the record must hold (w* = 0)
+NEGLIGIBLE = 0.01        # sampled vs continuous bound differ less: sampling negligible
+PROBE_LIMIT = 0.5        # w* >= this x w_s: not probeable at the loop rate
+BRACKET = (0.17, 0.23)   # initial bracket: y_b (1 - 0.17) ... y_b (1 + 0.23) on the bound's side
+SECTIONS = 4             # interior points per search round
+W_MIN = 1e-2             # rad/s, lowest frequency of the Re Z grids
+FREQ_POINTS = 3000
+
+# --- the port -------------------------------------------------------------------------
+
+
+def port_impedance(cfg, w, model: str = 'continuous') -> np.ndarray:
+    """Z(jw) of the loop of ``cfg``: continuous Z(s), or the sampled loop's Z1(jw)."""
+    from sea_vsic_ros.analysis import impedance, sampled_impedance_freqresp
+    if model == 'continuous':
+        return impedance(cfg).freqresp(w)
+    return sampled_impedance_freqresp(cfg, w, cfg.loop.period, 0)
+
+
+def frequency_grid(cfg) -> np.ndarray:
+    return np.geomspace(W_MIN, math.pi / cfg.loop.period * 0.999, FREQ_POINTS)
+
+
+def sampling_band_edge(cfg) -> float:
+    """w_s: the lowest w where the sampled loop's Re Z1 < 0 at ``cfg`` (inf if none)."""
+    w = frequency_grid(cfg)
+    neg = np.flatnonzero(port_impedance(cfg, w, 'sampled').real < 0)
+    return float(w[neg[0]]) if neg.size else math.inf
+
+
+def _outside(b: float, side: str, scale: float, rel: float) -> float:
+    return b + (1.0 if side == 'upper' else -1.0) * rel * max(abs(b), scale)
+
+
+@dataclass(frozen=True)
+class Probe:
+    """The destabilising environment at one bound."""
+    side: str
+    bound: float                 # y_b the probe is built at
+    frequency: float             # w* (rad/s); 0 = band opens at w = 0
+    probe_frequency: float       # where Im Z is cancelled (w*, or w_rec if w* = 0)
+    kind: str                    # 'inertia' / 'spring'
+    value: float                 # m [kg m^2] or k [Nm/rad]
+    family: tuple[float, ...]
+
+    def as_dict(self) -> dict:
+        return {'side': self.side, 'bound': self.bound, 'frequency': self.frequency,
+                'probe_frequency': self.probe_frequency, 'kind': self.kind,
+                'value': self.value, 'family': list(self.family)}
+
+
+def onset_frequency(cfg, name: str, bound: float, side: str, scale: float,
+                    model: str = 'continuous', w_max: float = math.inf) -> float | None:
+    """w* where Re Z first goes negative as ``name`` crosses ``bound`` (0: at w = 0;
+    None: no band below ``w_max`` just beyond the bound)."""
+    w = frequency_grid(cfg)
+    w = w[w < w_max]
+    y = _outside(bound, side, scale, ONSET_STEP)
+    re = port_impedance(cfg.with_values(**{name: y}), w, model).real
+    neg = np.flatnonzero(re < 0)
+    if not neg.size:
+        return None
+    if neg[0] == 0:
+        return 0.0
+    # the first band's most negative point
+    end = neg[0]
+    while end + 1 < len(w) and re[end + 1] < 0:
+        end += 1
+    return float(w[neg[0] + int(np.argmin(re[neg[0]:end + 1]))])
+
+
+def growth_rate(z: np.ndarray, w: np.ndarray, kind: str) -> np.ndarray:
+    """First-order growth rate (1/s) of the coupled mode at w when the environment of
+    ``kind`` cancels Im Z(jw): sigma = -Re Z / d/dw Im(Z + Z_env), with
+    d/dw Im Z_env = m = -Im Z / w (inertia) or k / w^2 = Im Z / w (spring)."""
+    dim = np.gradient(z.imag, w)
+    env = -z.imag / w if kind == 'inertia' else z.imag / w
+    with np.errstate(divide='ignore', invalid='ignore'):
+        return -z.real / (dim + env)
+
+
+def probe_environment(cfg, name: str, bound: float, side: str, scale: float, window: float,
+                      model: str = 'continuous', w_max: float = math.inf,
+                      factors=FAMILY) -> Probe | None:
+    """The environment cancelling Im Z where the coupled mode grows fastest (module doc).
+
+    Just beyond the bound, over the first negative band of Re Z (clipped below at
+    w_res = 2 pi ``DC_PERIODS`` / ``window``, the lowest frequency the criterion's
+    windows resolve, and above at ``w_max``), the environment that cancels Im Z at w
+    (inertia where Im Z < 0, spring where Im Z > 0) gives the coupled mode a growth rate
+    ``growth_rate``; the probe takes the w where that is largest. For a narrow band
+    opening at w* > 0 that is w* itself.
+    """
+    w0 = onset_frequency(cfg, name, bound, side, scale, model, w_max)
+    if w0 is None:
+        return None
+    w_res = 2 * math.pi * DC_PERIODS / window
+    w = frequency_grid(cfg)
+    w = w[(w < w_max)]
+    y = _outside(bound, side, scale, ONSET_STEP)
+    z = port_impedance(cfg.with_values(**{name: y}), w, model)
+    neg = np.flatnonzero(z.real < 0)
+    end = neg[0]
+    while end + 1 < len(w) and z.real[end + 1] < 0:
+        end += 1
+    band = np.arange(neg[0], end + 1)
+    band = band[w[band] >= w_res]
+    if band.size:
+        kinds = np.where(z.imag[band] < 0, 'inertia', 'spring')
+        sig = np.array([growth_rate(z, w, k)[i] for k, i in zip(kinds, band)])
+        wp = float(w[band[int(np.nanargmax(sig))]])
+    else:
+        wp = max(w_res, w0)
+    zb = complex(port_impedance(cfg.with_values(**{name: bound}), np.array([wp]), model)[0])
+    if zb.imag < 0:
+        kind, v = 'inertia', -zb.imag / wp
+    else:
+        kind, v = 'spring', wp * zb.imag
+    return Probe(side, float(bound), float(w0), wp, kind, float(v),
+                 tuple(float(v * f) for f in factors))
+
+
+# --- the theory -----------------------------------------------------------------------
+
+
+def sampled_bound(cfg, name: str, b_c: float, side: str, scale: float, w_s: float,
+                  rtol: float = 1e-4) -> float | None:
+    """Bound of the band below w_s in the sampled loop (bisection on ``name``, starting
+    from the continuous bound b_c). None: no such band within a factor 2 of b_c."""
+    w = frequency_grid(cfg)
+    w = w[w < w_s]
+
+    def passive(y):
+        try:
+            return bool(np.all(port_impedance(cfg.with_values(**{name: y}), w,
+                                              'sampled').real >= 0))
+        except ValueError:
+            return False
+    inside = _outside(b_c, side, scale, -0.5)
+    outside = _outside(b_c, side, scale, 0.5)
+    if not passive(inside) or passive(outside):
+        return None
+    for _ in range(60):
+        if abs(outside - inside) <= rtol * max(abs(b_c), scale):
+            break
+        mid = 0.5 * (inside + outside)
+        if passive(mid):
+            inside = mid
+        else:
+            outside = mid
+    return float(0.5 * (inside + outside))
+
+
+@dataclass
+class Theory:
+    side: str
+    continuous: float | None
+    sampled: float | None
+    onset: float | None          # w* (continuous), rad/s
+    sampling_edge: float         # w_s at the rate used, rad/s
+    rate_hz: float
+    model: str                   # 'continuous' / 'sampled' / 'not probeable'
+    why: str
+
+    @property
+    def bound(self) -> float | None:
+        return self.sampled if self.model == 'sampled' else self.continuous
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__, bound=self.bound)
+
+
+def theory_of(cfg, name: str, side: str, scale: float) -> Theory:
+    """Continuous and sampled bound of one column side, and which one applies (module doc)."""
+    from sea_vsic_ros.analysis import NoPassiveValue, passive_range
+    rate = cfg.loop.rate_hz
+    try:
+        lo, hi = passive_range(cfg, name)
+    except NoPassiveValue:
+        return Theory(side, None, None, None, math.nan, rate, 'none', 'no passive value')
+    b = lo if side == 'lower' else hi
+    if b is None:
+        return Theory(side, None, None, None, math.nan, rate, 'none', 'unbounded')
+    w_s = sampling_band_edge(cfg.with_values(**{name: _outside(b, side, scale, -0.5)}))
+    w0 = onset_frequency(cfg, name, b, side, scale)
+    if w0 is not None and w0 >= PROBE_LIMIT * w_s:
+        return Theory(side, b, None, w0, w_s, rate, 'not probeable',
+                      f'w* = {w0:.4g} rad/s >= {PROBE_LIMIT:g} x the sampling band edge '
+                      f'w_s = {w_s:.4g} rad/s at {rate:g} Hz (w*/Nyquist = '
+                      f'{w0 * cfg.loop.period / math.pi:.2f})')
+    bs = sampled_bound(cfg, name, b, side, scale, w_s)
+    if bs is None:
+        return Theory(side, b, None, w0, w_s, rate, 'continuous',
+                      'the sampled loop has no bound near the continuous one')
+    d = abs(bs - b) / max(abs(b), 1e-300)
+    if d < NEGLIGIBLE:
+        return Theory(side, b, bs, w0, w_s, rate, 'continuous',
+                      f'sampled bound {100 * d:.2f} % from the continuous one (< '
+                      f'{100 * NEGLIGIBLE:g} %): sampling negligible at {rate:g} Hz')
+    return Theory(side, b, bs, w0, w_s, rate, 'sampled',
+                  f'sampled bound {100 * d:.2f} % from the continuous one (>= '
+                  f'{100 * NEGLIGIBLE:g} %) at {rate:g} Hz')
+
+
+# --- simulation -----------------------------------------------------------------------
+
+
+def simulate(cfgs, envs, cs, crit: StabilityCriterion, options=None,
+             record: float | None = None) -> list[StabilityVerdict]:
+    """Settle, impact, record, classify every (cfg, environment) pair on the batch
+    simulator; pairs are grouped by loop rate and environment structure (one
+    ``BatchSimulator`` per group)."""
+    from sea_plant_sim.model import BatchSimulator
+    record = cs.record if record is None else record
+    out: list = [None] * len(cfgs)
+    groups: dict = {}
+    for i, (c, e) in enumerate(zip(cfgs, envs)):
+        groups.setdefault((c.loop.rate_hz, e.mass > 0, e.stiffness > 0), []).append(i)
+    for idx in groups.values():
+        sim = BatchSimulator([cfgs[i] for i in idx], options,
+                             environments=[envs[i] for i in idx])
+        Ts = sim.Ts
+        n_rec = int(round(record / Ts))
+        sim.run(int(round(cs.settle / Ts)), record=())
+        sim.impact(cs.impact_torque, cs.impact_duration)
+        rec = sim.run(n_rec, record=('tau_s',))
+        t = np.arange(n_rec) * Ts
+        for k, i in enumerate(idx):
+            if sim.diverged[k]:
+                out[i] = StabilityVerdict('unstable', 'diverged', math.nan, math.nan)
+            else:
+                out[i] = classify_response(t, rec['tau_s'][k], 0.0, crit)
+    return out
+
+
+def make_environment(kind: str, value: float):
+    from sea_plant_sim.model import Inertia, Spring
+    return Inertia(value) if kind == 'inertia' else Spring(value)
+
+
+# --- the search -----------------------------------------------------------------------
+
+@dataclass
+class Column:
+    """One bound of one column: its theory, environments and search state."""
+    series_value: float | None
+    x: float
+    side: str
+    cfg: object                  # SystemConfig at the rate the column runs at
+    theory: Theory
+    environments: list           # [(kind, value)]
+    label: str                   # 'designed' / 'thesis'
+    inside: float = math.nan     # last y found stable
+    outside: float = math.nan    # last y found unstable
+    found: float | None = None
+    status: str = 'pending'
+    rounds: int = 0
+    probe: Probe | None = None
+
+    @property
+    def error_pct(self) -> float | None:
+        b = self.theory.bound
+        if self.found is None or b is None or b == 0:
+            return None
+        return 100.0 * abs(self.found - b) / abs(b)
+
+    def as_dict(self) -> dict:
+        return {'series_value': self.series_value, 'x': self.x, 'side': self.side,
+                'label': self.label, 'rate_hz': self.cfg.loop.rate_hz,
+                'theory': self.theory.as_dict(),
+                'environments': [list(e) for e in self.environments],
+                'probe': None if self.probe is None else self.probe.as_dict(),
+                'found': self.found, 'bracket': [self.inside, self.outside],
+                'error_pct': self.error_pct, 'status': self.status, 'rounds': self.rounds}
+
+
+def y_scale(spec) -> float:
+    """Scale of y for bounds near zero: a twentieth of the grid's span."""
+    v = spec.coupled_stability.y.values
+    return 0.05 * (max(v) - min(v))
+
+
+def search_criterion(spec, min_decay_rate: float | None = None) -> StabilityCriterion:
+    from .coupled import criterion_of
+    crit = criterion_of(spec)
+    s = spec.coupled_stability.search
+    rate = min_decay_rate if min_decay_rate is not None else s.min_decay_rate
+    return replace(crit, min_decay_rate=rate) if rate else crit
+
+
+def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
+    """Every bound of every column (``only``: a predicate on (series, x, side))."""
+    from .coupled import _series_base
+    cs = spec.coupled_stability
+    s_spec = cs.search
+    sides = ('lower', 'upper') if cs.bound_side == 'both' else (cs.bound_side,)
+    scale = y_scale(spec)
+    crit = search_criterion(spec)
+    y_mid = float(np.median(cs.y.values))
+    cols = []
+    for s in (cs.series.values if cs.series else (None,)):
+        base = _series_base(spec, s)
+        for x in cs.x.values:
+            for side in sides:
+                if only is not None and not only(s, x, side):
+                    continue
+                cfg = base.with_values(**{cs.x.parameter: x, cs.y.parameter: y_mid})
+                rate = s_spec.rate_hz.get(side)
+                th = theory_of(cfg, cs.y.parameter, side, scale)
+                if th.model == 'not probeable' and rate:
+                    cfg = cfg.with_values(**{'loop.rate_hz': float(rate)})
+                    th0 = th
+                    th = theory_of(cfg, cs.y.parameter, side, scale)
+                    th.why = f'at the loop rate: {th0.why}; run at {rate:g} Hz: {th.why}'
+                for label in labels:
+                    col = Column(s, float(x), side, cfg, th, [], label)
+                    b = th.bound
+                    if b is None or th.model == 'not probeable':
+                        col.status = 'no theory' if b is None else 'not probeable'
+                    elif label == 'designed':
+                        w_max = th.sampling_edge if th.model == 'sampled' else math.inf
+                        p = probe_environment(cfg, cs.y.parameter, b, side, scale,
+                                              crit.window, th.model, w_max, s_spec.family)
+                        col.probe = p
+                        if p is None:
+                            col.status = 'no band'
+                        else:
+                            col.environments = [(p.kind, v) for v in p.family]
+                    else:
+                        col.environments = [(cs.environment_type, float(v))
+                                            for v in cs.environment_values]
+                    cols.append(col)
+    return cols
+
+
+def _bad(v: StabilityVerdict) -> bool:
+    return v.verdict != STABLE
+
+
+def _classify_points(cols, ys_per_col, cs, crit, options, record):
+    """Verdict (stable with every environment) of each column at each of its y values."""
+    name = cs.y.parameter
+    cfgs, envs, owner = [], [], []
+    for ci, (col, ys) in enumerate(zip(cols, ys_per_col)):
+        for yi, y in enumerate(ys):
+            c = col.cfg.with_values(**{name: float(y)})
+            for kind, v in col.environments:
+                cfgs.append(c)
+                envs.append(make_environment(kind, v))
+                owner.append((ci, yi))
+    verdicts = simulate(cfgs, envs, cs, crit, options, record) if cfgs else []
+    stable = [np.ones(len(ys), bool) for ys in ys_per_col]
+    for (ci, yi), v in zip(owner, verdicts):
+        if _bad(v):
+            stable[ci][yi] = False
+    return stable
+
+
+def search_boundaries(spec, cols: list[Column], *, tolerance: float | None = None,
+                      options=None, progress=None, max_rounds: int = 12) -> list[Column]:
+    """Multi-section search of every column's boundary (module doc); fills ``found``."""
+    cs = spec.coupled_stability
+    tol = tolerance if tolerance is not None else cs.search.tolerance
+    crit = search_criterion(spec)
+    record = cs.search.record or cs.record
+    scale = y_scale(spec)
+    active = [c for c in cols if c.environments and c.theory.bound is not None
+              and c.theory.model != 'not probeable']
+    for c in active:
+        b = c.theory.bound
+        # asymmetric about the theory, so that sectioning cannot land on it by design
+        c.inside = _outside(b, c.side, scale, -BRACKET[0])
+        c.outside = _outside(b, c.side, scale, BRACKET[1])
+        c.status = 'bracketing'
+    # bracket: inside must be stable and outside unstable; widen each up to 3 times
+    for r in range(4):
+        todo = [c for c in active if c.status == 'bracketing']
+        if not todo:
+            break
+        st = _classify_points(todo, [[c.inside, c.outside] for c in todo], cs, crit,
+                              options, record)
+        for c, s in zip(todo, st):
+            ok_in, ok_out = bool(s[0]), not bool(s[1])
+            if ok_in and ok_out:
+                c.status = 'searching'
+                continue
+            if r == 3:
+                c.status = ('inside unstable' if not ok_in else 'outside stable')
+                continue
+            b = c.theory.bound
+            if not ok_in:     # the unstable side holds both ends: move both inward
+                c.outside = c.inside
+                c.inside = b + 2.0 * (c.inside - b)
+            if not ok_out:
+                c.inside = c.outside
+                c.outside = b + 2.0 * (c.outside - b)
+        if progress:
+            progress(f'  bracket round {r + 1}: {len(todo)} column(s)')
+    frac = np.linspace(0.0, 1.0, SECTIONS + 2)[1:-1]
+    for r in range(max_rounds):
+        todo = [c for c in active if c.status == 'searching'
+                and abs(c.outside - c.inside) > tol * max(abs(c.theory.bound), 1e-12)]
+        for c in active:
+            if c.status == 'searching' and c not in todo:
+                c.status = 'found'
+        if not todo:
+            break
+        ys = [c.inside + (c.outside - c.inside) * frac for c in todo]
+        st = _classify_points(todo, ys, cs, crit, options, record)
+        for c, y, s in zip(todo, ys, st):
+            c.rounds += 1
+            bad = np.flatnonzero(~s)
+            j = bad[0] if bad.size else len(y)
+            if j > 0:
+                c.inside = float(y[j - 1])
+            if j < len(y):
+                c.outside = float(y[j])
+        if progress:
+            progress(f'  search round {r + 1}: {len(todo)} column(s)')
+    for c in active:
+        if c.status in ('found', 'searching'):
+            c.found = 0.5 * (c.inside + c.outside)
+            if c.status == 'searching':
+                c.status = 'found (rounds exhausted)'
+    return cols
+
+
+@dataclass
+class SearchReport:
+    columns: list = field(default_factory=list)
+    seconds: float = 0.0
+
+    def summary(self) -> list[dict]:
+        """Per (series, side, label): mean/max error and the columns found."""
+        out = {}
+        for c in self.columns:
+            key = (c.series_value, c.side, c.label)
+            out.setdefault(key, []).append(c)
+        rows = []
+        for (s, side, label), cs_ in out.items():
+            errs = [c.error_pct for c in cs_ if c.error_pct is not None]
+            rows.append({'series_value': s, 'side': side, 'label': label,
+                         'columns': len(cs_), 'found': len(errs),
+                         'models': sorted({c.theory.model for c in cs_}),
+                         'rates_hz': sorted({c.cfg.loop.rate_hz for c in cs_}),
+                         'mean_error_pct': float(np.mean(errs)) if errs else None,
+                         'max_error_pct': float(np.max(errs)) if errs else None,
+                         'statuses': sorted({c.status for c in cs_})})
+        return rows
+
+    def as_dict(self) -> dict:
+        return {'seconds': self.seconds, 'summary': self.summary(),
+                'columns': [c.as_dict() for c in self.columns]}
+
+
+def run_search(spec, *, labels=('designed', 'thesis'), only=None, tolerance=None,
+               options=None, progress=None) -> SearchReport:
+    """Theory, environments and searched boundary of every column (batch simulator)."""
+    t0 = time.monotonic()
+    cols = columns_of(spec, labels, only)
+    search_boundaries(spec, cols, tolerance=tolerance, options=options, progress=progress)
+    return SearchReport(cols, time.monotonic() - t0)
