@@ -26,3 +26,6 @@ coupled_stability:
   settle: 0.2
   record: 2.0
   bound_side: upper
+  search:
+    thesis_error_pct: 6.0
+    thesis_note: "Ch. 3.3: experiments about 6 % more conservative than the theoretical bounds (unmodelled dissipation)."

@@ -27,3 +27,11 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both
+  search:
+    # the upper (Bvir = 0 at w -> 0) bound is probed best by the heaviest inertia the
+    # windows resolve: 0.5 s windows reach down to 50 rad/s
+    window: 0.5
+    record: 3.0
+    # the lower (IR-P) bound: Re Z < 0 first at 600-3100 rad/s, up to Nyquist at 1 kHz
+    rate_hz: {lower: 10000.0}
+    thesis_note: "Ch. 3.3 states no number for Fig. 3.8."

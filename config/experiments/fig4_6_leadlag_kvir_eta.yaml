@@ -26,3 +26,8 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: upper
+  search:
+    # eta <= 0.75: Re Z < 0 first near 350-1100 rad/s, inside the 1 kHz sampling band
+    rate_hz: {upper: 10000.0}
+    thesis_error_pct: 10.8
+    thesis_note: "Ch. 4.4: 10.8 % for the upper bound of Kvir (2.96 % for the upper bound of eta)."

@@ -25,3 +25,7 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both
+  search:
+    rate_hz: {upper: 10000.0}
+    thesis_error_pct: 7.4
+    thesis_note: "Ch. 8.2.1: average error 7.4 %."

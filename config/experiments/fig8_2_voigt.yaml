@@ -27,3 +27,7 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both
+  search:
+    rate_hz: {upper: 10000.0}
+    thesis_error_pct: 7.11
+    thesis_note: "Ch. 8.2.2: average error 7.11 %."

@@ -27,3 +27,6 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: both
+  search:
+    thesis_error_pct: 8.89
+    thesis_note: "Ch. 8.2.3: average error 8.89 %."

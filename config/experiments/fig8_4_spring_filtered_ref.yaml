@@ -26,3 +26,6 @@ coupled_stability:
   impact: {torque: 2.0, duration: 0.01}
   record: 2.0
   bound_side: upper
+  search:
+    thesis_error_pct: 9.1
+    thesis_note: "Ch. 8.2.4: average error 9.1 %."

@@ -54,9 +54,9 @@ import numpy as np
 
 from .stability import STABLE, StabilityCriterion, StabilityVerdict, classify_response
 
-ONSET_STEP = 1e-3        # relative step beyond the bound where the band is looked at
+ONSET_STEP = 1e-2        # relative step beyond the bound where the band is looked at
 FAMILY = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors around the cancelling one
-DC_PERIODS = 4           # periods of the coupled oscillation the record must hold (w* = 0)
+DC_PERIODS = 4           # periods of the coupled oscillation one criterion window holds
 NEGLIGIBLE = 0.01        # sampled vs continuous bound differ less: sampling negligible
 PROBE_LIMIT = 0.5        # w* >= this x w_s: not probeable at the loop rate
 BRACKET = (0.17, 0.23)   # initial bracket: y_b (1 - 0.17) ... y_b (1 + 0.23) on the bound's side
@@ -182,9 +182,10 @@ def probe_environment(cfg, name: str, bound: float, side: str, scale: float, win
 
 
 def sampled_bound(cfg, name: str, b_c: float, side: str, scale: float, w_s: float,
-                  rtol: float = 1e-4) -> float | None:
-    """Bound of the band below w_s in the sampled loop (bisection on ``name``, starting
-    from the continuous bound b_c). None: no such band within a factor 2 of b_c."""
+                  y_in: float, rtol: float = 1e-4) -> float | None:
+    """Bound of the band below w_s in the sampled loop (bisection on ``name`` between the
+    interior value y_in, where w_s was found, and 50 % beyond the continuous bound b_c).
+    None: the sampled loop has no such band there."""
     w = frequency_grid(cfg)
     w = w[w < w_s]
 
@@ -194,7 +195,7 @@ def sampled_bound(cfg, name: str, b_c: float, side: str, scale: float, w_s: floa
                                               'sampled').real >= 0))
         except ValueError:
             return False
-    inside = _outside(b_c, side, scale, -0.5)
+    inside = y_in
     outside = _outside(b_c, side, scale, 0.5)
     if not passive(inside) or passive(outside):
         return None
@@ -207,6 +208,25 @@ def sampled_bound(cfg, name: str, b_c: float, side: str, scale: float, w_s: floa
         else:
             outside = mid
     return float(0.5 * (inside + outside))
+
+
+def _num(v) -> str:
+    return 'n/a' if v is None else f'{v:.4g}'
+
+
+def sampling_shift(cfg, name: str, b: float, side: str, scale: float, y_in: float,
+                   w0: float) -> float:
+    """How far (relative) the sampling band moves the bound at w*: the depth of the
+    sampled Re Z1 < 0 near w* at the interior y, over the change of the continuous Re Z
+    at w* per relative change of y."""
+    w = np.geomspace(w0 / 1.5, min(1.5 * w0, math.pi / cfg.loop.period * 0.999), 200)
+    depth = max(0.0, -float(np.min(port_impedance(cfg.with_values(**{name: y_in}), w,
+                                                   'sampled').real)))
+    at = np.array([w0])
+    d_re = abs(float(port_impedance(cfg.with_values(**{name: b}), at).real[0]
+                     - port_impedance(cfg.with_values(
+                         **{name: _outside(b, side, scale, NEGLIGIBLE)}), at).real[0]))
+    return math.inf if d_re == 0 else NEGLIGIBLE * depth / d_re
 
 
 @dataclass
@@ -239,17 +259,35 @@ def theory_of(cfg, name: str, side: str, scale: float) -> Theory:
     b = lo if side == 'lower' else hi
     if b is None:
         return Theory(side, None, None, None, math.nan, rate, 'none', 'unbounded')
-    w_s = sampling_band_edge(cfg.with_values(**{name: _outside(b, side, scale, -0.5)}))
+    other = hi if side == 'lower' else lo
+    y_in = (0.5 * (lo + hi) if lo is not None and hi is not None
+            else _outside(b, side, scale, -0.1))
+    if other is not None and side == 'upper':
+        y_in = max(y_in, _outside(b, side, scale, -0.1))
+    elif other is not None:
+        y_in = min(y_in, _outside(b, side, scale, -0.1))
+    w_s = sampling_band_edge(cfg.with_values(**{name: y_in}))
     w0 = onset_frequency(cfg, name, b, side, scale)
-    if w0 is not None and w0 >= PROBE_LIMIT * w_s:
-        return Theory(side, b, None, w0, w_s, rate, 'not probeable',
-                      f'w* = {w0:.4g} rad/s >= {PROBE_LIMIT:g} x the sampling band edge '
-                      f'w_s = {w_s:.4g} rad/s at {rate:g} Hz (w*/Nyquist = '
-                      f'{w0 * cfg.loop.period / math.pi:.2f})')
-    bs = sampled_bound(cfg, name, b, side, scale, w_s)
-    if bs is None:
+    if w0 is not None and w0 > 0 and w0 >= PROBE_LIMIT * w_s:
+        # the sampling band reaches the bound's frequency: it is probeable only if its
+        # depth there is small against what a NEGLIGIBLE change of y does to Re Z
+        shift = sampling_shift(cfg, name, b, side, scale, y_in, w0)
+        if shift >= NEGLIGIBLE:
+            return Theory(side, b, None, w0, w_s, rate, 'not probeable',
+                          f'w* = {w0:.4g} rad/s (w*/Nyquist = '
+                          f'{w0 * cfg.loop.period / math.pi:.2f}) lies in the sampling band '
+                          f'(from {w_s:.4g} rad/s) at {rate:g} Hz, whose depth there equals '
+                          f'a {100 * shift:.1f} % change of the bound')
+    bs = sampled_bound(cfg, name, b, side, scale, w_s, y_in)
+    if bs is None and w0 == 0:
         return Theory(side, b, None, w0, w_s, rate, 'continuous',
-                      'the sampled loop has no bound near the continuous one')
+                      'band at w -> 0; the sampled loop has no bound of it near the '
+                      'continuous one')
+    if bs is None:
+        wn = (w0 or 0.0) * cfg.loop.period / math.pi
+        return Theory(side, b, None, w0, w_s, rate, 'not probeable',
+                      f'the sampled loop at {rate:g} Hz has no bound within 50 % of the '
+                      f'continuous one (w* = {_num(w0)} rad/s, w*/Nyquist = {wn:.2f})')
     d = abs(bs - b) / max(abs(b), 1e-300)
     if d < NEGLIGIBLE:
         return Theory(side, b, bs, w0, w_s, rate, 'continuous',
@@ -314,6 +352,7 @@ class Column:
     status: str = 'pending'
     rounds: int = 0
     probe: Probe | None = None
+    why_environment: str = ''
 
     @property
     def error_pct(self) -> float | None:
@@ -328,6 +367,7 @@ class Column:
                 'theory': self.theory.as_dict(),
                 'environments': [list(e) for e in self.environments],
                 'probe': None if self.probe is None else self.probe.as_dict(),
+                'why_environment': self.why_environment,
                 'found': self.found, 'bracket': [self.inside, self.outside],
                 'error_pct': self.error_pct, 'status': self.status, 'rounds': self.rounds}
 
@@ -343,7 +383,7 @@ def search_criterion(spec, min_decay_rate: float | None = None) -> StabilityCrit
     crit = criterion_of(spec)
     s = spec.coupled_stability.search
     rate = min_decay_rate if min_decay_rate is not None else s.min_decay_rate
-    return replace(crit, min_decay_rate=rate) if rate else crit
+    return replace(crit, min_decay_rate=rate, window=s.window or crit.window)
 
 
 def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
@@ -381,7 +421,13 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                                               crit.window, th.model, w_max, s_spec.family)
                         col.probe = p
                         if p is None:
-                            col.status = 'no band'
+                            # no Re Z band beyond the bound: the loop itself loses
+                            # stability there (poles), whatever is coupled; the
+                            # thesis's environments probe it
+                            col.why_environment = 'no Re Z < 0 band beyond the bound ' \
+                                '(loop poles): the thesis environments'
+                            col.environments = [(cs.environment_type, float(v))
+                                                for v in cs.environment_values]
                         else:
                             col.environments = [(p.kind, v) for v in p.family]
                     else:
@@ -518,3 +564,53 @@ def run_search(spec, *, labels=('designed', 'thesis'), only=None, tolerance=None
     cols = columns_of(spec, labels, only)
     search_boundaries(spec, cols, tolerance=tolerance, options=options, progress=progress)
     return SearchReport(cols, time.monotonic() - t0)
+
+
+# --- the ROS-backend check ------------------------------------------------------------
+
+ROS_MARGIN = 0.02        # the check runs y_found (1 -+ ROS_MARGIN) on either side
+
+
+def ros_check(spec, columns, run_dir, env, *, progress=None, record_bag: bool = False) -> list:
+    """Confirm searched boundaries over ROS (the node suite, lockstep plant_sim).
+
+    Per column: two trials, ``ROS_MARGIN`` inside and outside the boundary the batch
+    search found, coupled to the column's designed environment (the family's nominal
+    member). Confirmed if inside is stable and outside unstable. Columns must run at
+    the file's loop rate (the ROS suite's rate is the file's).
+    """
+    from pathlib import Path
+    from .coupled import run_ros
+    from .experiment_spec import Axis
+    cs = spec.coupled_stability
+    out = []
+    for c in columns:
+        if c.found is None or c.probe is None:
+            continue
+        if c.cfg.loop.rate_hz != spec.base_config.loop.rate_hz:
+            raise ValueError(f'column {c.x:g} {c.side} runs at {c.cfg.loop.rate_hz:g} Hz, '
+                             f'the ROS suite at {spec.base_config.loop.rate_hz:g} Hz')
+        scale = y_scale(spec)
+        y_in = _outside(c.found, c.side, scale, -ROS_MARGIN)
+        y_out = _outside(c.found, c.side, scale, ROS_MARGIN)
+        sub = replace(cs, x=Axis(cs.x.parameter, (c.x,)),
+                      y=Axis(cs.y.parameter, tuple(sorted((y_in, y_out)))),
+                      series=(Axis(cs.series.parameter, (c.series_value,)) if cs.series
+                              else None),
+                      environment_type=c.probe.kind, environment_values=(c.probe.value,))
+        t0 = time.monotonic()
+        tag = f'ros_check_{len(out)}'
+        res = run_ros(replace(spec, coupled_stability=sub), Path(run_dir) / tag, env,
+                      progress=progress, record_bag=record_bag)[0]
+        v = {y: res.verdicts[0][j] for j, y in enumerate(res.y_values)}
+        ok = v[y_in].stable and not v[y_out].stable
+        out.append({'series_value': c.series_value, 'x': c.x, 'side': c.side,
+                    'environment': [c.probe.kind, c.probe.value], 'found_batch': c.found,
+                    'y_inside': y_in, 'inside': v[y_in].as_dict(),
+                    'y_outside': y_out, 'outside': v[y_out].as_dict(),
+                    'confirmed': bool(ok), 'seconds': time.monotonic() - t0})
+        if progress:
+            progress(f'ROS check {c.x:g} {c.side}: {y_in:.5g} {v[y_in].verdict}, '
+                     f'{y_out:.5g} {v[y_out].verdict} -> '
+                     f'{"confirmed" if ok else "NOT confirmed"}')
+    return out

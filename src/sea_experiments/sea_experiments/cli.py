@@ -63,7 +63,7 @@ def _fmt(v, nd=2):
 # -- coupled stability ------------------------------------------------------------------
 
 def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None,
-                plant='sim'):
+                plant='sim', search_on=True, ros_check=0):
     from . import coupled, report
     if backend == 'batch' and plant != 'sim':
         raise SystemExit('error: --backend batch is the simulator; --plant external needs '
@@ -94,12 +94,24 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                          f'mean abs error {_fmt(np.mean(e["abs_error"]) if e["abs_error"] else None, 4)}'
                          f' in {cs.y.parameter}, {e["within_resolution"]}/{len(e["error_pct"])} '
                          f'within half a grid step)')
+    search, checks = None, []
+    if backend == 'batch' and search_on:
+        from . import boundary
+        progress('boundary search (batch simulator)')
+        search = boundary.run_search(spec, progress=progress)
+        lines += report.search_lines(search, spec)
+        if ros_check:
+            picked = [c for c in search.columns if c.label == 'designed' and c.found is not None
+                      and c.cfg.loop.rate_hz == spec.base_config.loop.rate_hz][:ros_check]
+            checks = boundary.ros_check(spec, picked, folder, env, progress=progress)
+            lines += report.ros_check_lines(checks)
     summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
                'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
                'environments': {'type': cs.environment_type,
                                 'values': list(cs.environment_values)},
                'criterion': coupled.criterion_of(spec).__dict__,
-               'maps': [r.as_dict() for r in results]}
+               'maps': [r.as_dict() for r in results],
+               'search': None if search is None else search.as_dict(), 'ros_check': checks}
     bags = sorted(p.name for p in (folder / 'bags').glob('*')) if (folder / 'bags').exists() else []
     report.write_summary(folder, summary)
     report.write_markdown(folder, f'Coupled stability: {spec.name}', [
@@ -110,6 +122,8 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                    f'windows after the impact; stable if it decays faster than '
                    f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.stability).'),
         ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
+        ('Boundaries by search', report.search_table(search, spec) if search else
+         'not run (--no-search, or the ros backend)'),
         ('Files', 'summary.json (all verdicts, decay rates, bounds)' +
          (f'; bags: {", ".join(bags)}' if bags else '')),
         ('Notes', '\n'.join(f'- {n}' for n in spec.notes) or '-')], images)
@@ -125,6 +139,11 @@ def coupled_stability_main(argv=None):
     ap.add_argument('--backend', choices=['ros', 'batch'])
     ap.add_argument('--out', default='runs')
     ap.add_argument('--domain', type=int)
+    ap.add_argument('--no-search', action='store_true',
+                    help='batch backend: the grid map only, no boundary search')
+    ap.add_argument('--ros-check', type=int, default=0, metavar='N',
+                    help='batch backend: confirm the first N searched boundaries over ROS '
+                         '(two trials each, 2 %% inside and outside)')
     ap.add_argument('--sampled-theory', action='store_true',
                     help='also compare with the sampled-loop passive range (slower)')
     ap.add_argument('--plant', choices=['sim', 'external'], default='sim',
@@ -139,7 +158,8 @@ def coupled_stability_main(argv=None):
         backend = 'ros'
     try:
         folder, _ = run_coupled(spec, a.out, backend, _env(a.domain), Progress(),
-                                a.sampled_theory, plant=a.plant)
+                                a.sampled_theory, plant=a.plant,
+                                search_on=not a.no_search, ros_check=a.ros_check)
     except ExperimentSkipped as exc:
         print(f'skipped: {exc}', file=sys.stderr)
         return 3

@@ -26,7 +26,8 @@ Schema (``kind`` selects the section that must be present)::
       record: s                     # after the impact
       criterion: {window:, skip:, noise_floor:, min_decay_rate:, ...}  # optional
       bound_side: upper | lower | both           # which boundary to score
-      search: {tolerance:, family: [..], min_decay_rate:, record:, rate_hz: {upper: Hz}}
+      search: {tolerance:, family: [..], min_decay_rate:, record:, window:,
+               rate_hz: {upper: Hz}, thesis_error_pct:, thesis_note:}
                                     # optional: the boundary search (sea_experiments.boundary)
 
     excitation:
@@ -150,7 +151,10 @@ class SearchSpec:
     family: tuple[float, ...] = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors
     min_decay_rate: float = 0.005            # 1/s, the search criterion's threshold
     record: float | None = None              # s after the impact (default: record)
+    window: float | None = None              # s, criterion window (default: the map's)
     rate_hz: Mapping[str, float] = field(default_factory=dict)   # side -> loop rate
+    thesis_error_pct: float | None = None    # the thesis's reported error, same figure
+    thesis_note: str = ''                    # where that number is / what it covers
 
 
 @dataclass(frozen=True)
@@ -349,8 +353,16 @@ def _coupled(ck, body, known) -> CoupledStabilitySpec:
 
 def _search(ck, body, crit, side) -> 'SearchSpec':
     p = 'coupled_stability.search'
-    ck.mapping(p, body, {'tolerance', 'family', 'min_decay_rate', 'record', 'rate_hz'})
+    ck.mapping(p, body, {'tolerance', 'family', 'min_decay_rate', 'record', 'window',
+                         'rate_hz', 'thesis_error_pct', 'thesis_note'})
     kw: dict[str, Any] = {}
+    if body.get('thesis_error_pct') is not None:
+        kw['thesis_error_pct'] = ck.number(f'{p}.thesis_error_pct', body['thesis_error_pct'],
+                                           nonneg=True)
+    if 'thesis_note' in body:
+        if not isinstance(body['thesis_note'], str):
+            ck.fail(f'{p}.thesis_note', 'expected text')
+        kw['thesis_note'] = body['thesis_note']
     if 'tolerance' in body:
         kw['tolerance'] = ck.number(f'{p}.tolerance', body['tolerance'], positive=True)
         if kw['tolerance'] >= 0.2:
@@ -360,9 +372,11 @@ def _search(ck, body, crit, side) -> 'SearchSpec':
     if 'min_decay_rate' in body:
         kw['min_decay_rate'] = ck.number(f'{p}.min_decay_rate', body['min_decay_rate'],
                                          positive=True)
-    if 'record' in body:
-        kw['record'] = ck.number(f'{p}.record', body['record'], positive=True)
-        need = crit.skip + crit.min_windows * crit.window
+    if 'window' in body:
+        kw['window'] = ck.number(f'{p}.window', body['window'], positive=True)
+    if 'record' in body or 'window' in body:
+        kw['record'] = ck.number(f'{p}.record', body.get('record'), positive=True)
+        need = crit.skip + crit.min_windows * kw.get('window', crit.window)
         if kw['record'] < need:
             ck.fail(f'{p}.record', f'{kw["record"]:g} s is shorter than the criterion needs '
                     f'({need:g} s)')

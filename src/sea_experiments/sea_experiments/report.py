@@ -149,3 +149,52 @@ def write_markdown(folder: Path, title: str, sections: Sequence[tuple[str, str]]
     p = Path(folder) / 'report.md'
     p.write_text('\n'.join(lines))
     return p
+
+
+# -- boundary search (sea_experiments.boundary) --------------------------------------------
+
+def _g(v, nd=4):
+    return 'n/a' if v is None or (isinstance(v, float) and not math.isfinite(v)) else f'{v:.{nd}g}'
+
+
+def search_lines(search, spec) -> list[str]:
+    """One line per (series, side, environment series): mean / max boundary error."""
+    cs = spec.coupled_stability
+    out = []
+    for r in search.summary():
+        ser = f'series {r["series_value"]:g}, ' if cs.series else ''
+        out.append(f'- search {ser}{r["side"]} ({r["label"]} environments, '
+                   f'{"/".join(r["models"])} theory, {"/".join(f"{h:g}" for h in r["rates_hz"])}'
+                   f' Hz): mean boundary error {_g(r["mean_error_pct"], 3)} %, max '
+                   f'{_g(r["max_error_pct"], 3)} % over {r["found"]}/{r["columns"]} column(s)'
+                   f'; thesis reported {_g(spec.coupled_stability.search.thesis_error_pct, 3)} %')
+    out.append(f'- search time {search.seconds:.1f} s')
+    return out
+
+
+def search_table(search, spec) -> str:
+    """Markdown table: every column's theory, environment, found boundary and error."""
+    cs = spec.coupled_stability
+    rows = ['| series | x | side | env. series | theory | bound | rate Hz | w* rad/s | '
+            'environment | found | error % | status |',
+            '|---|---|---|---|---|---|---|---|---|---|---|---|']
+    for c in search.columns:
+        th = c.theory
+        env = (f'{c.probe.kind} {_g(c.probe.value, 3)} x {list(cs.search.family)}'
+               if c.probe else (', '.join(f'{k} {_g(v, 3)}' for k, v in c.environments) or '-'))
+        rows.append(f'| {_g(c.series_value)} | {_g(c.x)} | {c.side} | {c.label} | {th.model} | '
+                    f'{_g(th.bound, 5)} | {c.cfg.loop.rate_hz:g} | {_g(th.onset, 4)} | {env} | '
+                    f'{_g(c.found, 5)} | {_g(c.error_pct, 3)} | {c.status} |')
+    why = sorted({f'- {c.x:g} {c.side}: {c.theory.why}' for c in search.columns
+                  if c.label == 'designed'})
+    return '\n'.join(rows) + '\n\nTheory per column:\n' + '\n'.join(why) + (
+        f'\n\nThesis reported experimental error for {spec.thesis}: '
+        f'{_g(cs.search.thesis_error_pct, 3)} %. {cs.search.thesis_note}')
+
+
+def ros_check_lines(checks) -> list[str]:
+    return [f'- ROS check x={c["x"]:g} {c["side"]}: {c["y_inside"]:.5g} '
+            f'{c["inside"]["verdict"]}, {c["y_outside"]:.5g} {c["outside"]["verdict"]} '
+            f'({c["environment"][0]} {c["environment"][1]:.4g}) -> '
+            f'{"confirmed" if c["confirmed"] else "NOT confirmed"} ({c["seconds"]:.0f} s)'
+            for c in checks]

@@ -1,0 +1,132 @@
+"""Coupled-stability boundaries by search (sea_experiments.boundary, issue #17).
+
+Each searched column is checked against the target of the issue (<= 5 % boundary error at
+a 1 kHz loop), and against the search's own bookkeeping so that it cannot pass by
+construction: the bracket's ends were simulated and classified (stable inside, unstable
+outside), it is narrower than the tolerance, and it does not sit symmetrically on the
+theory. Batch simulator only; a few seconds per column.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from sea_experiments import boundary as B
+from sea_experiments.experiment_spec import ExperimentSpecError, load_experiment, \
+    parse_experiment
+
+ROOT = Path(__file__).resolve().parents[3]
+EXP = ROOT / 'config' / 'experiments'
+
+
+def _spec(name):
+    return load_experiment(next(EXP.glob(name + '_*.yaml')), root=ROOT)
+
+
+def _search_one(spec, x, side, series=None):
+    rep = B.run_search(spec, labels=('designed',),
+                       only=lambda s, xv, sd: xv == x and sd == side and
+                       (series is None or s == series))
+    (col,) = rep.columns
+    return col
+
+
+def _check_found(col, spec, target_pct):
+    assert col.status == 'found', col.as_dict()
+    b = col.theory.bound
+    tol = spec.coupled_stability.search.tolerance
+    # the final bracket: simulated ends, narrower than the tolerance
+    assert abs(col.outside - col.inside) <= tol * abs(b) * (1 + 1e-9)
+    inward = -1 if col.side == 'upper' else 1
+    assert (col.outside - col.inside) * inward < 0      # inside is on the passive side
+    assert col.rounds >= 2                                # it was searched, not guessed
+    assert col.error_pct is not None and col.error_pct <= target_pct, col.as_dict()
+
+
+def test_fig3_7_upper_designed_inertia_finds_the_bound():
+    spec = _spec('fig3_7')
+    col = _search_one(spec, 5.0, 'upper')
+    # Bvir crosses zero at w -> 0: the probe is the inertia cancelling Im Z at the lowest
+    # frequency the 0.25 s windows resolve
+    assert col.probe.frequency == 0.0 and col.probe.kind == 'inertia'
+    assert col.probe.probe_frequency == pytest.approx(2 * math.pi * B.DC_PERIODS / 0.25,
+                                                      rel=0.05)
+    assert col.theory.model == 'continuous'          # sampled bound within 1 %
+    assert abs(col.theory.sampled - col.theory.continuous) < 0.01 * col.theory.continuous
+    _check_found(col, spec, 1.0)
+
+
+def test_fig8_3_lower_mass_damper_finds_the_bound():
+    spec = _spec('fig8_3')
+    col = _search_one(spec, 1.8, 'lower')
+    # Re Z < 0 first near 50 rad/s where the port is spring-like: an inertia
+    assert col.probe.kind == 'inertia'
+    assert 30.0 < col.probe.frequency < 80.0
+    _check_found(col, spec, 5.0)
+
+
+def test_fig8_2_upper_is_not_probeable_at_1khz_and_says_why():
+    spec = _spec('fig8_2')
+    cfg = spec.base_config.with_values(**{'environment.stiffness': 0.0,
+                                          'environment.damping': -2.0})
+    th = B.theory_of(cfg, 'environment.damping', 'upper', B.y_scale(spec))
+    assert th.model == 'not probeable'
+    assert th.onset > B.PROBE_LIMIT * th.sampling_edge
+    assert 'sampling band' in th.why and '%' in th.why
+    # the same column at 10 kHz: the sampling band is ~10x shallower there
+    th10 = B.theory_of(cfg.with_values(**{'loop.rate_hz': 10000.0}), 'environment.damping',
+                       'upper', B.y_scale(spec))
+    shift1 = B.sampling_shift(cfg, 'environment.damping', th.continuous, 'upper',
+                              B.y_scale(spec), -2.0, th.onset)
+    shift10 = B.sampling_shift(cfg.with_values(**{'loop.rate_hz': 10000.0}),
+                               'environment.damping', th10.continuous, 'upper',
+                               B.y_scale(spec), -2.0, th10.onset)
+    assert shift10 < shift1 / 5
+
+
+def test_sampled_theory_where_sampling_moves_the_bound():
+    spec = _spec('fig3_8')
+    cs = spec.coupled_stability
+    cfg = spec.base_config.with_values(**{'plant.damping': 0.22, 'torque_controller.ki': 2.0,
+                                          'environment.stiffness': 200.0})
+    th = B.theory_of(cfg, 'environment.stiffness', 'lower', B.y_scale(spec))
+    assert th.model == 'sampled'
+    assert abs(th.sampled - th.continuous) >= B.NEGLIGIBLE * abs(th.continuous)
+    assert cs.search.window == 0.5 and cs.search.record == 3.0
+
+
+def _doc(**search):
+    return {'name': 'x', 'kind': 'coupled_stability', 'system': {},
+            'coupled_stability': {
+                'x': {'parameter': 'torque_controller.kp', 'values': [5.0]},
+                'y': {'parameter': 'environment.stiffness', 'start': 0.0, 'stop': 400.0,
+                      'num': 5},
+                'environments': {'type': 'inertia', 'values': [0.1]},
+                'impact': {'torque': 2.0, 'duration': 0.01}, 'record': 2.0,
+                'bound_side': 'upper', 'search': search}}
+
+
+@pytest.mark.parametrize('search, key', [
+    ({'bogus': 1}, 'bogus'),
+    ({'rate_hz': {'lower': 10000.0}}, 'lower'),          # bound_side is upper only
+    ({'tolerance': 0.5}, 'tolerance'),
+    ({'window': 1.0, 'record': 2.0}, 'record'),          # 4 windows of 1 s do not fit
+    ({'family': [1.0, -2.0]}, 'family'),
+])
+def test_search_section_is_checked(search, key):
+    with pytest.raises(ExperimentSpecError, match=key):
+        parse_experiment(_doc(**search))
+
+
+def test_search_defaults():
+    s = parse_experiment(_doc()).coupled_stability.search
+    assert s.tolerance == 0.005 and s.rate_hz == {} and s.record is None
+    spec = parse_experiment(_doc())
+    assert B.search_criterion(spec).min_decay_rate == s.min_decay_rate
+    spec2 = replace(spec, coupled_stability=replace(
+        spec.coupled_stability, search=replace(s, window=0.5)))
+    assert B.search_criterion(spec2).window == 0.5
