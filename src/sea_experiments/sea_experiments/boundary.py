@@ -55,7 +55,7 @@ import numpy as np
 from .stability import STABLE, StabilityCriterion, StabilityVerdict, classify_response
 
 ONSET_STEP = 1e-2        # relative step beyond the bound where the band is looked at
-FAMILY = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors around the cancelling one
+FAMILY = (0.25, 0.5, 1.0, 2.0, 4.0)    # environment factors around the cancelling one
 DC_PERIODS = 4           # periods of the coupled oscillation one criterion window holds
 NEGLIGIBLE = 0.01        # sampled vs continuous bound differ less: sampling negligible
 PROBE_LIMIT = 0.5        # w* >= this x w_s: not probeable at the loop rate
@@ -146,8 +146,9 @@ def probe_environment(cfg, name: str, bound: float, side: str, scale: float, win
     w_res = 2 pi ``DC_PERIODS`` / ``window``, the lowest frequency the criterion's
     windows resolve, and above at ``w_max``), the environment that cancels Im Z at w
     (inertia where Im Z < 0, spring where Im Z > 0) gives the coupled mode a growth rate
-    ``growth_rate``; the probe takes the w where that is largest. For a narrow band
-    opening at w* > 0 that is w* itself.
+    ``growth_rate``. A band opening at w* > 0 (resolvable) is probed at w*; one opening
+    at w = 0 (w* = 0: no finite environment cancels Im Z there) at the w of the band
+    where that growth rate is largest.
     """
     w0 = onset_frequency(cfg, name, bound, side, scale, model, w_max)
     if w0 is None:
@@ -163,7 +164,9 @@ def probe_environment(cfg, name: str, bound: float, side: str, scale: float, win
         end += 1
     band = np.arange(neg[0], end + 1)
     band = band[w[band] >= w_res]
-    if band.size:
+    if w0 >= w_res:
+        wp = w0            # a band opening at w* > 0: the frequency it opens at
+    elif band.size:
         kinds = np.where(z.imag[band] < 0, 'inertia', 'spring')
         sig = np.array([growth_rate(z, w, k)[i] for k, i in zip(kinds, band)])
         wp = float(w[band[int(np.nanargmax(sig))]])

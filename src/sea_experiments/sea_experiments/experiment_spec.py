@@ -148,7 +148,7 @@ class CoupledStabilitySpec:
 class SearchSpec:
     """Boundary search of ``sea_experiments.boundary`` (defaults there)."""
     tolerance: float = 0.005                 # bracket width / |y_b| at the end
-    family: tuple[float, ...] = (0.5, 0.71, 1.0, 1.41, 2.0)   # environment factors
+    family: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)    # environment factors
     min_decay_rate: float = 0.005            # 1/s, the search criterion's threshold
     record: float | None = None              # s after the impact (default: record)
     window: float | None = None              # s, criterion window (default: the map's)
