@@ -26,6 +26,11 @@ coupled_stability:
   record: 2.0
   bound_side: both
   search:
+    # the lower/upper bound here is Bvir = 0 at w -> 0, a band that widens slowly: the
+    # heavier the probing inertia (the lower its frequency) the closer the coupled
+    # boundary; 2 s windows resolve 12.6 rad/s (m ~ Kvir / w^2)
+    window: 2.0
+    record: 10.0
     rate_hz: {upper: 10000.0}
     thesis_error_pct: 7.4
     thesis_note: "Ch. 8.2.1: average error 7.4 %."

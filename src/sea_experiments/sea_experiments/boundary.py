@@ -574,7 +574,7 @@ def run_search(spec, *, labels=('designed', 'thesis'), only=None, tolerance=None
 ROS_MARGIN = 0.02        # the check runs y_found (1 -+ ROS_MARGIN) on either side
 
 
-def ros_check(spec, columns, run_dir, env, *, progress=None, record_bag: bool = False) -> list:
+def ros_check(spec, columns, run_dir, env, *, progress=None, record_bag: bool = True) -> list:
     """Confirm searched boundaries over ROS (the node suite, lockstep plant_sim).
 
     Per column: two trials, ``ROS_MARGIN`` inside and outside the boundary the batch
