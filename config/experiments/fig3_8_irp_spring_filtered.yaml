@@ -34,4 +34,8 @@ coupled_stability:
     record: 3.0
     # the lower (IR-P) bound: Re Z < 0 first at 600-3100 rad/s, up to Nyquist at 1 kHz
     rate_hz: {lower: 10000.0}
+    # near the lower (IR-P) bound passive points decay at ~0.001-0.01 1/s with the
+    # light designed inertias (Kref = 250, m = 1.25e-4: -0.0008 1/s), below the default
+    # 0.005 1/s: the noise-free batch record resolves 0.0005 1/s
+    min_decay_rate: 0.0005
     thesis_note: "Ch. 3.3 states no number for Fig. 3.8."
