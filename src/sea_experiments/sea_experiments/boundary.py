@@ -364,8 +364,17 @@ class Column:
             return None
         return 100.0 * abs(self.found - b) / abs(b)
 
+    @property
+    def resolution_pct(self) -> float | None:
+        """Half the final bracket relative to the bound: the error's own resolution."""
+        b = self.theory.bound
+        if self.found is None or not b:
+            return None
+        return 100.0 * 0.5 * abs(self.outside - self.inside) / abs(b)
+
     def as_dict(self) -> dict:
         return {'series_value': self.series_value, 'x': self.x, 'side': self.side,
+                'resolution_pct': self.resolution_pct,
                 'label': self.label, 'rate_hz': self.cfg.loop.rate_hz,
                 'theory': self.theory.as_dict(),
                 'environments': [list(e) for e in self.environments],

@@ -176,15 +176,16 @@ def search_table(search, spec) -> str:
     """Markdown table: every column's theory, environment, found boundary and error."""
     cs = spec.coupled_stability
     rows = ['| series | x | side | env. series | theory | bound | rate Hz | w* rad/s | '
-            'environment | found | error % | status |',
-            '|---|---|---|---|---|---|---|---|---|---|---|---|']
+            'environment | found | error % | +- % | status |',
+            '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for c in search.columns:
         th = c.theory
         env = (f'{c.probe.kind} {_g(c.probe.value, 3)} x {list(cs.search.family)}'
                if c.probe else (', '.join(f'{k} {_g(v, 3)}' for k, v in c.environments) or '-'))
         rows.append(f'| {_g(c.series_value)} | {_g(c.x)} | {c.side} | {c.label} | {th.model} | '
                     f'{_g(th.bound, 5)} | {c.cfg.loop.rate_hz:g} | {_g(th.onset, 4)} | {env} | '
-                    f'{_g(c.found, 5)} | {_g(c.error_pct, 3)} | {c.status} |')
+                    f'{_g(c.found, 5)} | {_g(c.error_pct, 3)} | {_g(c.resolution_pct, 2)} | '
+                    f'{c.status} |')
     why = sorted({f'- {c.x:g} {c.side}: {c.theory.why}' for c in search.columns
                   if c.label == 'designed'})
     return '\n'.join(rows) + '\n\nTheory per column:\n' + '\n'.join(why) + (

@@ -130,3 +130,20 @@ def test_search_defaults():
     spec2 = replace(spec, coupled_stability=replace(
         spec.coupled_stability, search=replace(s, window=0.5)))
     assert B.search_criterion(spec2).window == 0.5
+
+
+def test_not_probeable_columns_are_reported_not_scored():
+    """fig8_2's upper bound at 1 kHz and at the file's 10 kHz: listed with the reason and
+    no boundary error (no simulation runs for them)."""
+    from sea_experiments import report
+    spec = _spec('fig8_2')
+    cols = B.columns_of(spec, only=lambda s, x, side: side == 'upper' and x == 0.0)
+    assert {c.status for c in cols} == {'not probeable'}
+    assert all(c.cfg.loop.rate_hz == 10000.0 for c in cols)
+    rep = B.search_boundaries(spec, cols)
+    assert all(c.found is None and c.error_pct is None for c in rep)
+    sr = B.SearchReport(rep, 0.0)
+    table = report.search_table(sr, spec)
+    assert 'not probeable' in table and 'w*/Nyquist' in table and '7.11' in table
+    (row,) = [r for r in sr.summary() if r['label'] == 'designed']
+    assert row['found'] == 0 and row['mean_error_pct'] is None
