@@ -605,16 +605,18 @@ def ros_check(spec, columns, run_dir, env, *, progress=None, record_bag: bool = 
         scale = y_scale(spec)
         y_in = _outside(c.found, c.side, scale, -ROS_MARGIN)
         y_out = _outside(c.found, c.side, scale, ROS_MARGIN)
-        sub = replace(cs, x=Axis(cs.x.parameter, (c.x,)),
-                      y=Axis(cs.y.parameter, tuple(sorted((y_in, y_out)))),
-                      series=(Axis(cs.series.parameter, (c.series_value,)) if cs.series
-                              else None),
-                      environment_type=c.probe.kind, environment_values=(c.probe.value,))
         t0 = time.monotonic()
-        tag = f'ros_check_{len(out)}'
-        res = run_ros(replace(spec, coupled_stability=sub), Path(run_dir) / tag, env,
-                      progress=progress, record_bag=record_bag)[0]
-        v = {y: res.verdicts[0][j] for j, y in enumerate(res.y_values)}
+        v = {}
+        # one fresh suite per trial: each starts from rest, as the batch points do
+        for k, y in enumerate((y_in, y_out)):
+            sub = replace(cs, x=Axis(cs.x.parameter, (c.x,)), y=Axis(cs.y.parameter, (y,)),
+                          series=(Axis(cs.series.parameter, (c.series_value,)) if cs.series
+                                  else None),
+                          environment_type=c.probe.kind, environment_values=(c.probe.value,))
+            tag = f'ros_check_{len(out)}_{"inside" if k == 0 else "outside"}'
+            res = run_ros(replace(spec, coupled_stability=sub), Path(run_dir) / tag, env,
+                          progress=progress, record_bag=record_bag)[0]
+            v[y] = res.verdicts[0][0]
         ok = v[y_in].stable and not v[y_out].stable
         out.append({'series_value': c.series_value, 'x': c.x, 'side': c.side,
                     'environment': [c.probe.kind, c.probe.value], 'found_batch': c.found,
