@@ -146,7 +146,7 @@ def probe_environment(cfg, name: str, bound: float, side: str, scale: float, win
     w_res = 2 pi ``DC_PERIODS`` / ``window``, the lowest frequency the criterion's
     windows resolve, and above at ``w_max``), the environment that cancels Im Z at w
     (inertia where Im Z < 0, spring where Im Z > 0) gives the coupled mode a growth rate
-    ``growth_rate``. A band opening at w* > 0 (resolvable) is probed at w*; one opening
+    ``growth_rate``. A band opening at w* > 0 is probed at w*; one opening
     at w = 0 (w* = 0: no finite environment cancels Im Z there) at the w of the band
     where that growth rate is largest.
     """
@@ -164,7 +164,7 @@ def probe_environment(cfg, name: str, bound: float, side: str, scale: float, win
         end += 1
     band = np.arange(neg[0], end + 1)
     band = band[w[band] >= w_res]
-    if w0 >= w_res:
+    if w0 > 0:
         wp = w0            # a band opening at w* > 0: the frequency it opens at
     elif band.size:
         kinds = np.where(z.imag[band] < 0, 'inertia', 'spring')
