@@ -25,10 +25,13 @@ RECORD_FIELDS = ('t', 'th_m', 'th_e', 'w_m', 'w_e', 'tau_m', 'tau_s', 'tau_d', '
 class ClosedLoop:
     def __init__(self, cfg: SystemConfig, limits: ControllerLimits | None = None,
                  options: PlantOptions | None = None, environment: Environment | None = None,
-                 seed: int | None = 0, initial_state=None):
+                 seed: int | None = 0, initial_state=None, monitor=None):
         self.plant = PlantSimulator(cfg, options, environment, seed=seed,
                                     initial_state=initial_state)
         self.controller = VSICController(cfg, limits)
+        if monitor is not None:     # MonitorParams: the run-time monitor layer (issue 14)
+            from sea_vsic_ros.core.monitor import MonitoredController
+            self.controller = MonitoredController(self.controller, monitor)
         self.reference = ReferenceGenerator(cfg.environment, cfg.loop.period)
 
     def step(self):
