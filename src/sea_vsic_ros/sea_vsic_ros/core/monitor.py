@@ -192,90 +192,96 @@ class EnergyObserver:
         return dth
 
 
-class _BandRMS:
-    """2nd-order high-pass (two cascaded 1st-order) -> mean square (EMA) + zero crossings."""
-
-    __slots__ = ('a', 'c', 'x1', 'y1', 'z1', 'ms', 'zc')
-
-    def __init__(self, cutoff: float, window: float, Ts: float):
-        self.a = 1.0 / (1.0 + cutoff * Ts)       # backward-Euler high-pass pole
-        self.c = 1.0 - math.exp(-Ts / window)
-        self.x1 = self.y1 = self.z1 = self.ms = self.zc = 0.0
-
-    def reset(self, x0: float = 0.0):
-        self.x1 = x0
-        self.y1 = self.z1 = self.ms = self.zc = 0.0
-
-    def update(self, x: float) -> float:
-        a = self.a
-        y = a * (self.y1 + x - self.x1)
-        z = a * (self.z1 + y - self.y1)
-        c = self.c
-        self.zc += c * ((1.0 if (z > 0.0) != (self.z1 > 0.0) else 0.0) - self.zc)
-        self.ms += c * (z * z - self.ms)
-        self.x1 = x
-        self.y1 = y
-        self.z1 = z
-        return self.ms
-
-
 class OscillationDetector:
-    """Sustained band-passed RMS of tau_s or th_e above its threshold -> alarm."""
+    """Sustained band-passed RMS of tau_s or th_e above its threshold -> alarm.
+
+    Each signal: 2nd-order high-pass (two cascaded backward-Euler 1st-order sections at
+    ``cutoff``), then an exponential mean square over ``window``; the zero-crossing rate
+    of the band-passed tau_s (same averaging) gives the dominant frequency.
+    """
+
+    __slots__ = ('Ts', 'a', 'c', 'tau_thr2', 'th_thr2', 'sustain_n', 'above', 'alarms',
+                 'alarm', 'last_alarm_sample', '_started', 'x1', 'y1', 'z1', 'ms', 'zc',
+                 'u1', 'v1', 'w1', 'ns')
 
     def __init__(self, p: MonitorParams, Ts: float):
         self.Ts = Ts
-        self.tau = _BandRMS(p.osc_cutoff, p.osc_window, Ts)
-        self.th = _BandRMS(p.osc_cutoff, p.osc_window, Ts)
+        self.a = 1.0 / (1.0 + p.osc_cutoff * Ts)       # backward-Euler high-pass pole
+        self.c = 1.0 - math.exp(-Ts / p.osc_window)
         self.tau_thr2 = p.osc_torque_threshold ** 2
         self.th_thr2 = p.osc_angle_threshold ** 2
         self.sustain_n = max(1, int(round(p.osc_sustain / Ts)))
         self.reset()
 
-    def reset(self, tau_s: float = 0.0, th_e: float = 0.0):
-        self.tau.reset(tau_s)
-        self.th.reset(th_e)
+    def reset(self):
         self.above = 0
         self.alarms = 0
         self.alarm = False
         self.last_alarm_sample = -1
         self._started = False
+        self.x1 = self.y1 = self.z1 = self.ms = self.zc = 0.0    # tau_s chain
+        self.u1 = self.v1 = self.w1 = self.ns = 0.0              # th_e chain
 
     def update(self, tau_s: float, th_e: float, k: int) -> bool:
         if not self._started:          # start the high-passes at the first sample, not 0
             self._started = True
-            self.tau.reset(tau_s)
-            self.th.reset(th_e)
-        mt = self.tau.update(tau_s)
-        me = self.th.update(th_e)
+            self.x1 = tau_s
+            self.u1 = th_e
+        a = self.a
+        c = self.c
+        y = a * (self.y1 + tau_s - self.x1)
+        z = a * (self.z1 + y - self.y1)
+        if (z > 0.0) != (self.z1 > 0.0):
+            self.zc += c * (1.0 - self.zc)
+        else:
+            self.zc -= c * self.zc
+        mt = self.ms + c * (z * z - self.ms)
+        self.ms = mt
+        self.x1 = tau_s
+        self.y1 = y
+        self.z1 = z
+        v = a * (self.v1 + th_e - self.u1)
+        w = a * (self.w1 + v - self.v1)
+        me = self.ns + c * (w * w - self.ns)
+        self.ns = me
+        self.u1 = th_e
+        self.v1 = v
+        self.w1 = w
         if mt > self.tau_thr2 or me > self.th_thr2:
             self.above += 1
             if self.above >= self.sustain_n and not self.alarm:
                 self.alarm = True
                 self.alarms += 1
                 self.last_alarm_sample = k
-        else:
+        elif self.above:
             self.above = 0
             self.alarm = False
         return self.alarm
 
     @property
     def torque_rms(self) -> float:
-        return math.sqrt(self.tau.ms)
+        return math.sqrt(self.ms)
 
     @property
     def angle_rms(self) -> float:
-        return math.sqrt(self.th.ms)
+        return math.sqrt(self.ns)
 
     @property
     def frequency(self) -> float:
         """Dominant frequency of the band-passed tau_s [rad/s] (zero-crossing rate)."""
-        return math.pi * self.tau.zc / self.Ts
+        return math.pi * self.zc / self.Ts
 
 
 class RenderedImpedanceRLS:
-    """RLS estimate of (Kvir, Bvir, Mvir) from tau_s and th_e (see module docstring)."""
+    """RLS estimate of (Kvir, Bvir, Mvir) from tau_s and th_e (see module docstring).
+
+    Plain float attributes and no per-sample allocation: this runs in the control step.
+    """
 
     P0 = 1.0e4
+    __slots__ = ('_phi', '_gam', 'wf', '_w2', '_iw', '_iw2', '_c2', 'lam', '_il', '_trace0',
+                 'p00', 'p01', 'p02', 'p11', 'p12', 'p22', 't0', 't1', 't2',
+                 'y', 'yd', 'z', 'zd', '_started', 'updates')
 
     def __init__(self, forgetting: float, cutoff: float, Ts: float):
         import numpy as np
@@ -288,78 +294,88 @@ class RenderedImpedanceRLS:
         self._phi = tuple(float(v) for v in Phi.ravel())
         self._gam = (float(Gam[0, 0]), float(Gam[1, 0]))
         self.wf = wf
+        self._w2 = wf * wf
+        self._iw = 1.0 / wf
+        self._iw2 = 1.0 / (wf * wf)
         self._c2 = 2.0 * zeta * wf
         self.lam = float(forgetting)
+        self._il = 1.0 / self.lam
+        self._trace0 = 3.0 * self.P0
         self.reset()
 
     def reset(self):
         p = self.P0
-        # symmetric P (6 entries) of the scaled regressors (y, yd / wf, ydd / wf^2)
-        self._P = [p, 0.0, 0.0, p, 0.0, p]     # p00 p01 p02 p11 p12 p22
-        self._trace0 = 3.0 * p
-        self.theta = [0.0, 0.0, 0.0]
-        self._x = [0.0, 0.0]                   # L th_e state (y, yd)
-        self._z = [0.0, 0.0]                   # L tau_s state
+        # symmetric P of the scaled regressors (y, yd / wf, ydd / wf^2)
+        self.p00 = self.p11 = self.p22 = p
+        self.p01 = self.p02 = self.p12 = 0.0
+        self.t0 = self.t1 = self.t2 = 0.0      # theta (scaled)
+        self.y = self.yd = 0.0                 # L th_e state
+        self.z = self.zd = 0.0                 # L tau_s state
         self._started = False
         self.updates = 0
 
     def update(self, tau_s: float, th_e: float) -> None:
         if not self._started:                  # start the filters at rest on the sample
             self._started = True
-            self._x = [th_e, 0.0]
-            self._z = [tau_s, 0.0]
+            self.y = th_e
+            self.z = tau_s
             return
-        p00, p01, p10, p11 = self._phi
-        g0, g1 = self._gam
-        wf = self.wf
-        y, yd = self._x
-        ydd = wf * wf * (th_e - y) - self._c2 * yd
-        z = self._z[0]
+        y = self.y
+        yd = self.yd
         # regression at the current filter states (same instant for both signals)
-        f0 = y
-        f1 = yd / wf
-        f2 = ydd / (wf * wf)
-        P = self._P
-        a00, a01, a02, a11, a12, a22 = P
-        q0 = a00 * f0 + a01 * f1 + a02 * f2
-        q1 = a01 * f0 + a11 * f1 + a12 * f2
-        q2 = a02 * f0 + a12 * f1 + a22 * f2
-        den = self.lam + f0 * q0 + f1 * q1 + f2 * q2
-        th = self.theta
-        err = z - (th[0] * f0 + th[1] * f1 + th[2] * f2)
-        k0 = q0 / den
-        k1 = q1 / den
-        k2 = q2 / den
-        th[0] += k0 * err
-        th[1] += k1 * err
-        th[2] += k2 * err
+        f1 = yd * self._iw
+        f2 = (self._w2 * (th_e - y) - self._c2 * yd) * self._iw2
+        a00 = self.p00
+        a01 = self.p01
+        a02 = self.p02
+        a11 = self.p11
+        a12 = self.p12
+        a22 = self.p22
+        q0 = a00 * y + a01 * f1 + a02 * f2
+        q1 = a01 * y + a11 * f1 + a12 * f2
+        q2 = a02 * y + a12 * f1 + a22 * f2
+        iden = 1.0 / (self.lam + y * q0 + f1 * q1 + f2 * q2)
+        k0 = q0 * iden
+        k1 = q1 * iden
+        k2 = q2 * iden
+        err = self.z - (self.t0 * y + self.t1 * f1 + self.t2 * f2)
+        self.t0 += k0 * err
+        self.t1 += k1 * err
+        self.t2 += k2 * err
         a00 -= k0 * q0
-        a01 -= k0 * q1
-        a02 -= k0 * q2
         a11 -= k1 * q1
-        a12 -= k1 * q2
         a22 -= k2 * q2
         if a00 + a11 + a22 < self._trace0:     # forget only while not wound up
-            il = 1.0 / self.lam
-            a00 *= il
-            a01 *= il
-            a02 *= il
-            a11 *= il
-            a12 *= il
-            a22 *= il
-        self._P = [a00, a01, a02, a11, a12, a22]
+            il = self._il
+            self.p00 = a00 * il
+            self.p01 = (a01 - k0 * q1) * il
+            self.p02 = (a02 - k0 * q2) * il
+            self.p11 = a11 * il
+            self.p12 = (a12 - k1 * q2) * il
+            self.p22 = a22 * il
+        else:
+            self.p00 = a00
+            self.p01 = a01 - k0 * q1
+            self.p02 = a02 - k0 * q2
+            self.p11 = a11
+            self.p12 = a12 - k1 * q2
+            self.p22 = a22
         # advance both filters to the next sample (exact ZOH of L)
-        self._x = [p00 * y + p01 * yd + g0 * th_e, p10 * y + p11 * yd + g1 * th_e]
-        z0, z1 = self._z
-        self._z = [p00 * z0 + p01 * z1 + g0 * tau_s, p10 * z0 + p11 * z1 + g1 * tau_s]
+        p00, p01, p10, p11 = self._phi
+        g0, g1 = self._gam
+        self.y = p00 * y + p01 * yd + g0 * th_e
+        self.yd = p10 * y + p11 * yd + g1 * th_e
+        z = self.z
+        zd = self.zd
+        self.z = p00 * z + p01 * zd + g0 * tau_s
+        self.zd = p10 * z + p11 * zd + g1 * tau_s
         self.updates += 1
 
     @property
     def estimate(self) -> dict:
         """{'stiffness': Kvir [Nm/rad], 'damping': Bvir [Nms/rad], 'mass': Mvir [kg m^2]}"""
-        wf = self.wf
-        t = self.theta
-        return {'stiffness': t[0], 'damping': t[1] / wf, 'mass': t[2] / (wf * wf)}
+        return {'stiffness': self.t0, 'damping': self.t1 * self._iw,
+                'mass': self.t2 * self._iw2}
 
 
 class RuntimeMonitor:
@@ -385,24 +401,31 @@ class RuntimeMonitor:
         self.skipped = 0           # non-finite samples not observed
         self.latched: str | None = None
 
-    def _configure(self, p: MonitorParams):
+    _OSC = ('osc_cutoff', 'osc_window', 'osc_sustain', 'osc_torque_threshold',
+            'osc_angle_threshold')
+    _RLS = ('rls_forgetting', 'rls_cutoff')
+
+    def _configure(self, p: MonitorParams, old: MonitorParams | None = None):
         Ts = self.sample_period
         self.params = p
         self.active = p.mode != 'off'
         self.control = p.mode == 'control'
         self.safe_reaction = p.osc_reaction == 'safe_state'
         self._bmax = p.max_conductance
-        self.oscillation = OscillationDetector(p, Ts)
-        self.rls = RenderedImpedanceRLS(p.rls_forgetting, p.rls_cutoff, Ts)
+        if old is None or any(getattr(p, a) != getattr(old, a) for a in self._OSC):
+            self.oscillation = OscillationDetector(p, Ts)
+        if old is None or any(getattr(p, a) != getattr(old, a) for a in self._RLS):
+            self.rls = RenderedImpedanceRLS(p.rls_forgetting, p.rls_cutoff, Ts)
 
     def reconfigure(self, params: MonitorParams) -> None:
-        """New settings (the observer's energy is kept; detector and RLS restart)."""
+        """New settings. The observer's energy is kept (a new initial_energy applies at
+        the next reset); the detector / the RLS restart only when their own settings
+        change."""
         if not isinstance(params, MonitorParams):
             raise ConfigError(f'params must be MonitorParams, got {type(params).__name__}')
         old = self.params
-        self._configure(params)
-        if params.initial_energy != old.initial_energy:
-            self.observer.E0 = params.initial_energy
+        self._configure(params, old)
+        self.observer.E0 = params.initial_energy
 
     def reset(self, energy: float | None = None) -> None:
         """Observer back to E0 (or ``energy``), detector, RLS and the latch cleared."""
@@ -462,6 +485,7 @@ class RuntimeMonitor:
         est = self.rls.estimate
         Ts = self.sample_period
         return {
+            'samples': self.k,
             'energy': obs.energy, 'energy_min': obs.minimum,
             'generation_events': obs.events,
             'last_generation_time': (obs.last_event_sample * Ts

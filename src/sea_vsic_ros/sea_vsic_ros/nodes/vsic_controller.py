@@ -33,6 +33,7 @@ from .core_adapter import build_controller, controller_limit_specs, controller_l
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
+from . import monitor_adapter as mon
 from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
                      plant_specs)
 
@@ -50,7 +51,7 @@ GUARDED = TUNABLE + STRUCTURAL + ('passivity_guard', 'passivity_model')
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
     cfg = cfg or SystemConfig()
     return (plant_specs(cfg) + loop_specs(cfg) + controller_specs(cfg) + guard_specs(cfg)
-            + controller_limit_specs() + common_specs() + [
+            + controller_limit_specs() + mon.monitor_specs() + common_specs() + [
                 ParamSpec('input_timeout', 0.005, 'double', 'realtime: a tau_d older than '
                           'this (relative to the state it should answer) is stale and the '
                           'controller refuses to output', 's', 0.0, 10.0),
@@ -73,7 +74,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.mode = self.cfg.loop.mode
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
-        self.core = build_controller(self.cfg, controller_limits(v))
+        self.core = mon.wrap_controller(build_controller(self.cfg, controller_limits(v)), v)
         peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
 
         depth = v['qos_depth']
@@ -84,6 +85,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
                                                    c.input_qos(self.mode, depth), raw=True)
         self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
                                  c.input_qos(self.mode, depth), raw=True)
+        self._setup_monitor(depth)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -112,6 +114,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
         cfg = SystemConfig.from_flat(flat)            # model rules (ConfigError)
         limits = controller_limits(flat)
         build_controller(cfg, limits)                 # dry run: discretisation checks
+        mon.monitor_params(flat)                      # monitor settings (ConfigError)
         if not self.params_ready():
             return                                    # start-up: checked once peer is known
         if changed & set(STRUCTURAL) and not self._structural_allowed():
@@ -139,6 +142,9 @@ class VSICControllerNode(GuardedNode, LoopNode):
         v = self.params.values
         cfg = SystemConfig.from_flat(v)
         self.core.reconfigure(cfg, controller_limits(v))
+        if mon.MONITOR_NAMES.intersection(staged):
+            self.core.monitor.reconfigure(mon.monitor_params(v))
+            self._monitor_decimation = v['passivity_observer.publish_decimation']
         self.cfg = cfg
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
@@ -217,6 +223,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self._refuse('waiting for the reference generator\'s parameters (guard)')
             return
         out = self.core.step(s.th_m, s.th_e, tau_d)
+        if self.core.monitor.active:
+            self._monitor_cycle(s.stamp_ns)
         if out.fault:
             self.faults += 1
             self._refuse(f'core fault: {out.fault}')
@@ -230,6 +238,50 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.last_stamp_ns = s.stamp_ns
         if t_in is not None:
             self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    # -- run-time monitor (core.monitor; issue 14) --------------------------------------
+    def _setup_monitor(self, depth: int):
+        from std_srvs.srv import Trigger
+        self._monitor_pub = self.loop.create_publisher(JointState, mon.MONITOR_TOPIC,
+                                                       c.loop_qos(depth))
+        self._monitor_decimation = self.params.values['passivity_observer.publish_decimation']
+        self._monitor_reset = False
+        self._monitor_events = 0
+        self._monitor_event_stamp_ns = None
+        self._monitor_pred = mon.predicted(None)
+        self._monitor_pred_key = None
+        self.create_service(Trigger, mon.RESET_SERVICE, self._on_monitor_reset)
+
+    def _on_monitor_reset(self, request, response):
+        self._monitor_reset = True           # applied by the loop at the next cycle
+        response.success = True
+        response.message = 'observer energy back to passivity_observer.initial_energy ' \
+                           'at the next cycle; oscillation latch cleared'
+        return response
+
+    def _monitor_cycle(self, stamp_ns: int):
+        m = self.core.monitor
+        if self._monitor_reset:
+            self._monitor_reset = False
+            m.reset()                        # never clears the core's own latch
+        ev = m.observer.events
+        if ev != self._monitor_events:
+            self._monitor_events = ev
+            self._monitor_event_stamp_ns = stamp_ns
+        if m.k % self._monitor_decimation == 0:
+            self._monitor_pub.publish(
+                mon.monitor_message(stamp_ns, m.snapshot(), self._monitor_pred))
+
+    def _update_prediction(self):
+        # analysis.rendered of the parameters in force, off the loop thread (diagnostics)
+        peer = self.peer.values if self.peer is not None and self.peer.known else None
+        key = (tuple(sorted(self.params.values.items(), key=lambda kv: kv[0])),
+               None if peer is None else tuple(sorted(peer.items())))
+        if key != self._monitor_pred_key:
+            from .guard import combined_config
+            self._monitor_pred_key = key
+            self._monitor_pred = mon.predicted(
+                None if peer is None else combined_config(self.params.values, peer))
 
     def report(self):
         g = self.guard.verdict
@@ -248,14 +300,23 @@ class VSICControllerNode(GuardedNode, LoopNode):
             'passivity_margin': g['margin'],
             'peer_parameters_known': bool(self.peer and self.peer.known),
         }
+        m = self.core.monitor
+        if m.active:
+            self._update_prediction()
+        values.update(mon.diagnostics(m, self._monitor_pred, self._monitor_event_stamp_ns))
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
         if self.last_applied_stamp_ns is not None:
             values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
         if self.startup_fault:
             return ERROR, self.startup_fault, values
+        if m.latched:
+            return ERROR, m.latched, values
         if self.stale or self.lost_refs or self.faults:
             return WARN, 'stale/lost references or faults', values
+        if m.active and (m.oscillation.alarm or m.observer.energy < 0.0):
+            return WARN, ('oscillation detected' if m.oscillation.alarm else
+                          'energy generated at the human port (observer E < 0)'), values
         if g['passive'] is False:
             return WARN, f'non-passive: {g["violated"]}', values
         return OK, 'running', values
