@@ -149,8 +149,8 @@ class MonitorParams:
 class EnergyObserver:
     """E[k] at the human port (trapezoidal sum of tau_s dth_e), with min and events."""
 
-    __slots__ = ('E0', 'energy', 'minimum', 'events', 'last_event_sample', '_tau', '_th',
-                 '_started', '_negative')
+    __slots__ = ('E0', 'energy', 'minimum', 'events', 'first_event_sample',
+                 'last_event_sample', '_tau', '_th', '_started', '_negative')
 
     def __init__(self, initial_energy: float = 0.0):
         self.E0 = float(initial_energy)
@@ -162,6 +162,7 @@ class EnergyObserver:
         self.energy = self.E0
         self.minimum = self.E0
         self.events = 0                  # negative excursions (generation events)
+        self.first_event_sample = -1     # sample index of the first onset, -1 = none
         self.last_event_sample = -1      # sample index of the latest onset, -1 = none
         self._tau = 0.0
         self._th = 0.0
@@ -185,6 +186,8 @@ class EnergyObserver:
         if e < 0.0:
             if not self._negative:
                 self._negative = True
+                if not self.events:
+                    self.first_event_sample = k
                 self.events += 1
                 self.last_event_sample = k
         else:
