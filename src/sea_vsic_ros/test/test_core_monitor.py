@@ -124,10 +124,10 @@ def test_rls_recovers_a_known_impedance():
     Ts = 1e-3
     K, B, M = 120.0, 1.5, 0.004
     t = np.arange(6000) * Ts
-    th = 0.01 * np.sin(5.0 * t) + 0.004 * np.sin(31.0 * t + 1.0) + 0.001 * np.sin(90 * t)
-    w = 0.01 * 5 * np.cos(5 * t) + 0.004 * 31 * np.cos(31 * t + 1) + 0.09 * np.cos(90 * t)
+    th = 0.01 * np.sin(5.0 * t) + 0.004 * np.sin(31.0 * t + 1.0) + 0.001 * np.sin(60 * t)
+    w = 0.01 * 5 * np.cos(5 * t) + 0.004 * 31 * np.cos(31 * t + 1) + 0.06 * np.cos(60 * t)
     a = -0.01 * 25 * np.sin(5 * t) - 0.004 * 961 * np.sin(31 * t + 1) \
-        - 0.001 * 8100 * np.sin(90 * t)
+        - 0.001 * 3600 * np.sin(60 * t)
     tau = K * th + B * w + M * a
     r = RenderedImpedanceRLS(0.998, 100.0, Ts)
     for x, y in zip(tau, th):

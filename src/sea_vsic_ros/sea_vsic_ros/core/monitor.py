@@ -57,8 +57,8 @@ Rendered impedance (fidelity): recursive least squares with forgetting factor
 
 where L is a 2nd-order low-pass at ``fidelity.cutoff`` (state-variable filter, the
 same exact ZOH discretisation for both signals), so no raw derivative of a quantised
-encoder is taken. Covariance windup at rest is prevented by not forgetting while the
-trace is above its initial value.
+encoder is taken. Covariance windup (at rest, or of a direction the motion does not
+excite) is prevented by capping each variance at its initial value.
 """
 
 from __future__ import annotations
@@ -282,7 +282,8 @@ class RenderedImpedanceRLS:
     """
 
     P0 = 1.0e4
-    __slots__ = ('_phi', '_gam', 'wf', '_w2', '_iw', '_iw2', '_c2', 'lam', '_il', '_trace0',
+    SCALE_FREQUENCY = 10.0      # [rad/s]
+    __slots__ = ('_phi', '_gam', 'wf', '_w2', '_iw', '_iw2', '_c2', 'lam', '_il',
                  'p00', 'p01', 'p02', 'p11', 'p12', 'p22', 't0', 't1', 't2',
                  'y', 'yd', 'z', 'zd', '_started', 'updates')
 
@@ -298,17 +299,19 @@ class RenderedImpedanceRLS:
         self._gam = (float(Gam[0, 0]), float(Gam[1, 0]))
         self.wf = wf
         self._w2 = wf * wf
-        self._iw = 1.0 / wf
-        self._iw2 = 1.0 / (wf * wf)
+        # regressors scaled to the same size at a person's pedal motion (~1.5 Hz), so
+        # that the three directions of P are informed at comparable rates
+        ws = self.SCALE_FREQUENCY
+        self._iw = 1.0 / ws
+        self._iw2 = 1.0 / (ws * ws)
         self._c2 = 2.0 * zeta * wf
         self.lam = float(forgetting)
         self._il = 1.0 / self.lam
-        self._trace0 = 3.0 * self.P0
         self.reset()
 
     def reset(self):
         p = self.P0
-        # symmetric P of the scaled regressors (y, yd / wf, ydd / wf^2)
+        # symmetric P of the scaled regressors (y, yd / ws, ydd / ws^2)
         self.p00 = self.p11 = self.p22 = p
         self.p01 = self.p02 = self.p12 = 0.0
         self.t0 = self.t1 = self.t2 = 0.0      # theta (scaled)
@@ -348,21 +351,33 @@ class RenderedImpedanceRLS:
         a00 -= k0 * q0
         a11 -= k1 * q1
         a22 -= k2 * q2
-        if a00 + a11 + a22 < self._trace0:     # forget only while not wound up
-            il = self._il
-            self.p00 = a00 * il
-            self.p01 = (a01 - k0 * q1) * il
-            self.p02 = (a02 - k0 * q2) * il
-            self.p11 = a11 * il
-            self.p12 = (a12 - k1 * q2) * il
-            self.p22 = a22 * il
-        else:
-            self.p00 = a00
-            self.p01 = a01 - k0 * q1
-            self.p02 = a02 - k0 * q2
-            self.p11 = a11
-            self.p12 = a12 - k1 * q2
-            self.p22 = a22
+        il = self._il
+        a00 *= il
+        a11 *= il
+        a22 *= il
+        a01 = (a01 - k0 * q1) * il
+        a02 = (a02 - k0 * q2) * il
+        a12 = (a12 - k1 * q2) * il
+        pmax = self.P0
+        if a00 > pmax or a11 > pmax or a22 > pmax:
+            # a direction without excitation winds up under forgetting: P <- D P D with
+            # D = diag(min(1, sqrt(P0 / p_ii))) caps its variance at P0 and keeps P
+            # positive definite, while the excited directions keep forgetting
+            d0 = math.sqrt(pmax / a00) if a00 > pmax else 1.0
+            d1 = math.sqrt(pmax / a11) if a11 > pmax else 1.0
+            d2 = math.sqrt(pmax / a22) if a22 > pmax else 1.0
+            a00 *= d0 * d0
+            a11 *= d1 * d1
+            a22 *= d2 * d2
+            a01 *= d0 * d1
+            a02 *= d0 * d2
+            a12 *= d1 * d2
+        self.p00 = a00
+        self.p01 = a01
+        self.p02 = a02
+        self.p11 = a11
+        self.p12 = a12
+        self.p22 = a22
         # advance both filters to the next sample (exact ZOH of L)
         p00, p01, p10, p11 = self._phi
         g0, g1 = self._gam
