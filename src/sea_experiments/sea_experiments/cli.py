@@ -160,7 +160,7 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
         [('base', spec.base_config)]
     progress(f'excitation {spec.name}: {ex.signal} {len(todo)} case(s), '
              f'{X.duration(ex):.1f} s each ({backend}) -> {folder}')
-    results, bag_summaries = [], {}
+    results, bag_summaries, energy_images = [], {}, []
     for label, cfg in todo:
         slug = report._slug(label)
         if backend == 'batch':
@@ -197,12 +197,16 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
             bag_summaries[label] = suite.bag_summary
         r = X.analyse(label, data, ex, cfg)
         results.append(r)
+        energy_images.append(report.plot_energy(     # run-time monitor's view (issue 14)
+            folder, data['t'], report.energy_trace(data['tau_s'], data['th_e']),
+            title=f'{spec.name} {label}: observed energy at the human port',
+            name=f'energy_{slug}.png'))
         e = r.error_sampled
         progress(f'  {label}: {len(r.omega)} points, |Z| error mean {e.mean_magnitude_error_pct:.2f} % '
                  f'max {e.max_magnitude_error_pct:.2f} %, phase error max '
                  f'{e.max_abs_phase_error_deg:.2f} deg, min R^2 {r.quality.min():.4f}, '
                  f'NRMSE {r.nrmse_pct:.1f} %')
-    images = [report.plot_bode(folder, r, spec.name) for r in results]
+    images = [report.plot_bode(folder, r, spec.name) for r in results] + energy_images
     summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
                'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
                'excitation': ex.__dict__ | {'cases': [c.__dict__ for c in cases]},

@@ -6,6 +6,7 @@
         summary.json          every number of the run (machine-readable)
         bode_<case>.png       measured Z(jw) vs the analysis library's Z(jw), magnitude+phase
         stability_<i>.png     classified grid with the analysis bounds overlaid
+        energy_<case>.png     observed port energy (and the passivity controller's work)
         report.md             what ran, the figures, where the files are
 """
 
@@ -131,6 +132,55 @@ def plot_stability_map(folder: Path, x_name: str, y_name: str, x_values, y_value
     ax.legend(fontsize=8, loc='best')
     ax.grid(True, alpha=0.3)
     p = Path(folder) / f'stability_{index}.png'
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+# -- run-time monitor (issue 14): the energy at the human port ----------------------------
+
+def energy_trace(tau_s, th_e, initial_energy: float = 0.0) -> np.ndarray:
+    """The observer's E[k] (core.monitor.EnergyObserver, the one implementation) over
+    recorded measured tau_s, th_e."""
+    from sea_vsic_ros.core.monitor import EnergyObserver
+    obs = EnergyObserver(initial_energy)
+    e = np.empty(len(th_e))
+    for k, (ts, te) in enumerate(zip(np.asarray(tau_s).tolist(), np.asarray(th_e).tolist())):
+        obs.update(ts, te, k)
+        e[k] = obs.energy
+    return e
+
+
+def plot_energy(folder: Path, t, energy, pc_conductance=None, pc_energy=None,
+                title: str = '', name: str = 'energy.png', energy_true=None) -> Path:
+    """Observed energy E (J) over time; with the passivity controller, its conductance
+    beta (rad/(s Nm)) and dissipated energy E_pc below; ``energy_true`` = the simulator's
+    energy balance of the environment, for comparison."""
+    plt = _plt()
+    two = pc_conductance is not None
+    fig, axes = plt.subplots(2 if two else 1, 1, figsize=(7, 5.5 if two else 3.5),
+                             sharex=True, squeeze=False)
+    ax = axes[0, 0]
+    t = np.asarray(t, float)
+    ax.plot(t, np.asarray(energy, float) * 1e3, 'C0', lw=1, label='observer E')
+    if energy_true is not None:
+        ax.plot(t, np.asarray(energy_true, float) * 1e3, 'k:', lw=1,
+                label='energy that left the environment (simulator)')
+    if pc_energy is not None:
+        ax.plot(t, np.asarray(pc_energy, float) * 1e3, 'C3--', lw=1, label='PC dissipated E_pc')
+    ax.axhline(0.0, color='0.5', lw=0.5)
+    ax.set_ylabel('energy [mJ]')
+    ax.legend(fontsize=8, loc='best')
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title, fontsize=9)
+    if two:
+        ax2 = axes[1, 0]
+        ax2.plot(t, np.asarray(pc_conductance, float), 'C3', lw=1)
+        ax2.set_ylabel('PC conductance beta [rad/(s Nm)]')
+        ax2.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel('t [s]')
+    fig.tight_layout()
+    p = Path(folder) / name
     fig.savefig(p, dpi=110)
     plt.close(fig)
     return p
