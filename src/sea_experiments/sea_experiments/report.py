@@ -166,8 +166,6 @@ def plot_energy(folder: Path, t, energy, pc_conductance=None, pc_energy=None,
     if energy_true is not None:
         ax.plot(t, np.asarray(energy_true, float) * 1e3, 'k:', lw=1,
                 label='energy that left the environment (simulator)')
-    if pc_energy is not None:
-        ax.plot(t, np.asarray(pc_energy, float) * 1e3, 'C3--', lw=1, label='PC dissipated E_pc')
     ax.axhline(0.0, color='0.5', lw=0.5)
     ax.set_ylabel('energy [mJ]')
     ax.legend(fontsize=8, loc='best')
@@ -175,9 +173,13 @@ def plot_energy(folder: Path, t, energy, pc_conductance=None, pc_energy=None,
     ax.set_title(title, fontsize=9)
     if two:
         ax2 = axes[1, 0]
-        ax2.plot(t, np.asarray(pc_conductance, float), 'C3', lw=1)
-        ax2.set_ylabel('PC conductance beta [rad/(s Nm)]')
+        ax2.plot(t, np.asarray(pc_conductance, float), 'C3', lw=0.7)
+        ax2.set_ylabel('PC conductance beta\n[rad/(s Nm)]', color='C3')
         ax2.grid(True, alpha=0.3)
+        if pc_energy is not None:      # commanded dissipation, on its own scale
+            ax3 = ax2.twinx()
+            ax3.plot(t, np.asarray(pc_energy, float) * 1e3, 'k--', lw=1)
+            ax3.set_ylabel('PC commanded E_pc [mJ]')
     axes[-1, 0].set_xlabel('t [s]')
     fig.tight_layout()
     p = Path(folder) / name
