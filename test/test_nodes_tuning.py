@@ -20,6 +20,7 @@ from sea_vsic_ros.config import SystemConfig  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
 from sea_vsic_ros.nodes.core_adapter import (build_controller, build_reference,  # noqa: E402
                                              controller_limits)
+from sea_vsic_ros.nodes.guard import fmt_inward  # noqa: E402
 from sea_vsic_ros.nodes.offline import node_parameters  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -68,7 +69,8 @@ def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path):
             lo, hi = passive_range(combined(env_changes={'environment.stiffness': 1000.0}),
                                    'environment.stiffness')
             assert 'passivity guard' in res[0].reason and 'violated bound' in res[0].reason
-            assert f'largest passive value of environment.stiffness is {hi:.6g}' \
+            assert ('largest passive value of environment.stiffness is '
+                    f'{fmt_inward(hi, "down")}') \
                 in res[0].reason, res[0].reason
 
             # -- controller: structural + gain change at once (atomic), then too far ---
@@ -81,7 +83,8 @@ def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path):
                                                 'torque_controller.eta': 5.0},
                                                {'environment.stiffness': 150.0}),
                                       'torque_controller.eta')
-            assert f'largest passive value of torque_controller.eta is {eta_hi:.6g}' \
+            assert ('largest passive value of torque_controller.eta is '
+                    f'{fmt_inward(eta_hi, "down")}') \
                 in res[0].reason, res[0].reason
 
             # -- bad values --------------------------------------------------------

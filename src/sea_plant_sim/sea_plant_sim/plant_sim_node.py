@@ -49,7 +49,7 @@ from sea_vsic_ros.nodes.timing import RealtimeLoop
 from .sim_adapter import build_simulator, simulator_specs
 
 TUNABLE = ('watchdog.timeout', 'lockstep.timeout', 'lockstep.resend',
-           'safety.max_deflection', 'impact.torque', 'impact.duration')
+           'impact.torque', 'impact.duration')
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
@@ -87,7 +87,7 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('start_enabled', True, 'bool', 'apply commands from the start (else wait '
                   'for plant/enable true)', read_only=True),
         ParamSpec('safety.max_deflection', 1.0, 'double', 'spring deflection that latches '
-                  'the safe state', 'rad', 1e-6, BIG),
+                  'the safe state', 'rad', 1e-6, BIG, read_only=True),
     ] + simulator_specs() + common_specs())
 
 

@@ -21,17 +21,19 @@ STRUCTURAL_CHANGE_BETWEEN_CYCLES = True
 
 # -- controller limits ---------------------------------------------------------------------
 def controller_limit_specs() -> list[ParamSpec]:
-    """``limits.*`` of ``ControllerLimits`` (output/pedal side, as the core defines them)."""
+    """``limits.*`` of ``ControllerLimits`` (output/pedal side, as the core defines them);
+    read-only: a safety limit is not loosened at run time (restart with a new file)."""
     return [
         ParamSpec('limits.torque', 100.0, 'double', 'saturation of the motor torque command '
-                  'tau_m, output side (n * motor torque)', 'Nm', 1e-9, BIG),
+                  'tau_m, output side (n * motor torque)', 'Nm', 1e-9, BIG, read_only=True),
         ParamSpec('limits.velocity', 100.0, 'double', 'saturation of the velocity reference '
-                  'w_ref, output side (motor velocity / n)', 'rad/s', 1e-9, BIG),
+                  'w_ref, output side (motor velocity / n)', 'rad/s', 1e-9, BIG, read_only=True),
         ParamSpec('limits.deflection', 0.5, 'double', 'spring deflection |th_e - th_m| above '
                   'which the controller latches a zero command and refuses to output',
-                  'rad', 1e-9, BIG),
+                  'rad', 1e-9, BIG, read_only=True),
         ParamSpec('limits.bumpless_time_constant', 0.05, 'double', 'decay time of the output '
-                  'offset that makes a gain change bumpless (0 = off)', 's', 0.0, 10.0),
+                  'offset that makes a gain change bumpless (0 = off)', 's', 0.0, 10.0,
+                  read_only=True),
     ]
 
 

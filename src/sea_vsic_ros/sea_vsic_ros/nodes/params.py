@@ -107,6 +107,11 @@ class ParameterManager:
         self.rejected = 0
         self.last_rejection = ''
         self.accepted_changes = 0
+        # a tag the validate hook may give the set it accepts (the joint guard's
+        # reservation number); ``applied_tag`` is the tag of the set in force
+        self.tag = None
+        self._accepted_tag = None
+        self.applied_tag = None
         # 1. callback first, so file values cannot bypass it
         node.add_on_set_parameters_callback(self._on_set)
         # 2. ints in files for doubles
@@ -141,6 +146,7 @@ class ParameterManager:
         with self._lock:
             staged, self._staged = self._staged, {}
             self._applied.update(staged)
+            self.applied_tag = self._accepted_tag
         return staged
 
     def revalidate(self) -> str | None:
@@ -175,6 +181,7 @@ class ParameterManager:
         with self._lock:
             candidate = dict(self._accepted)
         candidate.update(changes)
+        self.tag = None
         try:
             self._validate(candidate, frozenset(changes))
         except (RejectedChange, ValueError) as exc:
@@ -182,6 +189,9 @@ class ParameterManager:
         with self._lock:
             self._accepted.update(changes)
             self._staged.update(changes)
+            if self.tag is not None:
+                self._accepted_tag = self.tag
+            self.tag = None
             self.accepted_changes += 1
         return SetParametersResult(successful=True)
 
@@ -271,11 +281,15 @@ def environment_specs(cfg) -> list[ParamSpec]:
 
 def guard_specs(cfg) -> list[ParamSpec]:
     from ..config import GUARD_MODES, PASSIVITY_MODELS
+    # read-only: a safety setting that could be loosened over the same parameter service
+    # as the gains would let one atomic request switch the guard off and apply a gain
     return [
         _s('passivity_guard', cfg.passivity_guard, 'enforce: reject changes that make the '
-           'closed loop non-passive; warn: accept and report; off', GUARD_MODES),
+           'closed loop non-passive; warn: accept and report; off', GUARD_MODES,
+           read_only=True),
         _s('passivity_model', cfg.passivity_model, 'which exact test the guard uses: the '
-           'continuous loop or the sampled loop at loop.rate_hz', PASSIVITY_MODELS),
+           'continuous loop or the sampled loop at loop.rate_hz', PASSIVITY_MODELS,
+           read_only=True),
     ]
 
 

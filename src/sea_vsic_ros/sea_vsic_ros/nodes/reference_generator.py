@@ -34,6 +34,9 @@ PEER_NAMES = ('torque_controller.type', 'torque_controller.kp', 'torque_controll
               'command_mode')
 TUNABLE = ('environment.stiffness', 'environment.damping', 'environment.mass',
            'environment.cutoff')
+#: this node's parameters the controller's joint check needs (its PEER_NAMES)
+SHARED_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
+                'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
 GUARDED = TUNABLE + ('environment.type', 'environment.filter_stiffness', 'passivity_guard',
                      'passivity_model')
 
@@ -60,7 +63,8 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self.cfg = SystemConfig.from_flat(v)
         self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'client',
+                               share_names=SHARED_NAMES)
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
@@ -103,6 +107,7 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         cfg = SystemConfig.from_flat(self.params.values)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
+        self._confirm_applied()
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
         self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '

@@ -35,10 +35,10 @@ from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
 from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
                      plant_specs)
+#: the reference generator's parameters the joint check needs, and its tunable ones
+from .reference_generator import SHARED_NAMES as PEER_NAMES
+from .reference_generator import TUNABLE as PEER_TUNABLE
 
-#: the reference generator's parameters the guard needs
-PEER_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
-              'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
 TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
            'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
            'velocity_filter.cutoff')
@@ -74,7 +74,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = build_controller(self.cfg, controller_limits(v))
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'owner',
+                               peer_tunable=PEER_TUNABLE)
 
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
@@ -140,6 +141,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
         cfg = SystemConfig.from_flat(v)
         self.core.reconfigure(cfg, controller_limits(v))
         self.cfg = cfg
+        if self.joint.mode(v) == 'enforce':     # a pair an earlier check found non-passive
+            bad = self.joint.cached_non_passive(v)
+            if bad is not None:
+                self.joint.trip(f'the set applied at stamp {stamp_ns} is non-passive with '
+                                f'a set the reference generator may have in force ({bad})')
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
         self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
@@ -213,6 +219,9 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if self.startup_fault:
             self._refuse(self.startup_fault)
             return
+        if self.joint.fault:
+            self._refuse(self.joint.fault)
+            return
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self._refuse('waiting for the reference generator\'s parameters (guard)')
             return
@@ -248,12 +257,15 @@ class VSICControllerNode(GuardedNode, LoopNode):
             'passivity_margin': g['margin'],
             'peer_parameters_known': bool(self.peer and self.peer.known),
         }
+        values.update(self.joint.report())
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
         if self.last_applied_stamp_ns is not None:
             values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
         if self.startup_fault:
             return ERROR, self.startup_fault, values
+        if self.joint.fault:
+            return ERROR, self.joint.fault, values
         if self.stale or self.lost_refs or self.faults:
             return WARN, 'stale/lost references or faults', values
         if g['passive'] is False:
