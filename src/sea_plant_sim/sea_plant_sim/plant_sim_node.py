@@ -45,6 +45,7 @@ from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
 from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
                                        plant_specs)
 from sea_vsic_ros.nodes.timing import RealtimeLoop
+from sea_vsic_ros.nodes.trust import guard_command_input
 
 from .sim_adapter import build_simulator, simulator_specs
 
@@ -130,6 +131,7 @@ class PlantSimNode(LoopNode):
         self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
                                                  self._on_command, c.input_qos(self.mode, depth),
                                                  raw=True)
+        self._cmd_gate = guard_command_input(self, 0, int(v['watchdog.timeout'] * 1e9))
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
@@ -343,6 +345,8 @@ class PlantSimNode(LoopNode):
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, why)
             return
+        if self._cmd_gate.refuse(cmd.stamp_ns, cmd.value, self._newest_stamp_ns()):
+            return                                        # message trust (nodes/trust.py)
         if self.mode == 'realtime':
             sent = self._sent_at.get(cmd.stamp_ns)
             if sent is not None:

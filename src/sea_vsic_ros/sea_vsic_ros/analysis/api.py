@@ -20,7 +20,7 @@ from .model import (NUMERIC_PARAMETERS, block_tfs, clean_coefficients, impedance
 from .passivity import PassivityResult, passive_batch, positive_real
 from .rational import Rational
 
-__all__ = ['check_passivity', 'passive_values', 'passive_range', 'passive_ranges', 'rendered',
+__all__ = ['check_passivity', 'structural_violation', 'passive_values', 'passive_range', 'passive_ranges', 'rendered',
            'laurent_at_zero', 'NoPassiveValue', 'PARAMETER_DOMAINS', 'tunable_parameters']
 
 
@@ -28,15 +28,62 @@ class NoPassiveValue(ValueError):
     """No value of the parameter in the search bracket makes the loop passive."""
 
 
+#: an integral gain whose magnitude is below this fraction of its structure's
+#: proportional gain is within round-off of 0 for the polynomial test (see
+#: ``structural_violation``)
+INTEGRAL_ROUNDOFF = 1e-6
+
+
+def structural_violation(cfg: SystemConfig) -> str | None:
+    """What the exact structure of ``cfg`` rules out before any floating-point test.
+
+    The polynomial test treats a coefficient within round-off of its terms' magnitudes
+    as an exact cancellation (``model.clean_coefficients``). An integral gain tiny next
+    to its proportional gain makes exactly such a coefficient, so its sign is lost:
+    ``torque_controller.ki = -9.6e-12`` with ``type: pi`` and ``kp: 10`` looked like the
+    P loop, and its pole at +1.3e-12 rad/s went unseen. So the structure is decided here:
+
+    * an integral gain < 0 (C_t of type pi or i, C_m of type pi) is not passive: the
+      closed loop's characteristic polynomial then has its constant coefficient (a
+      product with the integral gain) and its leading one of opposite signs, so it has a
+      real root in (0, inf), however small the gain;
+    * 0 < |ki| < INTEGRAL_ROUNDOFF |kp| (type pi) is refused as undecidable: say ``type:
+      p`` (ki = 0) or give an integral gain the test can see.
+
+    Returns the reason, or None.
+    """
+    tc, mc = cfg.torque_controller, cfg.motion_controller
+    for name, used, ki, kp in (
+            ('torque_controller.ki', tc.type in ('pi', 'i'), tc.ki,
+             tc.kp if tc.type == 'pi' else None),
+            ('motion_controller.ki', mc.type == 'pi', mc.ki, mc.kp)):
+        if not used:
+            continue
+        if ki < 0:
+            return (f'{name}={ki:.6g} < 0: a negative integral gain puts a real pole in the '
+                    'open RHP (however small it is)')
+        if kp is not None and 0 < abs(ki) < INTEGRAL_ROUNDOFF * abs(kp):
+            return (f'{name}={ki:.6g} is within round-off of 0 next to the proportional gain '
+                    f'{kp:.6g} (below {INTEGRAL_ROUNDOFF:g} of it): the exact test cannot '
+                    'decide it; set it to 0 with a P structure, or to a larger value')
+    return None
+
+
 def check_passivity(cfg: SystemConfig, model: str = 'continuous',
                     sample_period: float | None = None,
                     delay_samples: int = 0) -> PassivityResult:
     """Exact passivity verdict of the VSIC loop of ``cfg``.
 
+    First the structural rules (:func:`structural_violation`), then
     model 'continuous': Theorem 2.1 on Z(s) of :func:`~.model.impedance` (polynomial test).
     model 'sampled': :func:`~.sampled.check_passivity_sampled` at ``sample_period``
     (default ``cfg.loop.period``) with ``delay_samples`` computational delay.
     """
+    why = structural_violation(cfg)
+    if why is not None:
+        if model not in ('continuous', 'sampled'):
+            raise ValueError(f"model must be 'continuous' or 'sampled', got {model!r}")
+        return PassivityResult(False, why, -1.0, model=model)
     if model == 'continuous':
         z = impedance(cfg, minimal=False)
         return positive_real(z, want_margin=True, model='continuous')

@@ -28,6 +28,7 @@ from . import contract as c
 from .diagnostics import ERROR, OK, WARN
 from .loopnode import LoopNode, common_specs
 from .params import BIG, ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
+from .trust import guard_command_input
 
 BENIGN = ('not enabled yet', 'disabled on request')
 
@@ -147,6 +148,7 @@ class EthercatBridgeNode(LoopNode):
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
                                  c.input_qos('realtime'),
                                  raw=True)   # serialized CDR: contract.parse_command_cdr
+        self._cmd_gate = guard_command_input(self, c.period_ns(rate), None)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
@@ -193,6 +195,8 @@ class EthercatBridgeNode(LoopNode):
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, reason)
             return
+        if self._cmd_gate.refuse(cmd.stamp_ns, cmd.value, self.bridge.stamp_clock()):
+            return                                        # message trust (nodes/trust.py)
         self.stats.latency(max(0.0, (self.bridge.stamp_clock() - cmd.stamp_ns) * 1e-9))
         self.bridge.set_command(cmd.value, stamp_ns=cmd.stamp_ns)
 

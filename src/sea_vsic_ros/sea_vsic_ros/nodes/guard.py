@@ -494,9 +494,14 @@ class JointGuard:
 
     def _on_confirm(self, request, response):
         values, seq, peer_mode = _unpack(request)
+        response.result = SetParametersResult(successful=True)
+        if seq is not None and self.confirmed_seq is not None and seq < self.confirmed_seq:
+            return response          # a late duplicate of an older confirmation
         if peer_mode is not None:
             self.peer_mode = peer_mode
-        self._seen_in_force(values, 'confirmed in force')
+        # checked even when reserved: a confirmation from anyone else could have dropped
+        # the reservation this set was checked under
+        self._seen_in_force(values, 'confirmed in force', always=True)
         self.confirmed = values
         self.confirmed_seq = seq
         if seq is not None:
@@ -517,9 +522,9 @@ class JointGuard:
             self._seen_in_force(values, 'answered without having reserved it')
             self.observed = dict(values)
 
-    def _seen_in_force(self, values: dict, how: str):
+    def _seen_in_force(self, values: dict, how: str, always: bool = False):
         key = _frozen(values)
-        if key in self.seen:
+        if key in self.seen and not always:
             return
         self.seen.add(key)
         mode = self.mode()

@@ -98,6 +98,10 @@ class LoopNode(Node):
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)
+        for watch in getattr(self, 'publisher_watches', ()):    # nodes/trust.py
+            out.update(watch.report())
+            if watch.unexpected and level == OK:
+                level, message = WARN, f'{message}; a loop topic has an unexpected publisher'
         if self.rejected_msgs.total and level == OK:
             level, message = WARN, f'{message}; {self.rejected_msgs.total} messages rejected'
         return level, message, out

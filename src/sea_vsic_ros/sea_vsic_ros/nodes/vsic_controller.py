@@ -38,6 +38,7 @@ from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, l
 #: the reference generator's parameters the joint check needs, and its tunable ones
 from .reference_generator import SHARED_NAMES as PEER_NAMES
 from .reference_generator import TUNABLE as PEER_TUNABLE
+from .trust import PublisherWatch, StampGate
 
 TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
            'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
@@ -85,6 +86,20 @@ class VSICControllerNode(GuardedNode, LoopNode):
                                                    c.input_qos(self.mode, depth), raw=True)
         self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
                                  c.input_qos(self.mode, depth), raw=True)
+        # message trust: stamp rules on the reference stream, and who publishes it
+        # (lockstep: tau_d(k) may come just before state k; realtime: within the input
+        # timeout either way; lockstep needs no age bound, an old stamp is never asked for)
+        two = 2 * self.period_ns
+        timeout_ns = max(two, int(v['input_timeout'] * 1e9))
+        self._ref_gate = StampGate(c.REFERENCE_TOPIC,
+                                   timeout_ns if self.mode == 'realtime' else two,
+                                   timeout_ns if self.mode == 'realtime' else None,
+                                   self.rejected_msgs)
+        self._newest_state_ns: int | None = None
+        self._last_ref_rx = 0
+        PublisherWatch(self, {c.REFERENCE_TOPIC: (peer.rsplit('/', 1)[-1],),
+                                                c.STATE_TOPIC: (c.PLANT_NODE,
+                                                                'ethercat_bridge')})
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -158,14 +173,17 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self.rejected_msgs(c.REFERENCE_TOPIC, why)
             return
         stamp, tau_d = ref
+        if self._ref_gate.refuse(stamp, tau_d, self._newest_state_ns):
+            return                                 # counted in rejected_messages
         if self._last_ref is not None and stamp > self._last_ref[0] + 1.5 * self.period_ns:
             self.lost_refs += int(round((stamp - self._last_ref[0]) / self.period_ns)) - 1
         if self._last_ref is None or stamp >= self._last_ref[0]:
             self._last_ref = ref
+            self._last_ref_rx = time.monotonic_ns()
         if self.mode == 'lockstep':
             if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
                 return                            # answer to a re-sent state: done already
-            self._refs[stamp] = tau_d
+            self._refs.setdefault(stamp, tau_d)      # the first answer for a stamp counts
             s = self._pending_state
             if s is not None and s.stamp_ns == stamp:
                 self._pending_state = None
@@ -187,6 +205,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
                 self.pub.publish(self._last_msg)
             return
         self.stats.tick(t_in)
+        if self._newest_state_ns is None or s.stamp_ns > self._newest_state_ns:
+            self._newest_state_ns = s.stamp_ns
         if self.mode == 'lockstep':
             tau_d = self._refs.pop(s.stamp_ns, None)
             if tau_d is None:
@@ -202,12 +222,25 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self._refuse('no reference received yet')
             return
         ref_stamp, tau_d = self._last_ref
+        timeout = self.params.values['input_timeout']
+        if ref_stamp > s.stamp_ns + self._ref_gate.ahead_ns:   # admitted before any state
+            self._last_ref = None
+            self.rejected_msgs(c.REFERENCE_TOPIC, 'stamp after the plant state it should '
+                                                  'answer (from the future)')
+            self._refuse('reference from the future dropped')
+            return
         if ref_stamp < s.stamp_ns - self.period_ns:   # tau_d(k-1) is the normal case
             self.late_refs += 1
-            if (s.stamp_ns - ref_stamp) * 1e-9 > self.params.values['input_timeout']:
+            if (s.stamp_ns - ref_stamp) * 1e-9 > timeout:
                 self.stale += 1
                 self._refuse(f'reference stale by {(s.stamp_ns - ref_stamp) * 1e-6:.3f} ms')
                 return
+        # staleness by arrival time too: a stamp that looks fresh but came long ago (the
+        # generator stopped; or the stamp was not the generator's) does not count
+        if (t_in - self._last_ref_rx) * 1e-9 > timeout + self.period_ns * 1e-9:
+            self.stale += 1
+            self._refuse(f'reference received {(t_in - self._last_ref_rx) * 1e-6:.3f} ms ago')
+            return
         self._answer(s, tau_d, t_in)
 
     def _refuse(self, why: str):
