@@ -119,6 +119,11 @@ def test_guard_integrity_on_the_suite(ros_env, tmp_path):
                                         'passivity_guard') == {
                 'torque_controller.kp': 10.0, 'passivity_guard': 'enforce'}
 
+            # -- an unknown name is named in the rejection, with the close match ----
+            (r,) = probe.set_parameters(ctrl, **{'torque_controller.kpp': 1.0})
+            assert not r.successful and 'torque_controller.kpp' in r.reason \
+                and 'did you mean torque_controller.kp' in r.reason, r.reason
+
             # -- the VE node on off: a non-passive VE is still refused by the owner ---
             (r,) = probe.set_parameters(ref, **{'environment.stiffness': 1000.0})
             assert not r.successful and 'environment.stiffness' in r.reason, r.reason
@@ -162,3 +167,20 @@ def test_guard_integrity_on_the_suite(ros_env, tmp_path):
             assert probe.last_diagnostics(ctrl)['joint_fault'] != 'none'     # latched
     finally:
         probe.close()
+
+
+@pytest.mark.ros
+def test_a_params_file_typo_stops_the_node_at_start(ros_env, tmp_path):
+    bad = tmp_path / 'typo.yaml'
+    bad.write_text('/**/vsic_controller:\n  ros__parameters:\n'
+                   '    torque_controller: {kpp: 20.0}\n'
+                   'vsic_controller:\n  ros__parameters:\n'
+                   '    torque_controller: {kp: 20.0}\n')
+    with Bringup(FILES + [str(bad)], nodes=['vsic_controller'], env=ros_env,
+                 log_dir=str(tmp_path)) as b:
+        code = b.wait_exit('vsic_controller', timeout=60)
+        log = b.log('vsic_controller')
+    assert code != 0, log
+    assert "'torque_controller.kpp' is not a parameter" in log, log
+    assert "did you mean 'torque_controller.kp'" in log, log
+    assert "section 'vsic_controller' matches no node" in log, log

@@ -23,7 +23,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 TORQUE_CONTROLLER_TYPES = ('p', 'ir', 'lead_lag', 'pi', 'i')
 MOTION_CONTROLLER_TYPES = ('p', 'pi')
@@ -388,6 +388,70 @@ def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
         if node_name is None or short == node_name.strip('/').split('/')[-1]:
             flat.update(params)
     return flat
+
+
+def _section_regex(key: str):
+    """rcl's matching of a params-file section to a node's fully qualified name: ``/**``
+    any namespace depth, ``*`` one name; a key without a leading ``/`` is absolute."""
+    import re
+    key = key if key.startswith('/') else '/' + key
+    parts = []
+    for seg in key.strip('/').split('/'):
+        parts.append('(?:/[^/]+)*' if seg == '**' else
+                     '/' + re.escape(seg).replace(r'\*', '[^/]+'))
+    return re.compile(''.join(parts) + '$')
+
+
+def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]):
+    """What the params files say to the node ``node_fqn`` that it cannot take.
+
+    Returns ``(errors, warnings)``: an error for a key given twice in a mapping (the
+    strict loader) and for an unknown key in a section that addresses this node by name
+    (``/**/vsic_controller``, ``/sea/vsic_controller``; the close match suggested); a
+    warning for a section named after this node that matches no node here (e.g. a bare
+    ``vsic_controller:`` while the node runs in ``/sea``). ``/**`` sections are shared
+    by all nodes and not checked against one node's names.
+    """
+    import difflib
+
+    known = sorted(set(known))
+    short = node_fqn.rstrip('/').split('/')[-1]
+    errors: list[str] = []
+    warnings: list[str] = []
+    for path in paths:
+        try:
+            with open(path, encoding='utf-8') as fh:
+                doc = safe_load_strict(fh)
+        except OSError as exc:
+            errors.append(f'{path}: {exc.strerror}')
+            continue
+        except Exception as exc:  # yaml.YAMLError: a duplicate key, bad syntax
+            errors.append(f'{path}: {exc}')
+            continue
+        if not isinstance(doc, Mapping):
+            continue
+        for key, body in doc.items():
+            key = str(key)
+            if key == '/**':
+                continue
+            params = body.get('ros__parameters') if isinstance(body, Mapping) else None
+            matches = bool(_section_regex(key).match(node_fqn))
+            if not matches:
+                if key.rstrip('/').split('/')[-1] == short:
+                    warnings.append(f'{path}: section {key!r} matches no node here (this '
+                                    f'node is {node_fqn}; write /**/{short} for any '
+                                    'namespace): its values are not used')
+                continue
+            if not isinstance(params, Mapping):
+                continue
+            for name in flatten(params):
+                if name in known:
+                    continue
+                close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+                hint = f'; did you mean {close[0]!r}?' if close else ''
+                errors.append(f'{path}: section {key!r}: {name!r} is not a parameter of '
+                              f'{node_fqn}{hint}')
+    return errors, warnings
 
 
 def load_system_config(path, node_name: str | None = None) -> SystemConfig:

@@ -120,13 +120,52 @@ class ParameterManager:
             p = overrides.get(name)
             if p is not None and spec.kind == 'double' and p.type_ == Parameter.Type.INTEGER:
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(p.value))
-        # 3. declare
+        # 3. declare; then the params files must not say anything this node cannot take
         node.declare_parameters('', [(s.name, s.default, s.descriptor())
                                      for s in self.specs.values()])
+        self._check_params_files(node)
+        # an unknown name in a request is named in the rejection (rclpy's own check
+        # consumes its generator before listing it: "undeclared parameter(s): []")
+        node._check_undeclared_parameters = self._check_undeclared
         self._accepted = {name: node.get_parameter(name).value for name in self.specs}
         self._declaring = False
         self._validate(dict(self._accepted), frozenset(self.specs))  # whole-file check
         self._applied = dict(self._accepted)
+
+    # -- start-up: the params files -------------------------------------------------------
+    def _check_params_files(self, node, argv: Sequence[str] | None = None):
+        """Unknown keys in this node's own sections, duplicate keys: a ConfigError at start
+        (nothing silently ignored); a section named after the node that matches no node:
+        a warning. The files are the ``--params-file`` arguments of the process."""
+        import sys
+        from ..config import ConfigError, check_params_files
+        argv = list(sys.argv if argv is None else argv)
+        files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == '--params-file']
+        if not files:
+            return
+        errors, warnings = check_params_files(files, node.get_fully_qualified_name(),
+                                              node._parameters)
+        for w in warnings:
+            node.get_logger().warning(w)
+        if errors:
+            raise ConfigError('params file refused: ' + '; '.join(errors))
+
+    def _check_undeclared(self, parameter_list):
+        import difflib
+        from rclpy.exceptions import ParameterNotDeclaredException
+        known = self._node._parameters
+        unknown = [p.name for p in parameter_list if p.name not in known]
+        if not unknown:
+            return
+        named = []
+        for name in unknown:
+            close = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
+            named.append(f'{name} (not a parameter of {self._node.get_fully_qualified_name()}'
+                         + (f'; did you mean {close[0]}?)' if close else ')'))
+        self.rejected += 1
+        self.last_rejection = 'undeclared: ' + ', '.join(named)
+        self._node.get_logger().warning(f'parameter change rejected: {self.last_rejection}')
+        raise ParameterNotDeclaredException(named)
 
     # -- values ------------------------------------------------------------------------
     @property
