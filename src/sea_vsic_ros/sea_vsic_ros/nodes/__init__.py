@@ -3,7 +3,9 @@
 * :mod:`.contract` - topics, services, QoS and message builders/validators (the plant-side
   contract shared by ``plant_sim`` and the EtherCAT bridge);
 * :mod:`.params` - ParamSpec / ParameterManager (descriptors, validation, staging);
-* :mod:`.guard` - passivity guard and peer-parameter tracking;
+* :mod:`.guard` - passivity guard, peer-parameter tracking and the joint check of the
+  controller + reference-generator pair (JointGuard / JointGuardClient);
+* :mod:`.trust` - message trust on the loop topics (stamp rules, publisher watch);
 * :mod:`.diagnostics` - LoopStats and the 1 Hz /diagnostics publisher;
 * :mod:`.timing` - RealtimeLoop (absolute deadlines) and ``run_node``;
 * :mod:`.loopnode` - LoopNode, the base class of the loop nodes;

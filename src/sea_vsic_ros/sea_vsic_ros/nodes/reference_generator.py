@@ -6,10 +6,10 @@ answer every state at once; the controller decides what is late).
 
 VE parameters (Kref = environment.stiffness, Bref = environment.damping, Mref =
 environment.mass, wa = environment.cutoff, G_k = environment.filter_stiffness, and
-environment.type) are tunable at run time; the passivity guard checks each change against
-the controller's current gains (tracked from the ``vsic_controller`` node) with the
-analysis library's exact test, and the accepted set is applied at the next cycle boundary
-through the core's bumpless ``reconfigure``.
+environment.type) are tunable at run time; each guarded change is reserved with the
+controller, which owns the joint passivity check of the pair (``guard.JointGuard``), before
+it is accepted, and the accepted set is applied at the next cycle boundary through the
+core's bumpless ``reconfigure`` and then confirmed to the controller.
 """
 
 from __future__ import annotations

@@ -13,9 +13,11 @@ state's stamp:
 
 The controller refuses to output while its inputs are stale, when the core flags a fault
 (non-finite result), or when the start-up configuration is non-passive under
-``passivity_guard: enforce``. Parameter changes are validated (model rules, limits,
-passivity guard against the reference generator's current VE) and applied together at
-the next cycle boundary through the core's bumpless ``reconfigure``.
+``passivity_guard: enforce``, or after a joint fault (a non-passive pair seen in force).
+Parameter changes are validated (model rules, limits, and the joint passivity check this
+node owns: against every VE set the reference generator may have in force) and applied
+together at the next cycle boundary through the core's bumpless ``reconfigure``. The
+reference input passes the stamp rules of ``trust.StampGate``.
 
 Thesis symbols: Pt = torque_controller.kp, It = torque_controller.ki, eta, wa/wc =
 torque_controller.cutoff, Pm/Im = motion_controller.kp/ki, wc = velocity_filter.cutoff.
