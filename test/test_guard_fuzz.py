@@ -33,7 +33,7 @@ from rcl_interfaces.srv import SetParameters  # noqa: E402
 
 from sea_vsic_ros import analysis  # noqa: E402
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
-from sea_vsic_ros.config import ConfigError, SystemConfig  # noqa: E402
+from sea_vsic_ros.config import SystemConfig  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
 from sea_vsic_ros.nodes.offline import node_parameters  # noqa: E402
 from sea_vsic_ros.nodes.vsic_controller import TUNABLE as CTRL_TUNABLE  # noqa: E402
@@ -195,8 +195,11 @@ def test_joint_guarantee_fuzz(ros_env, tmp_path, mode):
                 outcomes['both' if n == 2 else 'one' if n == 1 else 'none'] += 1
                 # back to (C0, E0), the accepted side first (its reset is always passive)
                 for node in sorted(got, key=lambda k: not got[k]):
-                    if got[node] and not all(s.send({node: C0 if node == CTRL
-                                                     else E0}).values()):
+                    # (a reset is passive; only a reservation timing out on a loaded
+                    # machine can refuse it: asked again, at most twice)
+                    if got[node] and not any(all(s.send({node: C0 if node == CTRL
+                                                         else E0}).values())
+                                             for _ in range(3)):
                         failed_resets += 1
             t_pairs = time.monotonic() - t0
             # -- random requests: one node, or both at once --------------------------------

@@ -20,7 +20,8 @@ from .model import (NUMERIC_PARAMETERS, block_tfs, clean_coefficients, impedance
 from .passivity import PassivityResult, passive_batch, positive_real
 from .rational import Rational
 
-__all__ = ['check_passivity', 'structural_violation', 'passive_values', 'passive_range', 'passive_ranges', 'rendered',
+__all__ = ['check_passivity', 'structural_violation', 'passive_values', 'passive_range',
+           'passive_ranges', 'rendered',
            'laurent_at_zero', 'NoPassiveValue', 'PARAMETER_DOMAINS', 'tunable_parameters']
 
 
