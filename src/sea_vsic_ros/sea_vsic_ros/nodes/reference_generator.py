@@ -6,10 +6,10 @@ answer every state at once; the controller decides what is late).
 
 VE parameters (Kref = environment.stiffness, Bref = environment.damping, Mref =
 environment.mass, wa = environment.cutoff, G_k = environment.filter_stiffness, and
-environment.type) are tunable at run time; the passivity guard checks each change against
-the controller's current gains (tracked from the ``vsic_controller`` node) with the
-analysis library's exact test, and the accepted set is applied at the next cycle boundary
-through the core's bumpless ``reconfigure``.
+environment.type) are tunable at run time; each guarded change is reserved with the
+controller, which owns the joint passivity check of the pair (``guard.JointGuard``), before
+it is accepted, and the accepted set is applied at the next cycle boundary through the
+core's bumpless ``reconfigure`` and then confirmed to the controller.
 """
 
 from __future__ import annotations
@@ -34,6 +34,9 @@ PEER_NAMES = ('torque_controller.type', 'torque_controller.kp', 'torque_controll
               'command_mode')
 TUNABLE = ('environment.stiffness', 'environment.damping', 'environment.mass',
            'environment.cutoff')
+#: this node's parameters the controller's joint check needs (its PEER_NAMES)
+SHARED_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
+                'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
 GUARDED = TUNABLE + ('environment.type', 'environment.filter_stiffness', 'passivity_guard',
                      'passivity_model')
 
@@ -60,7 +63,8 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self.cfg = SystemConfig.from_flat(v)
         self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'client',
+                               share_names=SHARED_NAMES)
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
@@ -103,6 +107,7 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         cfg = SystemConfig.from_flat(self.params.values)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
+        self._confirm_applied()
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
         self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '

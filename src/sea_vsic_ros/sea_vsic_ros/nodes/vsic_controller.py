@@ -13,9 +13,11 @@ state's stamp:
 
 The controller refuses to output while its inputs are stale, when the core flags a fault
 (non-finite result), or when the start-up configuration is non-passive under
-``passivity_guard: enforce``. Parameter changes are validated (model rules, limits,
-passivity guard against the reference generator's current VE) and applied together at
-the next cycle boundary through the core's bumpless ``reconfigure``.
+``passivity_guard: enforce``, or after a joint fault (a non-passive pair seen in force).
+Parameter changes are validated (model rules, limits, and the joint passivity check this
+node owns: against every VE set the reference generator may have in force) and applied
+together at the next cycle boundary through the core's bumpless ``reconfigure``. The
+reference input passes the stamp rules of ``trust.StampGate``.
 
 Thesis symbols: Pt = torque_controller.kp, It = torque_controller.ki, eta, wa/wc =
 torque_controller.cutoff, Pm/Im = motion_controller.kp/ki, wc = velocity_filter.cutoff.
@@ -36,10 +38,11 @@ from .loopnode import LoopNode, common_specs
 from . import monitor_adapter as mon
 from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
                      plant_specs)
+#: the reference generator's parameters the joint check needs, and its tunable ones
+from .reference_generator import SHARED_NAMES as PEER_NAMES
+from .reference_generator import TUNABLE as PEER_TUNABLE
+from .trust import PublisherWatch, StampGate
 
-#: the reference generator's parameters the guard needs
-PEER_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
-              'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
 TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
            'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
            'velocity_filter.cutoff')
@@ -75,7 +78,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = mon.wrap_controller(build_controller(self.cfg, controller_limits(v)), v)
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'owner',
+                               peer_tunable=PEER_TUNABLE)
 
         depth = v['qos_depth']
         self._create_loop_node()   # loop topics on their own executor thread
@@ -86,6 +90,20 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
                                  c.input_qos(self.mode, depth), raw=True)
         self._setup_monitor(depth)
+        # message trust: stamp rules on the reference stream, and who publishes it
+        # (lockstep: tau_d(k) may come just before state k; realtime: within the input
+        # timeout either way; lockstep needs no age bound, an old stamp is never asked for)
+        two = 2 * self.period_ns
+        timeout_ns = max(two, int(v['input_timeout'] * 1e9))
+        self._ref_gate = StampGate(c.REFERENCE_TOPIC,
+                                   timeout_ns if self.mode == 'realtime' else two,
+                                   timeout_ns if self.mode == 'realtime' else None,
+                                   self.rejected_msgs)
+        self._newest_state_ns: int | None = None
+        self._last_ref_rx = 0
+        PublisherWatch(self, {c.REFERENCE_TOPIC: (peer.rsplit('/', 1)[-1],),
+                                                c.STATE_TOPIC: (c.PLANT_NODE,
+                                                                'ethercat_bridge')})
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -146,6 +164,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self.core.monitor.reconfigure(mon.monitor_params(v))
             self._monitor_decimation = v['passivity_observer.publish_decimation']
         self.cfg = cfg
+        if self.joint.mode(v) == 'enforce':     # a pair an earlier check found non-passive
+            bad = self.joint.cached_non_passive(v)
+            if bad is not None:
+                self.joint.trip(f'the set applied at stamp {stamp_ns} is non-passive with '
+                                f'a set the reference generator may have in force ({bad})')
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
         self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
@@ -158,14 +181,17 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self.rejected_msgs(c.REFERENCE_TOPIC, why)
             return
         stamp, tau_d = ref
+        if self._ref_gate.refuse(stamp, tau_d, self._newest_state_ns):
+            return                                 # counted in rejected_messages
         if self._last_ref is not None and stamp > self._last_ref[0] + 1.5 * self.period_ns:
             self.lost_refs += int(round((stamp - self._last_ref[0]) / self.period_ns)) - 1
         if self._last_ref is None or stamp >= self._last_ref[0]:
             self._last_ref = ref
+            self._last_ref_rx = time.monotonic_ns()
         if self.mode == 'lockstep':
             if self.last_stamp_ns is not None and stamp <= self.last_stamp_ns:
                 return                            # answer to a re-sent state: done already
-            self._refs[stamp] = tau_d
+            self._refs.setdefault(stamp, tau_d)      # the first answer for a stamp counts
             s = self._pending_state
             if s is not None and s.stamp_ns == stamp:
                 self._pending_state = None
@@ -187,6 +213,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
                 self.pub.publish(self._last_msg)
             return
         self.stats.tick(t_in)
+        if self._newest_state_ns is None or s.stamp_ns > self._newest_state_ns:
+            self._newest_state_ns = s.stamp_ns
         if self.mode == 'lockstep':
             tau_d = self._refs.pop(s.stamp_ns, None)
             if tau_d is None:
@@ -202,12 +230,25 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self._refuse('no reference received yet')
             return
         ref_stamp, tau_d = self._last_ref
+        timeout = self.params.values['input_timeout']
+        if ref_stamp > s.stamp_ns + self._ref_gate.ahead_ns:   # admitted before any state
+            self._last_ref = None
+            self.rejected_msgs(c.REFERENCE_TOPIC, 'stamp after the plant state it should '
+                                                  'answer (from the future)')
+            self._refuse('reference from the future dropped')
+            return
         if ref_stamp < s.stamp_ns - self.period_ns:   # tau_d(k-1) is the normal case
             self.late_refs += 1
-            if (s.stamp_ns - ref_stamp) * 1e-9 > self.params.values['input_timeout']:
+            if (s.stamp_ns - ref_stamp) * 1e-9 > timeout:
                 self.stale += 1
                 self._refuse(f'reference stale by {(s.stamp_ns - ref_stamp) * 1e-6:.3f} ms')
                 return
+        # staleness by arrival time too: a stamp that looks fresh but came long ago (the
+        # generator stopped; or the stamp was not the generator's) does not count
+        if (t_in - self._last_ref_rx) * 1e-9 > timeout + self.period_ns * 1e-9:
+            self.stale += 1
+            self._refuse(f'reference received {(t_in - self._last_ref_rx) * 1e-6:.3f} ms ago')
+            return
         self._answer(s, tau_d, t_in)
 
     def _refuse(self, why: str):
@@ -218,6 +259,9 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self._apply_staged(s.stamp_ns)                    # cycle boundary
         if self.startup_fault:
             self._refuse(self.startup_fault)
+            return
+        if self.joint.fault:
+            self._refuse(self.joint.fault)
             return
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self._refuse('waiting for the reference generator\'s parameters (guard)')
@@ -304,12 +348,15 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if m.active:
             self._update_prediction()
         values.update(mon.diagnostics(m, self._monitor_pred, self._monitor_event_stamp_ns))
+        values.update(self.joint.report())
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
         if self.last_applied_stamp_ns is not None:
             values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
         if self.startup_fault:
             return ERROR, self.startup_fault, values
+        if self.joint.fault:
+            return ERROR, self.joint.fault, values
         if m.latched:
             return ERROR, m.latched, values
         if self.stale or self.lost_refs or self.faults:
