@@ -429,15 +429,20 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                         col.status = 'no theory' if b is None else 'not probeable'
                     elif label == 'designed':
                         w_max = th.sampling_edge if th.model == 'sampled' else math.inf
+                        if th.model == 'sampled' and th.onset:
+                            # the sampled loop's band near the continuous w*, not the
+                            # sampling band that opens just beyond it
+                            w_max = min(w_max, 1.5 * th.onset)
                         p = probe_environment(cfg, cs.y.parameter, b, side, scale,
                                               crit.window, th.model, w_max, s_spec.family)
                         col.probe = p
                         if p is None:
-                            # no Re Z band beyond the bound: the loop itself loses
-                            # stability there (poles), whatever is coupled; the
-                            # thesis's environments probe it
-                            col.why_environment = 'no Re Z < 0 band beyond the bound ' \
-                                '(loop poles): the thesis environments'
+                            # no Re Z band beyond the bound (below w_max): the loop
+                            # itself loses stability there (poles), or the band is the
+                            # sampled loop's elsewhere; the thesis's environments probe it
+                            col.why_environment = (
+                                f'no Re Z < 0 band 1 % beyond the bound below '
+                                f'{w_max:.4g} rad/s ({th.model}): the thesis environments')
                             col.environments = [(cs.environment_type, float(v))
                                                 for v in cs.environment_values]
                         else:

@@ -182,6 +182,8 @@ def search_table(search, spec) -> str:
         th = c.theory
         env = (f'{c.probe.kind} {_g(c.probe.value, 3)} x {list(cs.search.family)}'
                if c.probe else (', '.join(f'{k} {_g(v, 3)}' for k, v in c.environments) or '-'))
+        if c.why_environment:
+            env += f' ({c.why_environment})'
         rows.append(f'| {_g(c.series_value)} | {_g(c.x)} | {c.side} | {c.label} | {th.model} | '
                     f'{_g(th.bound, 5)} | {c.cfg.loop.rate_hz:g} | {_g(th.onset, 4)} | {env} | '
                     f'{_g(c.found, 5)} | {_g(c.error_pct, 3)} | {_g(c.resolution_pct, 2)} | '
