@@ -44,6 +44,7 @@ from sea_vsic_ros.nodes.diagnostics import ERROR, OK, WARN
 from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
 from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
                                        plant_specs)
+from sea_vsic_ros.nodes.supervisor import PlantSupervisor
 from sea_vsic_ros.nodes.timing import RealtimeLoop
 
 from .sim_adapter import build_simulator, simulator_specs
@@ -88,12 +89,38 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   'for plant/enable true)', read_only=True),
         ParamSpec('safety.max_deflection', 1.0, 'double', 'spring deflection that latches '
                   'the safe state', 'rad', 1e-6, BIG),
+        # issue #11: a torque limit by default. 100 Nm is the pedal's rated torque at the
+        # output side (the controller's limits.torque of config/brake_pedal.yaml); a
+        # params file sets the plant's own rating here.
+        ParamSpec('safety.max_torque', 100.0, 'double', 'torque mode: |tau_m| applied is '
+                  'clamped to this (counted): the pedal\'s rated torque, output side', 'Nm',
+                  1e-6, BIG, read_only=True),
+        ParamSpec('safety.max_torque_rate', 5.0e4, 'double', 'torque mode: a tau_m that '
+                  'moves faster than this from the last applied one is clamped (counted)',
+                  'Nm/s', 1e-6, BIG, read_only=True),
     ] + simulator_specs() + common_specs())
 
 
+def build_supervisor(sim, flat, *, lock=None, log_error=None) -> PlantSupervisor:
+    """The plant-side supervisor of a plant with these flat parameters."""
+    cfg = SystemConfig.from_flat(flat)
+    return PlantSupervisor(sim, command_mode=cfg.command_mode, period_s=cfg.loop.period,
+                           watchdog_timeout=flat['watchdog.timeout'],
+                           max_deflection=flat['safety.max_deflection'],
+                           max_torque=flat['safety.max_torque'],
+                           max_torque_rate=flat['safety.max_torque_rate'],
+                           enabled=bool(flat['start_enabled']), lock=lock,
+                           log_error=log_error)
+
+
 class PlantSimNode(LoopNode):
-    def __init__(self, **kwargs):
+    """``composed=True``: hosted by the composed loop (``sea_vsic_ros.nodes.composed``),
+    which drives the cycle; the node then keeps its parameters, services, publishers
+    and diagnostics, and has no command subscription and no loop of its own."""
+
+    def __init__(self, composed: bool = False, **kwargs):
         super().__init__(c.PLANT_NODE, **kwargs)
+        self.composed = composed
         self._setup_parameters(specs(), self._validate)
         v = self.params.values
         self.cfg = SystemConfig.from_flat(v)
@@ -105,14 +132,8 @@ class PlantSimNode(LoopNode):
         self.max_steps = int(v['max_steps'])
 
         self._lock = threading.RLock()
-        self.enabled = bool(v['start_enabled'])
-        self.latched = ''            # reason of the latched safe state ('' = none)
-        self.latched_at = None       # monotonic ns
-        self.trip_delay = None       # s from the last valid command to the trip
-        self.trips = 0
-        self.latched_at_unix_ns = None
-        self.last_applied = 0.0
-        self.ignored_commands = 0
+        self.supervisor = build_supervisor(self.sim, v, lock=self._lock,
+                                           log_error=self.get_logger().error)
         self.duplicate_commands = 0
         self.commands = 0
         self.impacts_pending = 0
@@ -121,15 +142,16 @@ class PlantSimNode(LoopNode):
         self._t_start = None
 
         depth = v['qos_depth']
-        self._create_loop_node()   # loop topics on their own executor thread
+        if not composed:
+            self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.STATE_TOPIC, c.loop_qos(depth))
         self._clock_checked_ns, self._clock_readers = -10**18, 0
         self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
         # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path)
-        self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
-                                                 self._on_command, c.input_qos(self.mode, depth),
-                                                 raw=True)
+        self._cmd_sub = None if composed else self.loop.create_subscription(
+            JointState, c.COMMAND_TOPIC, self._on_command, c.input_qos(self.mode, depth),
+            raw=True)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
@@ -146,7 +168,9 @@ class PlantSimNode(LoopNode):
         self._started = False
         self._connected_at = None
         self._watch_connection(self._missing)
-        if self.mode == 'lockstep':
+        if composed:
+            pass                         # the composed loop drives the cycle
+        elif self.mode == 'lockstep':
             self._timer = self.loop.create_timer(min(0.01, v['lockstep.resend'] / 2),
                                             self._lockstep_tick)
         else:
@@ -155,7 +179,13 @@ class PlantSimNode(LoopNode):
         self.get_logger().info(
             f'{self.mode} plant at {self.cfg.loop.rate_hz:g} Hz, {self.command_mode} '
             f'commands, K={self.cfg.plant.stiffness:g} n={self.cfg.plant.transmission_ratio:g}'
-            f', coupling {v["coupling.type"]}, enabled={self.enabled}')
+            f', coupling {v["coupling.type"]}, enabled={self.enabled}'
+            + (' (composed)' if composed else ''))
+
+    # the supervisor's state, under the names the node always had
+    enabled = property(lambda self: self.supervisor.enabled)
+    latched = property(lambda self: self.supervisor.latched)
+    trips = property(lambda self: self.supervisor.trips)
 
     # -- parameters ---------------------------------------------------------------------
     def _validate(self, flat, changed):
@@ -169,48 +199,41 @@ class PlantSimNode(LoopNode):
     def _missing(self):
         need = self.params.values['lockstep.wait_subscribers'] if self.mode == 'lockstep' \
             else 0
+        if self.composed:         # the controller and the generator read it directly
+            need = max(0, need - 2)
         if self.pub.get_subscription_count() < need:
             return f'{need} subscribers of plant/state'
-        if self._cmd_sub.get_publisher_count() < 1:
+        if self._cmd_sub is not None and self._cmd_sub.get_publisher_count() < 1:
             return 'a publisher of controller/command'
         return None
 
     # -- safety -------------------------------------------------------------------------
     def _latch(self, reason: str, last_cmd_rx_ns=None):
-        with self._lock:
-            if self.latched:
-                return
-            now = time.monotonic_ns()
-            self.latched = reason
-            self.latched_at = now
-            self.latched_at_unix_ns = time.time_ns()
-            self.trips += 1
-            if last_cmd_rx_ns is not None:
-                self.trip_delay = (now - last_cmd_rx_ns) * 1e-9
-            self.sim.safe_state()
-        self.get_logger().error(f'SAFE STATE (latched until plant/enable true): {reason}')
+        if self.supervisor.latch(reason, last_cmd_rx_ns) and self.mode == 'lockstep' \
+                and self._state_msg is not None and not self.composed:
+            self._mark_safe_state()
 
-    def _applied_command(self, cmd_value):
-        """The command the plant really applies: the controller's or the safe one."""
-        if self.enabled and not self.latched and cmd_value is not None:
-            return cmd_value
-        return 0.0                                   # zero torque / zero velocity
+    def _mark_safe_state(self):
+        """Lockstep: the state re-sent while latched says so (effort = applied tau_m =
+        0), as in real time, not only the diagnostics (issue #11)."""
+        with self._lock:
+            s = self._state_msg[0]
+            if s.tau_m != 0.0:
+                import dataclasses
+                self._state_msg = (s, c.serialize_state(dataclasses.replace(s, tau_m=0.0)))
 
     def _on_enable(self, req, res):
         with self._lock:
             if req.data:
-                was = self.latched
-                self.latched = ''
-                self.latched_at = None
-                self.enabled = True
-                self.sim.enable()
+                res.message = self.supervisor.enable()
                 self._last_cmd = None            # re-arm the watchdog on the next command
+                cycle = getattr(self, 'cycle', None)
+                if cycle is not None:
+                    cycle.enabled()
                 if self.mode == 'lockstep':
                     self._state_sent_ns = time.monotonic_ns()
-                res.message = 'enabled' + (f' (cleared: {was})' if was else '')
             else:
-                self.enabled = False
-                self.sim.safe_state()
+                self.supervisor.disable()
                 res.message = 'disabled: safe state'
         res.success = True
         self.get_logger().info(f'plant/enable {req.data}: {res.message}')
@@ -259,19 +282,28 @@ class PlantSimNode(LoopNode):
     def _measure(self, stamp_ns: int) -> c.PlantState:
         m = self.sim.measure()
         s = c.PlantState(stamp_ns, m.th_m, m.th_e, m.w_m, m.w_e, m.tau_m, m.tau_s)
-        if abs(m.th_e - m.th_m) > self.params.values['safety.max_deflection']:
-            self._latch(f'deflection {abs(m.th_e - m.th_m):.4g} rad > safety.max_deflection')
+        self.supervisor.check_deflection(m.th_m, m.th_e)
         return s
 
     def _integrate(self, value):
+        """One integration step with the controller's command (the supervisor decides
+        what is applied)."""
+        self.step_plant(self.supervisor.command(value))
+
+    def step_plant(self, applied: float):
+        """One integration step with the applied command (queued impacts start here)."""
         with self._lock:
             if self.impacts_pending:
                 self.impacts_pending -= 1
                 v = self.params.values
                 self.sim.impact(v['impact.torque'], v['impact.duration'])
-            applied = self._applied_command(value)
-            self.last_applied = applied
             self.sim.step(applied)
+
+    def configure_supervisor(self):
+        """The supervisor's limits from the parameters in effect (cycle boundary)."""
+        v = self.params.values
+        self.supervisor.configure(v['watchdog.timeout'], v['safety.max_deflection'],
+                                  v['safety.max_torque'], v['safety.max_torque_rate'])
 
     def _publish_state(self, s: c.PlantState):
         """Publish one state (the CDR bytes of contract.make_state: the fast path)."""
@@ -335,6 +367,8 @@ class PlantSimNode(LoopNode):
                         f'{self.k * self.Ts:.6f} s) within {limit:g} s')
         if (now - self._last_send_ns) * 1e-9 > v['lockstep.resend']:
             self.resends += 1
+            if self.latched:
+                self._mark_safe_state()
             self._publish_state(self._state_msg[0])
 
     def _on_command(self, data: bytes):
@@ -350,7 +384,7 @@ class PlantSimNode(LoopNode):
             self._last_cmd = (cmd.stamp_ns, cmd.value, rx)
             self.commands += 1
             if self.latched or not self.enabled:
-                self.ignored_commands += 1
+                self.supervisor.ignored()
             return
         if not self._started or self.finished:
             return
@@ -359,9 +393,10 @@ class PlantSimNode(LoopNode):
             return
         self.commands += 1
         if self.latched or not self.enabled:
-            self.ignored_commands += 1
+            self.supervisor.ignored()
         self.stats.latency((rx - self._last_send_ns) * 1e-9)
-        self.params.take_staged()                          # cycle boundary
+        if self.params.take_staged():                      # cycle boundary
+            self.configure_supervisor()
         self._integrate(cmd.value)
         self.k += 1
         self._state_sent_ns = time.monotonic_ns()
@@ -386,29 +421,20 @@ class PlantSimNode(LoopNode):
 
     def _rt_error(self, exc):
         self.get_logger().fatal(f'real-time loop died: {exc!r}; safe state')
-        with self._lock:
-            self.sim.safe_state()
-            self.latched = f'real-time loop error: {exc!r}'
+        self.supervisor.latch(f'real-time loop error: {exc!r}')
 
     def _rt_step(self, k: int, deadline_ns: int):
         if self.finished:
             return
-        self.params.take_staged()                          # cycle boundary
-        v = self.params.values
+        if self.params.take_staged():                      # cycle boundary
+            self.configure_supervisor()
         now = time.monotonic_ns()
         last = self._last_cmd
         value = None
         if k > 0:
-            timeout_ns = v['watchdog.timeout'] * 1e9
             if last is not None:
-                age_rx = now - last[2]
                 stamp_age = (self._sys0 + (k - 1) * self.period_ns) - last[0]
-                if not self.latched and self.enabled and (age_rx > timeout_ns
-                                                          or stamp_age > timeout_ns):
-                    self._latch(f'watchdog: last command {age_rx * 1e-6:.2f} ms ago '
-                                f'(stamp {stamp_age * 1e-6:.2f} ms old) > '
-                                f'{v["watchdog.timeout"] * 1e3:g} ms', last[2])
-                else:
+                if self.supervisor.watchdog(now, last[2], stamp_age):
                     value = last[1]
             self._integrate(value)
             self.missed = self._rt.missed
@@ -421,16 +447,10 @@ class PlantSimNode(LoopNode):
     # -- diagnostics / shutdown -------------------------------------------------------------
     def report(self):
         values = {'mode': self.mode, 'command_mode': self.command_mode, 'step': self.k,
-                  'enabled': self.enabled, 'safe_state': bool(self.latched) or not self.enabled,
-                  'latched': self.latched or 'no', 'watchdog_trips': self.trips,
-                  'commands': self.commands, 'ignored_commands': self.ignored_commands,
+                  'commands': self.commands,
                   'duplicate_commands': self.duplicate_commands, 'resent_states': self.resends,
-                  'finished': self.finished}
-        values['last_applied_command'] = self.last_applied
-        if self.trip_delay is not None:
-            values['watchdog_trip_delay_ms'] = 1e3 * self.trip_delay
-        if self.latched_at_unix_ns is not None:
-            values['latched_at_unix_s'] = f'{self.latched_at_unix_ns * 1e-9:.6f}'
+                  'finished': self.finished, 'composed': self.composed}
+        values.update(self.supervisor.report())
         if self.latched:
             return ERROR, f'safe state: {self.latched}', values
         if not self.enabled:

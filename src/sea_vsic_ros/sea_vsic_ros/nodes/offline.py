@@ -47,9 +47,12 @@ def node_parameters(node: str, params_files: Iterable[str] = (),
 def run_lockstep(params_files: Iterable[str] = (), steps: int = 1000,
                  overrides: Mapping[str, Mapping[str, object]] | None = None) -> dict:
     """Arrays over k = 0..steps: stamp index, th_m, th_e, tau_m, tau_s (states), tau_d,
-    command (for k < steps)."""
+    command (for k < steps). The cycle is ``nodes.cycle.Cycle`` (the composed loop's),
+    with the plant-side supervisor the plant node runs."""
+    from sea_plant_sim.plant_sim_node import build_supervisor
     from sea_plant_sim.sim_adapter import build_simulator
     from .core_adapter import build_controller, build_reference, controller_limits
+    from .cycle import Cycle, run_lockstep as drive
     files = list(params_files)
     ov = overrides or {}
     fp = node_parameters('plant_sim', files, ov.get('plant_sim'))
@@ -60,15 +63,18 @@ def run_lockstep(params_files: Iterable[str] = (), steps: int = 1000,
     ctrl = build_controller(SystemConfig.from_flat(fc), controller_limits(fc))
     out = {k: [] for k in ('th_m', 'th_e', 'w_m', 'w_e', 'tau_m', 'tau_s', 'tau_d',
                            'command')}
-    for k in range(steps + 1):
-        m = sim.measure()
+    cycle = Cycle(sim, lambda m: ref.step(m.th_e),
+                  lambda m, tau_d: ctrl.step(m.th_m, m.th_e, tau_d).command,
+                  build_supervisor(sim, fp))
+
+    def record(rec):
         for name in ('th_m', 'th_e', 'w_m', 'w_e', 'tau_m', 'tau_s'):
-            out[name].append(getattr(m, name))
-        if k == steps:
-            break
-        tau_d = ref.step(m.th_e)
-        o = ctrl.step(m.th_m, m.th_e, tau_d)
-        out['tau_d'].append(tau_d)
-        out['command'].append(o.command)
-        sim.step(o.command)
+            out[name].append(getattr(rec.sample, name))
+        out['tau_d'].append(rec.tau_d)
+        out['command'].append(rec.command)
+
+    drive(cycle, steps, 1, record)
+    m = sim.measure()
+    for name in ('th_m', 'th_e', 'w_m', 'w_e', 'tau_m', 'tau_s'):
+        out[name].append(getattr(m, name))
     return {k: np.asarray(v, float) for k, v in out.items()}
