@@ -34,14 +34,15 @@ def dedupe(msgs):
     return [(k, out[k]) for k in sorted(out)]
 
 
-def run_pipeline(ros_env, log_dir, clock=None):
+def run_pipeline(ros_env, log_dir, clock=None, layout='separate'):
     probe = Probe()
     if clock is not None:      # /clock as a ROS 2 sim-time user receives it
         from rosgraph_msgs.msg import Clock
         probe.node.create_subscription(
             Clock, '/clock', lambda m: clock.append(c.stamp_to_ns(m.clock)), 10000)
     try:
-        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(log_dir)) as b:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(log_dir),
+                     layout=layout) as b:
             b.wait_connected(timeout=40)
             probe.start_lockstep()
             assert b.wait_exit('plant_sim', timeout=50) == 0, b.log('plant_sim')
@@ -102,4 +103,27 @@ def test_lockstep_velocity_mode_matches_core(ros_env, tmp_path):
     assert np.max(np.abs(w_ref)) > 1e-3
     np.testing.assert_allclose(w_ref, direct['command'], rtol=0, atol=1e-9)
     tau_s = np.array([v[3][1] for _, v in got[c.STATE_TOPIC][:STEPS + 1]])
+    np.testing.assert_allclose(tau_s, direct['tau_s'], rtol=0, atol=1e-9)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_composed_lockstep_equals_three_processes(ros_env, tmp_path):
+    """The composed suite (one process, one cycle thread, direct calls) publishes the
+    same streams as the three processes, sample for sample (1e-9), and both equal the
+    core run directly; the probe (an observer) misses no sample of the fast loop."""
+    composed = run_pipeline(ros_env, tmp_path / 'composed', layout='composed')
+    separate = run_pipeline(ros_env, tmp_path / 'separate')
+    direct = run_lockstep(FILES, STEPS, OVERRIDES)
+    assert np.max(np.abs(direct['tau_s'])) > 0.5
+    for topic in (c.STATE_TOPIC, c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
+        n = STEPS + 1 if topic == c.STATE_TOPIC else STEPS
+        a, b = composed[topic][:n], separate[topic][:n]
+        assert [k for k, _ in a] == [k for k, _ in b] == \
+            [k * c.period_ns(1000.0) for k in range(n)], topic
+        for (_, va), (_, vb) in zip(a, b):
+            assert va[0] == vb[0]
+            np.testing.assert_allclose(np.r_[va[1], va[2], va[3]], np.r_[vb[1], vb[2], vb[3]],
+                                       rtol=0, atol=1e-9)
+    tau_s = np.array([v[3][1] for _, v in composed[c.STATE_TOPIC][:STEPS + 1]])
     np.testing.assert_allclose(tau_s, direct['tau_s'], rtol=0, atol=1e-9)

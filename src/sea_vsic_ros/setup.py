@@ -25,6 +25,7 @@ setup(
             'bringup = sea_vsic_ros.bringup:main',
             'sea-passivity = sea_vsic_ros.analysis.cli:main',
             'ethercat_bridge = sea_vsic_ros.nodes.ethercat_bridge:main',
+            'sea_suite = sea_vsic_ros.nodes.composed:main',
         ],
     },
 )

@@ -451,6 +451,9 @@ class PlantSimNode(LoopNode):
                   'duplicate_commands': self.duplicate_commands, 'resent_states': self.resends,
                   'finished': self.finished, 'composed': self.composed}
         values.update(self.supervisor.report())
+        extra = getattr(self, 'report_extra', None)     # the composed loop's own counts
+        if extra is not None:
+            values.update(extra())
         if self.latched:
             return ERROR, f'safe state: {self.latched}', values
         if not self.enabled:

@@ -19,6 +19,13 @@ Other members: ``start()``, ``stop(timeout=5)`` (returns each node's exit code),
 (the captured output so far), ``command_lines()`` (the exact argv of each node),
 ``ros2_run_lines()`` (the equivalent ``ros2 run`` lines for a Jazzy install).
 
+Layouts (``layout=``): ``separate`` (default) starts one process per node, as below;
+``composed`` starts the simulated pedal's three nodes in ONE process, the ``sea_suite``
+executable (``sea_vsic_ros.nodes.composed``: one cycle thread, direct calls, the same
+node names, parameters, services and topics). Every member takes node names in both
+layouts: ``pid``, ``kill``, ``running`` and ``wait_exit`` of a hosted node act on the
+composed process, and ``log(node)`` gives that node's lines of its log.
+
 Nodes and executables (``NODES``): plant_sim -> sea_plant_sim/plant_sim,
 reference_generator -> sea_vsic_ros/reference_generator, vsic_controller ->
 sea_vsic_ros/vsic_controller (the default set, ``SIMULATED_PEDAL``), and ethercat_bridge ->
@@ -54,6 +61,10 @@ NODES = {
 #: What ``Bringup`` starts unless told otherwise: the simulated pedal and its controllers.
 SIMULATED_PEDAL = ('plant_sim', 'reference_generator', 'vsic_controller')
 READY_MARK = 'connected:'
+#: the composed layout: one process hosting these nodes
+COMPOSED = ('sea_vsic_ros', 'sea_suite')
+COMPOSED_PROCESS = 'sea_suite'
+LAYOUTS = ('separate', 'composed')
 
 
 def _repo_root() -> str:
@@ -89,7 +100,7 @@ class Bringup:
                  nodes: Iterable[str] = SIMULATED_PEDAL, namespace: str = '/sea',
                  overrides: Mapping[str, Mapping[str, object]] | None = None,
                  env: Mapping[str, str] | None = None, log_dir: str | None = None,
-                 extra_ros_args: Iterable[str] = ()):
+                 extra_ros_args: Iterable[str] = (), layout: str = 'separate'):
         if isinstance(params_files, (str, os.PathLike)):
             params_files = [params_files]
         self.params_files = [os.path.abspath(p) for p in params_files]
@@ -100,6 +111,11 @@ class Bringup:
         unknown = [n for n in self.nodes if n not in NODES]
         if unknown:
             raise ValueError(f'unknown node(s) {unknown}; known: {list(NODES)}')
+        if layout not in LAYOUTS:
+            raise ValueError(f'layout: expected one of {LAYOUTS}, got {layout!r}')
+        if layout == 'composed' and sorted(self.nodes) != sorted(SIMULATED_PEDAL):
+            raise ValueError(f'the composed layout hosts exactly {SIMULATED_PEDAL}')
+        self.layout = layout
         self.namespace = namespace
         self.overrides = {k: dict(v) for k, v in (overrides or {}).items()}
         self.env = dict(os.environ if env is None else env)
@@ -126,18 +142,44 @@ class Bringup:
     def _override_file(self, node: str) -> str:
         import yaml
         path = os.path.join(self.log_dir, f'{node}.overrides.yaml')
-        doc = {f'/**/{node}': {'ros__parameters': {
+        hosted = self.nodes if node == COMPOSED_PROCESS else [node]
+        doc = {f'/**/{n}': {'ros__parameters': {
             k: (v if not isinstance(v, tuple) else list(v))
-            for k, v in self.overrides[node].items()}}}
+            for k, v in self.overrides[n].items()}} for n in hosted
+            if self.overrides.get(n)}
         with open(path, 'w', encoding='utf-8') as fh:
             yaml.safe_dump(doc, fh)
         return path
 
+    def _processes(self) -> dict[str, tuple[str, str]]:
+        """process name -> (package, executable)"""
+        if self.layout == 'composed':
+            return {COMPOSED_PROCESS: COMPOSED}
+        return {n: NODES[n] for n in self.nodes}
+
+    def _ros_args_of(self, proc: str) -> list[str]:
+        if proc != COMPOSED_PROCESS:
+            return self.ros_args(proc)
+        args = ['--ros-args', '-r', f'__ns:={self.namespace}']
+        for p in self.params_files:
+            args += ['--params-file', p]
+        if any(self.overrides.get(n) for n in self.nodes):
+            args += ['--params-file', self._override_file(COMPOSED_PROCESS)]
+        return args + self.extra_ros_args
+
+    def process_of(self, node: str) -> str:
+        """The process (its name in ``procs``) that hosts ``node``."""
+        if self.layout == 'composed' and node in self.nodes:
+            return COMPOSED_PROCESS
+        return node
+
     def command_lines(self) -> dict[str, list[str]]:
-        return {n: [executable(*NODES[n])] + self.ros_args(n) for n in self.nodes}
+        return {p: [executable(*exe)] + self._ros_args_of(p)
+                for p, exe in self._processes().items()}
 
     def ros2_run_lines(self) -> list[str]:
-        return [' '.join(['ros2', 'run', *NODES[n]] + self.ros_args(n)) for n in self.nodes]
+        return [' '.join(['ros2', 'run', *exe] + self._ros_args_of(p))
+                for p, exe in self._processes().items()]
 
     # -- life cycle -----------------------------------------------------------------------
     def start(self) -> 'Bringup':
@@ -152,11 +194,20 @@ class Bringup:
         return os.path.join(self.log_dir, f'{node}.log')
 
     def log(self, node: str) -> str:
+        proc = self.process_of(node)
         try:
-            with open(self.log_path(node), encoding='utf-8', errors='replace') as fh:
-                return fh.read()
+            with open(self.log_path(proc), encoding='utf-8', errors='replace') as fh:
+                text = fh.read()
         except FileNotFoundError:
             return ''
+        if proc == node:
+            return text
+        # that node's lines of the composed process's log (rclpy's "[ns.node]: ..."),
+        # plus any line that is no node's (a traceback)
+        tags = {n: f'[{self.namespace.strip("/").replace("/", ".")}.{n}]'
+                for n in self.nodes}
+        return ''.join(line for line in text.splitlines(True)
+                       if tags[node] in line or not any(t in line for t in tags.values()))
 
     def wait_connected(self, timeout: float = 30.0) -> None:
         """Block until every node logged ``connected:``; raise with the logs otherwise."""
@@ -164,10 +215,11 @@ class Bringup:
         waiting = set(self.nodes)
         while waiting:
             for node in list(waiting):
+                proc = self.procs[self.process_of(node)]
                 if READY_MARK in self.log(node):
                     waiting.discard(node)
-                elif self.procs[node].poll() is not None:
-                    raise RuntimeError(f'{node} exited with {self.procs[node].returncode}:\n'
+                elif proc.poll() is not None:
+                    raise RuntimeError(f'{node} exited with {proc.returncode}:\n'
                                        + self.log(node)[-3000:])
             if waiting and time.monotonic() > deadline:
                 raise TimeoutError(f'not connected after {timeout} s: {sorted(waiting)}\n'
@@ -177,16 +229,17 @@ class Bringup:
                 time.sleep(0.05)
 
     def pid(self, node: str) -> int:
-        return self.procs[node].pid
+        return self.procs[self.process_of(node)].pid
 
     def running(self, node: str) -> bool:
-        return node in self.procs and self.procs[node].poll() is None
+        proc = self.process_of(node)
+        return proc in self.procs and self.procs[proc].poll() is None
 
     def kill(self, node: str, sig: int = signal.SIGKILL) -> None:
-        self.procs[node].send_signal(sig)
+        self.procs[self.process_of(node)].send_signal(sig)
 
     def wait_exit(self, node: str, timeout: float) -> int:
-        return self.procs[node].wait(timeout)
+        return self.procs[self.process_of(node)].wait(timeout)
 
     def stop(self, timeout: float = 5.0) -> dict[str, int]:
         """SIGINT to the plant first, then to all; after ``timeout`` SIGTERM; after another
@@ -234,6 +287,9 @@ def main(argv=None):
     ap.add_argument('--nodes', default=','.join(SIMULATED_PEDAL),
                     help=f'comma-separated node names, of {", ".join(NODES)}')
     ap.add_argument('--namespace', default='/sea')
+    ap.add_argument('--layout', choices=LAYOUTS, default='separate',
+                    help='separate: one process per node; composed: the simulated '
+                         'pedal\'s three nodes in one process (sea_suite)')
     ap.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
                     help='parameter override, e.g. plant_sim:loop.mode=realtime')
     ap.add_argument('--duration', type=float, default=0.0, help='seconds (0 = until Ctrl-C)')
@@ -248,7 +304,7 @@ def main(argv=None):
         import yaml
         overrides.setdefault(node, {})[name] = yaml.safe_load(value)
     b = Bringup(a.params_files, nodes=a.nodes.split(','), namespace=a.namespace,
-                overrides=overrides, log_dir=a.log_dir)
+                overrides=overrides, log_dir=a.log_dir, layout=a.layout)
     print('equivalent on a Jazzy install:')
     for line in b.ros2_run_lines():
         print('  ' + line)

@@ -3,8 +3,9 @@
 This is the composed loop of issue #10 (the ros2_control read/update/write pattern): one
 thread, direct calls, no DDS hop on the hot path. Each period ``Cycle.step(k, stamp_ns)``
 
-1. reads the plant sample (``plant.measure()``: the simulator model's, or any object
-   with ``th_m, th_e, w_m, w_e, tau_m, tau_s``) and checks the deflection limit;
+1. reads the plant sample (``read(stamp_ns)``, by default ``plant.measure()``: the
+   simulator model's, or any object with ``th_m, th_e, w_m, w_e, tau_m, tau_s``) and
+   checks the deflection limit;
 2. steps the reference generator: ``tau_d = reference(sample)`` (None = refused);
 3. steps the VSIC controller: ``command = controller(sample, tau_d)`` (None = refused);
 4. runs the plant-side supervisor (``PlantSupervisor``): in real time the command
@@ -52,7 +53,8 @@ class Cycle:
                  controller: Callable[[Any, float], float | None],
                  supervisor: PlantSupervisor, *, realtime: bool = False,
                  boundary: Callable[[int, int], None] | None = None,
-                 step_plant: Callable[[float], None] | None = None):
+                 step_plant: Callable[[float], None] | None = None,
+                 read: Callable[[int], Any] | None = None):
         self.plant = plant
         self.reference = reference
         self.controller = controller
@@ -60,6 +62,7 @@ class Cycle:
         self.realtime = realtime
         self.boundary = boundary
         self._step_plant = step_plant or plant.step
+        self._read = read or (lambda stamp_ns: plant.measure())
         self.last_valid_ns: int | None = None   # monotonic time of the last valid command
         self.k = -1
 
@@ -67,7 +70,7 @@ class Cycle:
         if self.boundary is not None:
             self.boundary(k, stamp_ns)                 # cycle boundary: staged changes
         t_read = time.monotonic_ns()
-        m = self.plant.measure()
+        m = self._read(stamp_ns)
         self.supervisor.check_deflection(m.th_m, m.th_e)
         tau_d = self.reference(m)
         command = self.controller(m, tau_d) if tau_d is not None else None

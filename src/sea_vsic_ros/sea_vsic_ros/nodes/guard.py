@@ -230,6 +230,25 @@ def combined_config(own: dict, peer: dict | None) -> SystemConfig:
         raise
 
 
+class LocalPeer:
+    """The peer of the composed loop: its accepted values, read directly (no DDS)."""
+
+    known = True
+
+    def __init__(self, node, names: Iterable[str]):
+        self._node = node
+        self.names = tuple(names)
+        self.peer = node.get_fully_qualified_name()
+
+    @property
+    def values(self) -> dict[str, Any]:
+        acc = self._node.params.accepted
+        return {n: acc[n] for n in self.names}
+
+    def status(self) -> str:
+        return 'in this process'
+
+
 class GuardedNode:
     """The passivity-guard half of the controller and reference-generator nodes (mixin).
 
@@ -248,20 +267,32 @@ class GuardedNode:
     def params_ready(self) -> bool:
         return hasattr(self, 'params')
 
-    def _init_peer(self, cfg: SystemConfig, peer_node: str, peer_names: Iterable[str]) -> str:
-        """Start tracking the peer; returns its fully qualified name."""
+    def _init_peer(self, cfg: SystemConfig, peer_node: str, peer_names: Iterable[str],
+                   composed: bool = False) -> str:
+        """Start tracking the peer; returns its fully qualified name. ``composed``: the
+        peer lives in this process and ``attach_local_peer`` follows."""
         self.startup_fault = ''
         self._startup_checked = cfg.passivity_guard == 'off'
         if not peer_node.startswith('/'):
             peer_node = f'{self.get_namespace().rstrip("/")}/{peer_node}'
-        self.peer = PeerParameters(self, peer_node, peer_names, self._on_peer_change)
+        self._peer_names = tuple(peer_names)
+        self.peer = None if composed else \
+            PeerParameters(self, peer_node, peer_names, self._on_peer_change)
         return peer_node
+
+    def attach_local_peer(self, peer_node):
+        """Composed loop: the peer node is in this process; its values are read from its
+        ParameterManager (accepted = what runs from the next shared cycle boundary), and
+        the start-up check runs now."""
+        self.peer = LocalPeer(peer_node, self._peer_names)
+        self._on_peer_change(self.peer.values)
 
     def _peer_missing(self) -> str | None:
         """For the connection watch: what the guard still waits for (None = nothing)."""
         if self._startup_checked:
             return None
-        return f'{self.peer_what} (passivity guard; {self.peer.status()})'
+        status = self.peer.status() if self.peer is not None else 'peer not attached'
+        return f'{self.peer_what} (passivity guard; {status})'
 
     def _check_change(self, cfg: SystemConfig, flat: dict, changed: frozenset,
                       guarded: Iterable[str]):

@@ -94,7 +94,9 @@ class LoopNode(Node):
         if pub is not None:
             # writer-side matched readers: an observer knows from this that this node's
             # output reaches it (its own reader-side match can come earlier)
-            out['output_subscribers'] = pub.get_subscription_count()
+            # (+ the in-process consumers of the composed loop, which read it directly)
+            out['output_subscribers'] = pub.get_subscription_count() + \
+                getattr(self, 'direct_consumers', 0)
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)

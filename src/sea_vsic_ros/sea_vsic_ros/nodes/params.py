@@ -22,6 +22,7 @@ Either way everything accepted between two cycles takes effect at the same cycle
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 from dataclasses import dataclass
@@ -107,6 +108,9 @@ class ParameterManager:
         self.rejected = 0
         self.last_rejection = ''
         self.accepted_changes = 0
+        #: held from validation to commit; the composed loop shares one between the
+        #: controller and the reference generator (their single staging point)
+        self.joint_lock = contextlib.nullcontext()
         # 1. callback first, so file values cannot bypass it
         node.add_on_set_parameters_callback(self._on_set)
         # 2. ints in files for doubles
@@ -172,17 +176,18 @@ class ParameterManager:
                 return self._reject(f'{p.name}: expected one of {list(spec.choices)}, '
                                     f'got {p.value!r}')
             changes[p.name] = p.value
-        with self._lock:
-            candidate = dict(self._accepted)
-        candidate.update(changes)
-        try:
-            self._validate(candidate, frozenset(changes))
-        except (RejectedChange, ValueError) as exc:
-            return self._reject(str(exc))
-        with self._lock:
-            self._accepted.update(changes)
-            self._staged.update(changes)
-            self.accepted_changes += 1
+        with self.joint_lock:
+            with self._lock:
+                candidate = dict(self._accepted)
+            candidate.update(changes)
+            try:
+                self._validate(candidate, frozenset(changes))
+            except (RejectedChange, ValueError) as exc:
+                return self._reject(str(exc))
+            with self._lock:
+                self._accepted.update(changes)
+                self._staged.update(changes)
+                self.accepted_changes += 1
         return SetParametersResult(successful=True)
 
     def _reject(self, reason: str) -> SetParametersResult:

@@ -51,8 +51,11 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
 class ReferenceGeneratorNode(GuardedNode, LoopNode):
     peer_what = "the controller's gains"
 
-    def __init__(self, **kwargs):
+    def __init__(self, composed: bool = False, **kwargs):
+        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
+        cycle; no state subscription, no loop node (see ``nodes.composed``)."""
         super().__init__(c.REFERENCE_NODE, **kwargs)
+        self.composed = composed
         self.guard = PassivityGuard(TUNABLE)
         self.peer = None
         self._setup_parameters(specs(), self._validate)
@@ -60,13 +63,15 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self.cfg = SystemConfig.from_flat(v)
         self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, composed)
         depth = v['qos_depth']
-        self._create_loop_node()   # loop topics on their own executor thread
+        if not composed:
+            self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
         # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path)
-        self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth), raw=True)
+        self._state_sub = None if composed else self.loop.create_subscription(
+            JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
+            raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
@@ -90,6 +95,8 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self._check_change(cfg, flat, changed, GUARDED)
 
     def _missing(self) -> str | None:
+        if self.composed:             # the controller reads tau_d directly
+            return self._peer_missing()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of reference/torque (controller)'
         if self._state_sub.get_publisher_count() < 1:
@@ -98,8 +105,11 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
-        if not staged:
-            return
+        if staged:
+            self.apply(staged, stamp_ns)
+
+    def apply(self, staged: dict, stamp_ns: int):
+        """Put an accepted change set in force at this cycle boundary."""
         cfg = SystemConfig.from_flat(self.params.values)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
@@ -121,25 +131,32 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
             return
         self.stats.tick(t_in)
         self._apply_staged(s.stamp_ns)            # cycle boundary
+        tau_d = self.compute(s)
+        if tau_d is None:
+            return
+        self._last_msg = c.serialize_reference(s.stamp_ns, tau_d)   # CDR fast path
+        self.pub.publish(self._last_msg)
+        self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def compute(self, s: c.PlantState) -> float | None:
+        """tau_d(k) for state k (None: refused, the reason counted)."""
         if self.startup_fault:
             self.refused += 1
             self.last_refusal = self.startup_fault
-            return
+            return None
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self.refused += 1
             self.last_refusal = 'waiting for the controller\'s parameters (guard)'
-            return
+            return None
         tau_d = self.core.step(s.th_e)
         if not (tau_d == tau_d) or tau_d in (float('inf'), float('-inf')):
             self.faults += 1
             self.refused += 1
             self.last_refusal = 'non-finite tau_d'
-            return
+            return None
         self._last_stamp = s.stamp_ns
-        self._last_msg = c.serialize_reference(s.stamp_ns, tau_d)   # CDR fast path
-        self.pub.publish(self._last_msg)
         self.references += 1
-        self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+        return tau_d
 
     def report(self):
         g = self.guard.verdict

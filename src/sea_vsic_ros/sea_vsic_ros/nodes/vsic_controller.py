@@ -63,8 +63,11 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
 class VSICControllerNode(GuardedNode, LoopNode):
     peer_what = "the reference generator's VE parameters"
 
-    def __init__(self, **kwargs):
+    def __init__(self, composed: bool = False, **kwargs):
+        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
+        cycle; no subscriptions, no loop node (see ``nodes.composed``)."""
         super().__init__(c.CONTROLLER_NODE, **kwargs)
+        self.composed = composed
         self.guard = PassivityGuard(TUNABLE)
         self.peer = None
         self._setup_parameters(specs(), self._validate)
@@ -74,16 +77,20 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = build_controller(self.cfg, controller_limits(v))
-        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES)
+        peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, composed)
 
         depth = v['qos_depth']
-        self._create_loop_node()   # loop topics on their own executor thread
+        if not composed:
+            self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
         # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path)
-        self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth), raw=True)
-        self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
-                                 c.input_qos(self.mode, depth), raw=True)
+        if not composed:
+            self._state_sub = self.loop.create_subscription(
+                JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
+                raw=True)
+            self._ref_sub = self.loop.create_subscription(
+                JointState, c.REFERENCE_TOPIC, self._on_reference,
+                c.input_qos(self.mode, depth), raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -124,6 +131,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         return STRUCTURAL_CHANGE_BETWEEN_CYCLES
 
     def _missing(self) -> str | None:
+        if self.composed:             # plant and generator are called directly
+            return self._peer_missing()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of controller/command (plant)'
         if self._state_sub.get_publisher_count() < 1:
@@ -134,8 +143,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
-        if not staged:
-            return
+        if staged:
+            self.apply(staged, stamp_ns)
+
+    def apply(self, staged: dict, stamp_ns: int):
+        """Put an accepted change set in force at this cycle boundary."""
         v = self.params.values
         cfg = SystemConfig.from_flat(v)
         self.core.reconfigure(cfg, controller_limits(v))
@@ -210,26 +222,33 @@ class VSICControllerNode(GuardedNode, LoopNode):
 
     def _answer(self, s: c.PlantState, tau_d: float, t_in: int | None = None):
         self._apply_staged(s.stamp_ns)                    # cycle boundary
+        command = self.compute(s, tau_d)
+        if command is None:
+            return
+        self._last_msg = c.serialize_command(                 # CDR fast path
+            c.Command(s.stamp_ns, self.command_mode, command))
+        self.pub.publish(self._last_msg)
+        if t_in is not None:
+            self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def compute(self, s: c.PlantState, tau_d: float) -> float | None:
+        """The command for state k (None: refused, the reason counted)."""
         if self.startup_fault:
             self._refuse(self.startup_fault)
-            return
+            return None
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self._refuse('waiting for the reference generator\'s parameters (guard)')
-            return
+            return None
         out = self.core.step(s.th_m, s.th_e, tau_d)
         if out.fault:
             self.faults += 1
             self._refuse(f'core fault: {out.fault}')
-            return
+            return None
         if out.saturated:
             self.saturated += 1
-        self._last_msg = c.serialize_command(                 # CDR fast path
-            c.Command(s.stamp_ns, self.command_mode, out.command))
-        self.pub.publish(self._last_msg)
         self.commands += 1
         self.last_stamp_ns = s.stamp_ns
-        if t_in is not None:
-            self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+        return out.command
 
     def report(self):
         g = self.guard.verdict

@@ -1,0 +1,369 @@
+"""``sea_suite``: the plant, the reference generator and the VSIC controller in ONE process,
+one cycle thread, direct calls (issue #10; the ros2_control read/update/write pattern).
+
+The three nodes are the same classes as the separate executables, built with
+``composed=True``: they keep their names (``/sea/plant_sim``, ``/sea/reference_generator``,
+``/sea/vsic_controller``), parameters (descriptors, ranges, staging, passivity guard),
+services (``plant/enable``, ``plant/estop``, ``plant/impact``, ``plant/start``) and
+diagnostics, so ``ros2 param set``, the experiments, the bag recorder and the tests'
+probe work against this process as against the three. What changes:
+
+* the hot path is ``nodes.cycle.Cycle``: read the simulator -> ``ReferenceGeneratorNode
+  .compute`` -> ``VSICControllerNode.compute`` -> ``PlantSupervisor`` -> write, on one
+  thread; lockstep runs it back to back (sim time), real time with ``RealtimeLoop``
+  (absolute deadlines; ``rt_priority`` of plant_sim > 0: SCHED_FIFO);
+* ``plant/state``, ``reference/torque`` and ``controller/command`` are still published
+  every cycle, but from a publisher thread (``Outbox``): the cycle only queues the
+  record, so a slow DDS write never delays it. Real time drops (and counts) records
+  when the queue is full; lockstep waits instead, and every ``qos_depth/2`` states the
+  publisher thread waits until the readers have acknowledged, so no observer (probe,
+  bag recorder) loses a sample however fast the cycle runs;
+* one staging point for the pair: the controller's and the generator's
+  ParameterManagers share one lock from validation to commit, each checks a change
+  against the other's *accepted* values (the pair that will run), and the cycle takes
+  both staged sets together at one boundary (non-blocking: a boundary that finds a check
+  in progress applies at the next one). So under ``enforce`` a jointly non-passive pair
+  is never in force, whatever the timing of the two requests;
+* the executor thread serves parameters, services and diagnostics; the guard's exact
+  test runs in a worker process (``nodes.guard_worker``) and never holds the cycle's GIL.
+
+Which layout when: see the README ("Which suite to run").
+"""
+
+from __future__ import annotations
+
+import queue
+import signal
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.duration import Duration
+from rclpy.executors import ExternalShutdownException
+
+from . import contract as c
+from .cycle import Cycle, CycleRecord
+from .timing import RealtimeLoop, make_executor, set_realtime_priority
+
+
+class Outbox:
+    """The publisher thread: publishes each cycle's state, tau_d and command."""
+
+    def __init__(self, plant, ref, ctrl, lockstep: bool, depth: int):
+        self.plant, self.ref, self.ctrl = plant, ref, ctrl
+        self.lockstep = lockstep
+        self.q: queue.Queue = queue.Queue(maxsize=max(2, depth // 2))
+        self.ack_every = max(1, depth // 2)
+        self.dropped = 0            # real time: records not published (queue full)
+        self.published = 0
+        self.publish_s = 0.0        # time spent publishing (measured)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='outbox', daemon=True)
+
+    def start(self):
+        self._thread.start()
+
+    def put(self, rec: CycleRecord):
+        if self.lockstep:
+            while not self._stop.is_set():
+                try:
+                    self.q.put(rec, timeout=0.1)
+                    return
+                except queue.Full:
+                    continue
+        else:
+            try:
+                self.q.put_nowait(rec)
+            except queue.Full:
+                self.dropped += 1
+
+    def stop(self, timeout=1.0):
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout)
+
+    def drain(self, timeout=2.0):
+        """Wait until every queued record is published (lockstep end)."""
+        t_end = time.monotonic() + timeout
+        while not self.q.empty() and time.monotonic() < t_end:
+            time.sleep(0.005)
+
+    def _run(self):
+        mode = self.ctrl.command_mode
+        n = 0
+        while not self._stop.is_set():
+            try:
+                rec = self.q.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            t0 = time.monotonic_ns()
+            try:
+                self.plant.pub.publish(c.serialize_state(rec.sample))
+                if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
+                    from rosgraph_msgs.msg import Clock
+                    self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
+                if rec.tau_d is not None:
+                    self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
+                if rec.command is not None:
+                    self.ctrl.pub.publish(c.serialize_command(
+                        c.Command(rec.stamp_ns, mode, rec.command)))
+            except Exception:          # context shut down under us: the run is over
+                if not rclpy.ok(context=self.plant.context):
+                    return
+                raise
+            self.publish_s += (time.monotonic_ns() - t0) * 1e-9
+            self.published += 1
+            n += 1
+            if self.lockstep and n % self.ack_every == 0:
+                # keep-last writers drop their oldest unacknowledged sample when the
+                # history is full: let the readers catch up before the cycle runs on
+                for pub in (self.plant.pub, self.ref.pub, self.ctrl.pub):
+                    pub.wait_for_all_acked(Duration(seconds=2.0))
+
+
+class ComposedSuite:
+    """Builds the three nodes (``context`` default) and drives their one cycle."""
+
+    def __init__(self, plant_factory=None):
+        from sea_plant_sim.plant_sim_node import PlantSimNode
+        from .reference_generator import ReferenceGeneratorNode
+        from .vsic_controller import VSICControllerNode
+        self.plant = (plant_factory or PlantSimNode)(composed=True)
+        self.ref = ReferenceGeneratorNode(composed=True)
+        self.ctrl = VSICControllerNode(composed=True)
+        self.nodes = (self.plant, self.ref, self.ctrl)
+        self.joint_lock = threading.Lock()
+        self.ref.params.joint_lock = self.joint_lock
+        self.ctrl.params.joint_lock = self.joint_lock
+        self.ref.attach_local_peer(self.ctrl)
+        self.ctrl.attach_local_peer(self.ref)
+        self.ref.direct_consumers = 1       # the controller
+        self.ctrl.direct_consumers = 1      # the plant
+        self.plant.direct_consumers = 2
+        p = self.plant
+        self.mode = p.mode
+        self.period_ns = p.period_ns
+        v = p.params.values
+        self.outbox = Outbox(p, self.ref, self.ctrl, self.mode == 'lockstep',
+                             int(v['qos_depth']))
+        self.cycle = Cycle(p.sim, self._reference, self._controller, p.supervisor,
+                           realtime=self.mode == 'realtime', boundary=self._boundary,
+                           step_plant=p.step_plant, read=self._read)
+        p.cycle = self.cycle
+        self.boundaries_deferred = 0     # a boundary that met a guard check in progress
+        self._stop = threading.Event()
+        self._thread = None
+        self._rt = None
+        self._sys0 = 0
+        p.report_extra = self._report
+
+    # -- the cycle's parts ----------------------------------------------------------------
+    def _read(self, stamp_ns: int) -> c.PlantState:
+        p = self.plant
+        m = p.sim.measure()
+        s = c.PlantState(stamp_ns, m.th_m, m.th_e, m.w_m, m.w_e, m.tau_m, m.tau_s)
+        with p._lock:                      # plant/impact and plant/estop answer with it
+            p._state_msg = (s, None)
+        t = time.monotonic_ns()
+        for node in self.nodes:
+            node.stats.tick(t)
+        return s
+
+    def _reference(self, s):
+        return self.ref.compute(s)
+
+    def _controller(self, s, tau_d):
+        return self.ctrl.compute(s, tau_d)
+
+    def _boundary(self, k: int, stamp_ns: int):
+        p = self.plant
+        if p.params.take_staged():
+            p.configure_supervisor()
+        # the pair: both staged sets together, never one without the other
+        if not self.joint_lock.acquire(blocking=False):
+            self.boundaries_deferred += 1
+            return
+        try:
+            sr = self.ref.params.take_staged()
+            sc = self.ctrl.params.take_staged()
+        finally:
+            self.joint_lock.release()
+        if sr:
+            self.ref.apply(sr, stamp_ns)
+        if sc:
+            self.ctrl.apply(sc, stamp_ns)
+
+    def _record(self, rec: CycleRecord):
+        lat = (rec.t_command_ns - rec.t_read_ns) * 1e-9
+        if rec.command is not None:
+            self.ctrl.stats.latency(lat)
+            self.plant.stats.latency(lat)
+        if rec.tau_d is not None:
+            self.ref.stats.latency(lat)
+        self.plant.commands += rec.command is not None
+        self.plant.k = rec.k
+        self.outbox.put(rec)
+
+    def _report(self) -> dict:
+        o = self.outbox
+        return {'unpublished_records': o.dropped, 'published_records': o.published,
+                'publish_ms_mean': 1e3 * o.publish_s / o.published if o.published else 0.0,
+                'boundaries_deferred': self.boundaries_deferred}
+
+    # -- drivers ------------------------------------------------------------------------
+    def start(self):
+        self.outbox.start()
+        if self.mode == 'lockstep':
+            self._thread = threading.Thread(target=self._run_lockstep, name='cycle',
+                                            daemon=True)
+            self._thread.start()
+        else:
+            self._thread = threading.Thread(target=self._start_realtime, name='rt-start',
+                                            daemon=True)
+            self._thread.start()
+
+    def _ready(self) -> bool:
+        return all(n.connected for n in self.nodes)
+
+    def _run_lockstep(self):
+        p = self.plant
+        v = p.params.values
+        connected_at = None
+        while not self._stop.is_set():       # start: as the plant node's lockstep start
+            if self._ready():
+                now = time.monotonic_ns()
+                connected_at = connected_at or now
+                if p._start_requested or (v['lockstep.autostart'] and (
+                        now - connected_at) * 1e-9 >= v['lockstep.start_delay']):
+                    break
+            time.sleep(0.005)
+        if self._stop.is_set():
+            return
+        p._started = True
+        p._t_start = time.monotonic_ns()
+        k = 0
+        try:
+            while not self._stop.is_set():
+                rec = self.cycle.step(k, c.step_stamp_ns(k, self.period_ns))
+                self._record(rec)
+                k += 1
+                if p.max_steps and k >= p.max_steps:
+                    s = self._read(c.step_stamp_ns(k, self.period_ns))
+                    self.outbox.put(CycleRecord(k, s.stamp_ns, s, None, None, 0.0, 0, 0))
+                    self.outbox.drain(timeout=30.0)
+                    p.k = k
+                    p._finish()
+                    return
+        except BaseException as exc:
+            self._error(exc)
+
+    def _start_realtime(self):
+        while not self._stop.is_set() and not self._ready():
+            time.sleep(0.005)
+        if self._stop.is_set():
+            return
+        p = self.plant
+        prio = int(p.params.values['rt_priority'])
+        self._sys0 = time.time_ns()
+        p._sys0 = self._sys0
+        p._t_start = time.monotonic_ns()
+        p._started = True
+
+        def step(k, deadline_ns):
+            rec = self.cycle.step(k, self._sys0 + k * self.period_ns)
+            self._record(rec)
+            p.stats.missed = self._rt.missed
+            if p.max_steps and k >= p.max_steps:
+                p._finish()
+                self._rt.stop(timeout=0.0)
+
+        self._rt = RealtimeLoop(self.period_ns, step, name='cycle-rt', on_error=self._error,
+                                priority=prio + 1 if prio else 0,
+                                spin_margin_ns=0 if prio else 150_000)
+        self._rt.start()
+
+    def _error(self, exc):
+        self.plant.get_logger().fatal(f'composed cycle died: {exc!r}; safe state')
+        self.plant.supervisor.latch(f'cycle error: {exc!r}')
+
+    def stop(self):
+        """Stop the cycle first (the plant takes its safe state), then the publisher."""
+        self._stop.set()
+        if self._rt is not None:
+            self._rt.stop(timeout=0.5)
+        if self._thread is not None and self._thread.is_alive() and \
+                threading.current_thread() is not self._thread:
+            self._thread.join(1.0)
+        with self.plant._lock:
+            self.plant.sim.safe_state()
+        self.outbox.stop()
+
+
+def main(args=None):
+    """Entry point: as ``run_node`` for the three nodes of one process."""
+    if args is None:
+        args = sys.argv
+    if any(a in ('-h', '--help') for a in args[1:2]):
+        print('sea_suite [--ros-args ...]: plant_sim, reference_generator and '
+              'vsic_controller in one process with one cycle thread (see '
+              'sea_vsic_ros.nodes.composed). Same parameters, services and topics as '
+              'the three executables.')
+        return 0
+    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    sys.setswitchinterval(0.0005)     # GIL hand-over 0.5 ms (default 5 ms) for the cycle
+    stop = threading.Event()
+    suite = None
+    spinning = threading.Event()
+
+    def _handler(signum, frame):
+        stop.set()
+        if suite is not None:
+            suite.stop()
+        if spinning.is_set():
+            try:
+                rclpy.try_shutdown()
+            except Exception:  # pragma: no cover
+                pass
+
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+    try:
+        suite = ComposedSuite()
+        if stop.is_set():
+            return 0
+        kind = suite.plant.get_parameter('executor').value
+        ex = make_executor(kind)
+        for node in suite.nodes:
+            ex.add_node(node)
+        prio = int(suite.plant.get_parameter('rt_priority').value)
+        if prio:
+            n = set_realtime_priority(prio, suite.plant.get_logger())
+            suite.plant.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
+        suite.start()
+        spinning.set()
+        try:
+            while rclpy.ok() and not stop.is_set():
+                try:
+                    ex.spin_once(timeout_sec=0.1)
+                except Exception:
+                    if stop.is_set() or not rclpy.ok():
+                        break
+                    raise
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+    finally:
+        stop.set()
+        if suite is not None:
+            suite.stop()
+            for node in suite.nodes:
+                try:
+                    node.shutdown()
+                finally:
+                    node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
