@@ -153,6 +153,10 @@ class VSICController:
             check_sampled_stability(cfg)
         return cfg, blocks, limits
 
+    def prepared(self):
+        """``(cfg, blocks, limits)`` in force: what ``reconfigure(built=...)`` takes."""
+        return self.cfg, self.blocks, self.limits
+
     def _install(self, cfg, blocks, limits):
         self.cfg = cfg
         self.limits = limits
@@ -167,14 +171,18 @@ class VSICController:
         tc = limits.bumpless_time_constant
         self._decay = math.exp(-blocks.sample_period / tc) if tc > 0 else 0.0
 
-    def reconfigure(self, cfg: SystemConfig, limits: ControllerLimits | None = None) -> None:
+    def reconfigure(self, cfg: SystemConfig, limits: ControllerLimits | None = None,
+                    built=None) -> None:
         """Switch to ``cfg`` (and ``limits``) at the next step: atomic and bumpless.
 
         Raises ConfigError (nothing changed) for invalid or sampled-unstable settings or
         for a change of ``command_mode`` (the command changes meaning: restart instead).
+        ``built``: ``(cfg, blocks, limits)`` of another controller built from the same
+        ``cfg`` and ``limits`` (``prepared()``), so that a loop can discretise off its
+        cycle (the discretisation and stability check take milliseconds).
         """
         limits = self.limits if limits is None else limits
-        cfg_, blocks, limits = self._build(cfg, limits)
+        cfg_, blocks, limits = self._build(cfg, limits) if built is None else built
         if cfg.command_mode != self.mode:
             raise ConfigError('command_mode cannot change at run time '
                               f'({self.mode} -> {cfg.command_mode}); restart the controller')

@@ -32,6 +32,8 @@ Which layout when: see the README ("Which suite to run").
 
 from __future__ import annotations
 
+import collections
+import os
 import queue
 import signal
 import sys
@@ -50,8 +52,10 @@ from .timing import RealtimeLoop, make_executor, set_realtime_priority
 class Outbox:
     """The publisher thread: publishes each cycle's state, tau_d and command."""
 
-    def __init__(self, plant, ref, ctrl, lockstep: bool, depth: int):
+    def __init__(self, plant, ref, ctrl, lockstep: bool, depth: int, priority: int = 0):
         self.plant, self.ref, self.ctrl = plant, ref, ctrl
+        self.priority = priority
+        self._logs: collections.deque = collections.deque(maxlen=1000)
         self.lockstep = lockstep
         self.q: queue.Queue = queue.Queue(maxsize=max(2, depth // 2))
         self.ack_every = max(1, depth // 2)
@@ -78,6 +82,16 @@ class Outbox:
             except queue.Full:
                 self.dropped += 1
 
+    def log(self, log_fn, message: str):
+        """Log from this thread, not the cycle's: an rclpy log call holds the GIL for
+        milliseconds (console + /rosout)."""
+        self._logs.append((log_fn, message))
+
+    def _flush_logs(self):
+        while self._logs:
+            fn, message = self._logs.popleft()
+            fn(message)
+
     def stop(self, timeout=1.0):
         self._stop.set()
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
@@ -90,9 +104,19 @@ class Outbox:
             time.sleep(0.005)
 
     def _run(self):
+        if self.priority:
+            # below the cycle, above normal threads: this thread holds the GIL inside
+            # rclpy's publish, and a normal-priority holder preempted by other processes
+            # stalls the cycle for milliseconds (priority inversion on the GIL)
+            try:
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            except OSError:
+                pass
         mode = self.ctrl.command_mode
         n = 0
         while not self._stop.is_set():
+            if self._logs:
+                self._flush_logs()
             try:
                 rec = self.q.get(timeout=0.1)
             except queue.Empty:
@@ -145,18 +169,25 @@ class ComposedSuite:
         self.mode = p.mode
         self.period_ns = p.period_ns
         v = p.params.values
+        self.priority = int(v['rt_priority'])
         self.outbox = Outbox(p, self.ref, self.ctrl, self.mode == 'lockstep',
-                             int(v['qos_depth']))
+                             int(v['qos_depth']), self.priority)
+        for node in (self.ref, self.ctrl):
+            node.log_applied = lambda m, log=node.get_logger().info: self.outbox.log(log, m)
+        p.supervisor._log_error = lambda m, log=p.get_logger().error: self.outbox.log(log, m)
         self.cycle = Cycle(p.sim, self._reference, self._controller, p.supervisor,
                            realtime=self.mode == 'realtime', boundary=self._boundary,
                            step_plant=p.step_plant, read=self._read)
         p.cycle = self.cycle
         self.boundaries_deferred = 0     # a boundary that met a guard check in progress
+        self.apply_ms_max = 0.0          # longest cycle-boundary apply of a change set
         self._stop = threading.Event()
         self._thread = None
         self._rt = None
         self._sys0 = 0
         p.report_extra = self._report
+        from . import guard_worker
+        guard_worker.prestart()          # the first guarded change does not wait for it
 
     # -- the cycle's parts ----------------------------------------------------------------
     def _read(self, stamp_ns: int) -> c.PlantState:
@@ -189,10 +220,13 @@ class ComposedSuite:
             sc = self.ctrl.params.take_staged()
         finally:
             self.joint_lock.release()
-        if sr:
-            self.ref.apply(sr, stamp_ns)
-        if sc:
-            self.ctrl.apply(sc, stamp_ns)
+        if sr or sc:
+            t0 = time.monotonic_ns()
+            if sr:
+                self.ref.apply(sr, stamp_ns)
+            if sc:
+                self.ctrl.apply(sc, stamp_ns)
+            self.apply_ms_max = max(self.apply_ms_max, (time.monotonic_ns() - t0) * 1e-6)
 
     def _record(self, rec: CycleRecord):
         lat = (rec.t_command_ns - rec.t_read_ns) * 1e-9
@@ -209,7 +243,8 @@ class ComposedSuite:
         o = self.outbox
         return {'unpublished_records': o.dropped, 'published_records': o.published,
                 'publish_ms_mean': 1e3 * o.publish_s / o.published if o.published else 0.0,
-                'boundaries_deferred': self.boundaries_deferred}
+                'boundaries_deferred': self.boundaries_deferred,
+                'apply_ms_max': self.apply_ms_max}
 
     # -- drivers ------------------------------------------------------------------------
     def start(self):
@@ -311,7 +346,10 @@ def main(args=None):
               'the three executables.')
         return 0
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
-    sys.setswitchinterval(0.0005)     # GIL hand-over 0.5 ms (default 5 ms) for the cycle
+    # GIL hand-over 0.1 ms (default 5 ms): the executor thread's Python (parameter
+    # services) yields to the cycle that soon; 0.5 ms let 50 plant parameter changes
+    # make 32 late periods (measured), 0.1 ms 2
+    sys.setswitchinterval(0.0001)
     stop = threading.Event()
     suite = None
     spinning = threading.Event()
@@ -341,6 +379,10 @@ def main(args=None):
             n = set_realtime_priority(prio, suite.plant.get_logger())
             suite.plant.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
         suite.start()
+        if prio:
+            # threads started since (publisher thread, guard worker pipes) run at prio
+            # too: any thread that holds the GIL must not be preempted by normal load
+            suite.plant.create_timer(1.0, lambda: set_realtime_priority(prio))
         spinning.set()
         try:
             while rclpy.ok() and not stop.is_set():

@@ -45,6 +45,19 @@ def build_controller(cfg: SystemConfig, limits):
     return VSICController(cfg, limits)
 
 
+def prepare_controller(cfg: SystemConfig, limits):
+    """Build (dry run: discretisation, stability check) and return ``(cfg, blocks,
+    limits)`` for ``VSICController.reconfigure(built=...)``; module-level so that the
+    guard worker process can run it."""
+    return build_controller(cfg, limits).prepared()
+
+
+def prepare_reference(cfg: SystemConfig, bumpless_time_constant: float = 0.05):
+    """Dry run of ``build_reference`` (module-level, for the guard worker)."""
+    build_reference(cfg, bumpless_time_constant)
+    return True
+
+
 def reference_specs() -> list[ParamSpec]:
     return [ParamSpec('bumpless_time_constant', 0.05, 'double', 'decay time of the tau_d '
                       'offset that makes a VE change bumpless (0 = off)', 's', 0.0, 10.0,

@@ -178,7 +178,7 @@ class PassivityGuard:
                             'model': cfg.passivity_model}
             return
         try:
-            res = self.evaluate(cfg)
+            passive, reason = self._decide(cfg, changed)
         except Exception as exc:        # the analysis could not decide: never guess
             reason = (f'passivity guard ({cfg.passivity_model} model): the check failed: '
                       f'{type(exc).__name__}: {exc}')
@@ -187,13 +187,23 @@ class PassivityGuard:
             if logger is not None:
                 logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
             return
-        if res.passive:
+        if passive:
             return
-        reason = self.reason(cfg, changed, res)
         if mode == 'enforce':
             raise RejectedChange(reason)
         if logger is not None:
             logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
+
+    def _decide(self, cfg: SystemConfig, changed: Iterable[str]) -> tuple[bool, str | None]:
+        """(passive, reason if not): in the guard worker process (``guard_worker``), so
+        the 10-150 ms exact test never holds the loop's GIL; in this process when the
+        worker is off (``SEA_VSIC_GUARD_WORKER=0``, and inside the worker)."""
+        from . import guard_worker
+        if guard_worker.enabled():
+            self.verdict, passive, reason = guard_worker.decide(cfg, changed, self.tunable)
+            return passive, reason
+        res = self.evaluate(cfg)
+        return bool(res.passive), (None if res.passive else self.reason(cfg, changed, res))
 
     def reason(self, cfg: SystemConfig, changed: Iterable[str], res) -> str:
         flat = cfg.to_flat()

@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import build_reference, reference_specs
+from .core_adapter import build_reference, prepare_reference, reference_specs
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
@@ -89,7 +89,11 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)
-        build_reference(cfg, flat['bumpless_time_constant'])   # dry run
+        from . import guard_worker          # dry run (in the guard worker at run time)
+        guard_worker.call(prepare_reference, cfg, flat['bumpless_time_constant'],
+                          local=not self.params_ready())
+        # the parsed set, kept for the cycle boundary (apply)
+        self._prebuilt = [(dict(flat), cfg)] + getattr(self, '_prebuilt', [])[:3]
         if not self.params_ready():
             return
         self._check_change(cfg, flat, changed, GUARDED)
@@ -110,13 +114,15 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def apply(self, staged: dict, stamp_ns: int):
         """Put an accepted change set in force at this cycle boundary."""
-        cfg = SystemConfig.from_flat(self.params.values)
+        v = self.params.values
+        cfg = next((c_ for f, c_ in getattr(self, '_prebuilt', []) if f == v), None) or \
+            SystemConfig.from_flat(v)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
-        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
-                               f'{staged}')
+        getattr(self, 'log_applied', self.get_logger().info)(
+            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
 
     def _on_state(self, data: bytes):
         t_in = time.monotonic_ns()

@@ -29,7 +29,8 @@ from sensor_msgs.msg import JointState
 
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import build_controller, controller_limit_specs, controller_limits
+from .core_adapter import (build_controller, controller_limit_specs, controller_limits,
+                           prepare_controller)
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
@@ -118,7 +119,13 @@ class VSICControllerNode(GuardedNode, LoopNode):
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)            # model rules (ConfigError)
         limits = controller_limits(flat)
-        build_controller(cfg, limits)                 # dry run: discretisation checks
+        # dry run: discretisation checks, in the guard worker at run time (milliseconds
+        # of numpy that would hold this process's GIL); the result is kept for the cycle
+        # boundary, which then only swaps (apply): discretising there took 1-9 ms
+        from . import guard_worker
+        built = guard_worker.call(prepare_controller, cfg, limits,
+                                  local=not self.params_ready())
+        self._prebuilt = [(dict(flat), built)] + getattr(self, '_prebuilt', [])[:3]
         if not self.params_ready():
             return                                    # start-up: checked once peer is known
         if changed & set(STRUCTURAL) and not self._structural_allowed():
@@ -149,13 +156,18 @@ class VSICControllerNode(GuardedNode, LoopNode):
     def apply(self, staged: dict, stamp_ns: int):
         """Put an accepted change set in force at this cycle boundary."""
         v = self.params.values
-        cfg = SystemConfig.from_flat(v)
-        self.core.reconfigure(cfg, controller_limits(v))
+        built = next((b for f, b in getattr(self, '_prebuilt', []) if f == v), None)
+        if built is not None:
+            cfg = built[0]
+            self.core.reconfigure(cfg, built[2], built=built)
+        else:
+            cfg = SystemConfig.from_flat(v)
+            self.core.reconfigure(cfg, controller_limits(v))
         self.cfg = cfg
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
-        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
-                               f'{staged}')
+        getattr(self, 'log_applied', self.get_logger().info)(
+            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
 
     # -- loop ---------------------------------------------------------------------------
     def _on_reference(self, data: bytes):
@@ -267,6 +279,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
             'passivity_margin': g['margin'],
             'peer_parameters_known': bool(self.peer and self.peer.known),
         }
+        from . import guard_worker
+        values['guard_worker_checks'] = guard_worker.stats['checks']
+        values['guard_worker_ms_total'] = 1e3 * guard_worker.stats['seconds']
+        if guard_worker.stats['pid'] is not None:
+            values['guard_worker_pid'] = guard_worker.stats['pid']
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
         if self.last_applied_stamp_ns is not None:

@@ -1,0 +1,124 @@
+"""The passivity guard's exact test in a worker process (issue #10).
+
+The exact test of a parameter change takes 10-150 ms of Python numerics. Run in the
+node's own process, it holds the GIL beside the loop thread and delays cycles (30
+guarded changes in 0.23 s added 18 late periods at 1 kHz). ``PassivityGuard.check``
+therefore sends the decision here: one worker process (spawned on first use, reused),
+and the calling thread (the executor serving ``set_parameters``) waits on a pipe
+without the GIL while the cycle thread runs on.
+
+The controller's and the generator's dry-run builds of a candidate set (discretisation
+and sampled-stability check, milliseconds of numpy that hold the GIL) run there too
+(``call``).
+
+The worker runs the same ``PassivityGuard`` code in-process (``evaluate`` + ``reason``),
+so the verdict and the reason are exactly the node's. It exits when its parent dies
+(a SIGKILL of the node leaves no orphan). A worker that died is replaced once per call;
+if that fails too the exception propagates and the guard refuses the change (under
+``enforce`` it never guesses).
+
+``SEA_VSIC_GUARD_WORKER=0`` in the environment runs the check in-process (the offline
+tools, the worker itself).
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+
+ENV = 'SEA_VSIC_GUARD_WORKER'
+
+_lock = threading.Lock()
+_pool = None
+stats = {'checks': 0, 'seconds': 0.0, 'pid': None}
+
+
+def enabled() -> bool:
+    return os.environ.get(ENV, '1') not in ('0', 'false', 'off')
+
+
+def _init(parent_pid: int):
+    os.environ[ENV] = '0'          # the worker decides in-process
+
+    def watch():
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(0)
+            time.sleep(0.2)
+    threading.Thread(target=watch, daemon=True).start()
+    from .. import analysis  # noqa: F401  (warm: the first check pays no import)
+
+
+def _work(flat: dict, changed: list, tunable: tuple):
+    from ..config import SystemConfig
+    from .guard import PassivityGuard
+    t0 = time.perf_counter()
+    g = PassivityGuard(tunable)
+    passive, reason = g._decide(SystemConfig.from_flat(flat), changed)
+    return g.verdict, passive, reason, os.getpid(), time.perf_counter() - t0
+
+
+def _executor():
+    global _pool
+    with _lock:
+        if _pool is None:
+            import concurrent.futures
+            import multiprocessing
+            _pool = concurrent.futures.ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context('spawn'),
+                initializer=_init, initargs=(os.getpid(),))
+        return _pool
+
+
+def _reset():
+    global _pool
+    with _lock:
+        if _pool is not None:
+            _pool.shutdown(wait=False, cancel_futures=True)
+        _pool = None
+
+
+def decide(cfg, changed, tunable, timeout: float = 60.0):
+    """``(verdict, passive, reason)`` of ``PassivityGuard`` for ``cfg``, computed in the
+    worker process."""
+    from concurrent.futures.process import BrokenProcessPool
+    args = (cfg.to_flat(), list(changed), tuple(tunable))
+    for attempt in (0, 1):
+        try:
+            verdict, passive, reason, pid, seconds = \
+                _executor().submit(_work, *args).result(timeout)
+            break
+        except BrokenProcessPool:
+            _reset()
+            if attempt:
+                raise
+    stats['checks'] += 1
+    stats['seconds'] += seconds
+    stats['pid'] = pid
+    return verdict, passive, reason
+
+
+def call(func, *args, local: bool = False, timeout: float = 60.0):
+    """``func(*args)`` (a module-level function) in the worker process; here when the
+    worker is off or ``local`` (start-up, before any loop runs). Exceptions propagate."""
+    if local or not enabled():
+        return func(*args)
+    from concurrent.futures.process import BrokenProcessPool
+    for attempt in (0, 1):
+        try:
+            return _executor().submit(func, *args).result(timeout)
+        except BrokenProcessPool:
+            _reset()
+            if attempt:
+                raise
+
+
+def prestart():
+    """Spawn the worker now (in the background), so the first check does not wait."""
+    if enabled():
+        _executor().submit(int, 0)
+
+
+def shutdown():
+    _reset()
