@@ -54,10 +54,12 @@ def impact_response(probe, seconds):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_impact_then_estop_latches_until_enable(ros_env, tmp_path):
+@pytest.mark.parametrize('layout', ['separate', 'composed'])
+def test_impact_then_estop_latches_until_enable(ros_env, tmp_path, layout):
     probe = Probe(record=(c.STATE_TOPIC,))
     try:
-        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
+                     layout=layout) as b:
             b.wait_connected(timeout=40)
             probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > 100, 30, 'first states')
             rest = probe.snapshot(c.STATE_TOPIC)

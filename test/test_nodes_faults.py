@@ -194,7 +194,8 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path):
+@pytest.mark.parametrize('layout', ['separate', 'composed'])
+def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path, layout):
     """A start-up VE that is non-passive with the controller's gains is refused under
     passivity_guard=enforce (both nodes report it and output nothing); the lockstep plant
     then times out into its latched safe state with an error -- and keeps serving."""
@@ -202,7 +203,8 @@ def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path):
           'reference_generator': {'environment.stiffness': 1000.0}}   # range [0, 263]
     probe = Probe(record=())
     try:
-        with Bringup(FILES, overrides=ov, env=ros_env, log_dir=str(tmp_path)) as b:
+        with Bringup(FILES, overrides=ov, env=ros_env, log_dir=str(tmp_path),
+                     layout=layout) as b:
             b.wait_connected(timeout=40)
             for node in ('vsic_controller', 'reference_generator'):
                 d = probe.wait_diagnostics(node, lambda d: 'non-passive' in d['_message'], 10)

@@ -9,7 +9,8 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NODES = [('sea_plant_sim', 'plant_sim'), ('sea_vsic_ros', 'reference_generator'),
-         ('sea_vsic_ros', 'vsic_controller')]
+         ('sea_vsic_ros', 'vsic_controller'),
+         ('sea_vsic_ros', 'sea_suite')]     # the composed layout: all three in one
 
 
 @pytest.mark.ros

@@ -52,10 +52,12 @@ def applied_stamps(log):
 
 @pytest.mark.ros
 @pytest.mark.slow
-def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path):
+@pytest.mark.parametrize('layout', ['separate', 'composed'])
+def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path, layout):
     probe = Probe()
     try:
-        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path)) as b:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
+                     layout=layout) as b:
             b.wait_connected(timeout=40)
             probe.start_lockstep()
             probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > 200, 30, '200 states')

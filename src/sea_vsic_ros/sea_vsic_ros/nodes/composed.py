@@ -177,7 +177,8 @@ class ComposedSuite:
         p.supervisor._log_error = lambda m, log=p.get_logger().error: self.outbox.log(log, m)
         self.cycle = Cycle(p.sim, self._reference, self._controller, p.supervisor,
                            realtime=self.mode == 'realtime', boundary=self._boundary,
-                           step_plant=p.step_plant, read=self._read)
+                           step_plant=p.step_plant, read=self._read,
+                           hold=self.mode == 'lockstep')
         p.cycle = self.cycle
         self.boundaries_deferred = 0     # a boundary that met a guard check in progress
         self.apply_ms_max = 0.0          # longest cycle-boundary apply of a change set
@@ -187,7 +188,10 @@ class ComposedSuite:
         self._sys0 = 0
         p.report_extra = self._report
         from . import guard_worker
-        guard_worker.prestart()          # the first guarded change does not wait for it
+        warm = guard_worker.prestart()   # the first guarded change does not wait for it
+        for node in (self.ref, self.ctrl):
+            node.also_missing = lambda: None if warm is None or warm.done() else \
+                'the guard worker process (starting)'
 
     # -- the cycle's parts ----------------------------------------------------------------
     def _read(self, stamp_ns: int) -> c.PlantState:
@@ -278,10 +282,26 @@ class ComposedSuite:
         p._started = True
         p._t_start = time.monotonic_ns()
         k = 0
+        held_since = None      # no command for state k since (monotonic ns)
         try:
             while not self._stop.is_set():
                 rec = self.cycle.step(k, c.step_stamp_ns(k, self.period_ns))
-                self._record(rec)
+                if rec.applied is None:
+                    # refused: state k waits for its command as in the three-process
+                    # plant (published once), and times out into the latched safe state
+                    now = time.monotonic_ns()
+                    if held_since is None:
+                        held_since = now
+                        self._record(rec)
+                    limit = v['lockstep.start_timeout'] if k == 0 and p.commands == 0 \
+                        else v['lockstep.timeout']
+                    if (now - held_since) * 1e-9 > limit and not p.latched:
+                        p.supervisor.latch(f'lockstep: no command for state {k} (stamp '
+                                           f'{k * p.Ts:.6f} s) within {limit:g} s')
+                    time.sleep(0.001)
+                    continue
+                self._record(rec)       # (after a hold: state k again, as a re-send)
+                held_since = None
                 k += 1
                 if p.max_steps and k >= p.max_steps:
                     s = self._read(c.step_stamp_ns(k, self.period_ns))

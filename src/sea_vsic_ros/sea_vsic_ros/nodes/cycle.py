@@ -43,7 +43,7 @@ class CycleRecord:
     sample: Any               # plant.measure() at stamp_ns (before the step)
     tau_d: float | None       # None: the reference generator refused
     command: float | None     # the controller's output (None: refused)
-    applied: float            # what the plant got (supervisor)
+    applied: float | None     # what the plant got (supervisor); None: held (lockstep)
     t_read_ns: int            # monotonic: sample read
     t_command_ns: int         # monotonic: command computed
 
@@ -54,7 +54,7 @@ class Cycle:
                  supervisor: PlantSupervisor, *, realtime: bool = False,
                  boundary: Callable[[int, int], None] | None = None,
                  step_plant: Callable[[float], None] | None = None,
-                 read: Callable[[int], Any] | None = None):
+                 read: Callable[[int], Any] | None = None, hold: bool = False):
         self.plant = plant
         self.reference = reference
         self.controller = controller
@@ -63,7 +63,11 @@ class Cycle:
         self.boundary = boundary
         self._step_plant = step_plant or plant.step
         self._read = read or (lambda stamp_ns: plant.measure())
+        #: lockstep: a cycle without a command does not advance the plant (``applied``
+        #: None); the driver runs the same k again, as the three-process plant waits
+        self.hold = hold
         self.last_valid_ns: int | None = None   # monotonic time of the last valid command
+        self._held = None
         self.k = -1
 
     def step(self, k: int, stamp_ns: int) -> CycleRecord:
@@ -72,7 +76,11 @@ class Cycle:
         t_read = time.monotonic_ns()
         m = self._read(stamp_ns)
         self.supervisor.check_deflection(m.th_m, m.th_e)
-        tau_d = self.reference(m)
+        if self._held is not None and self._held[0] == k:
+            tau_d = self._held[1]      # the same state again: its tau_d, not a new step
+        else:
+            tau_d = self.reference(m)
+        self._held = None
         command = self.controller(m, tau_d) if tau_d is not None else None
         t_cmd = time.monotonic_ns()
         sup = self.supervisor
@@ -83,6 +91,9 @@ class Cycle:
         if self.realtime and k > 0:
             # refused or missing commands for watchdog.timeout -> safe state (latched)
             sup.watchdog(t_cmd, self.last_valid_ns)
+        if self.hold and command is None:
+            self._held = (k, tau_d)
+            return CycleRecord(k, stamp_ns, m, tau_d, None, None, t_read, t_cmd)
         applied = sup.command(command)
         self._step_plant(applied)
         self.k = k

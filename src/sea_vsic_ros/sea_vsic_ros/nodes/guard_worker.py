@@ -117,7 +117,8 @@ def call(func, *args, local: bool = False, timeout: float = 60.0):
 def prestart():
     """Spawn the worker now (in the background), so the first check does not wait."""
     if enabled():
-        _executor().submit(int, 0)
+        return _executor().submit(int, 0)
+    return None
 
 
 def shutdown():

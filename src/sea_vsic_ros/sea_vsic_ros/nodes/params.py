@@ -185,8 +185,11 @@ class ParameterManager:
             except (RejectedChange, ValueError) as exc:
                 return self._reject(str(exc))
             with self._lock:
+                # a name set to the value already accepted changes nothing in the loop
+                # (a client that re-sends an unanswered request): not staged again
+                self._staged.update({k: v for k, v in changes.items()
+                                     if k in self._staged or self._accepted[k] != v})
                 self._accepted.update(changes)
-                self._staged.update(changes)
                 self.accepted_changes += 1
         return SetParametersResult(successful=True)
 

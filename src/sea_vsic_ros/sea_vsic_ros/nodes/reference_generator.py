@@ -100,7 +100,7 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def _missing(self) -> str | None:
         if self.composed:             # the controller reads tau_d directly
-            return self._peer_missing()
+            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of reference/torque (controller)'
         if self._state_sub.get_publisher_count() < 1:

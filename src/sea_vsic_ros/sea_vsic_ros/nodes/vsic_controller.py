@@ -139,7 +139,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
 
     def _missing(self) -> str | None:
         if self.composed:             # plant and generator are called directly
-            return self._peer_missing()
+            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of controller/command (plant)'
         if self._state_sub.get_publisher_count() < 1:
