@@ -327,13 +327,19 @@ class Suite:
 
     def __init__(self, params_file: Path, log_dir: Path, env: Mapping[str, str], *,
                  bag_path: Path | None = None, namespace: str = '/sea',
-                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None):
+                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None,
+                 layout: str | None = None):
         from sea_vsic_ros.bringup import Bringup
         self.env = dict(env)
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        nodes = SIM_SUITE if nodes is None else nodes
+        # composed: the three nodes in one process (sea_suite); SEA_VSIC_LAYOUT=composed
+        # selects it for every experiment (an external plant always runs separate)
+        layout = layout or self.env.get('SEA_VSIC_LAYOUT', 'separate')
+        if sorted(nodes) != sorted(SIM_SUITE):
+            layout = 'separate'
         self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
-                               log_dir=str(log_dir),
-                               nodes=SIM_SUITE if nodes is None else nodes)
+                               log_dir=str(log_dir), nodes=nodes, layout=layout)
         self.bag_path = bag_path
         self.namespace = namespace
         self.stall_timeout = stall_timeout
