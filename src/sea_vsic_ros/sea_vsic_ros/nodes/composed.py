@@ -63,6 +63,8 @@ class Outbox:
         self.published = 0
         self.publish_s = 0.0        # time spent publishing (measured)
         self._stop = threading.Event()
+        self._readers_checked = -10**18
+        self._readers = [True, True, True]
         self._thread = threading.Thread(target=self._run, name='outbox', daemon=True)
 
     def start(self):
@@ -122,14 +124,23 @@ class Outbox:
             except queue.Empty:
                 continue
             t0 = time.monotonic_ns()
+            if t0 - self._readers_checked > 100_000_000:
+                # a sample nobody reads is not published (serializing and writing it
+                # costs ~50 us): keep-last volatile topics give a late joiner nothing
+                # older anyway; re-asked every 0.1 s, as /clock
+                self._readers_checked = t0
+                self._readers = [p.pub.get_subscription_count() > 0
+                                 for p in (self.plant, self.ref, self.ctrl)]
+            to_state, to_ref, to_cmd = self._readers
             try:
-                self.plant.pub.publish(c.serialize_state(rec.sample))
+                if to_state:
+                    self.plant.pub.publish(c.serialize_state(rec.sample))
                 if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
                     from rosgraph_msgs.msg import Clock
                     self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
-                if rec.tau_d is not None:
+                if rec.tau_d is not None and to_ref:
                     self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
-                if rec.command is not None:
+                if rec.command is not None and to_cmd:
                     self.ctrl.pub.publish(c.serialize_command(
                         c.Command(rec.stamp_ns, mode, rec.command)))
             except Exception:          # context shut down under us: the run is over
