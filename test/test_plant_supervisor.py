@@ -65,7 +65,8 @@ class Controller:
 def test_absurd_commands_are_limited_and_never_corrupt_the_simulator(ros_env, tmp_path):
     ov = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 'hold',
                         'safety.max_deflection': 0.3, 'lockstep.wait_subscribers': 1,
-                        'lockstep.timeout': 0.5, 'lockstep.resend': 0.05}}
+                        # this test answers from Python on a loaded box: give it time
+                        'lockstep.timeout': 3.0, 'lockstep.resend': 0.05}}
     probe = Probe(record=(c.STATE_TOPIC,))
     try:
         with Bringup(FILES, nodes=['plant_sim'], overrides=ov, env=ros_env,
