@@ -8,5 +8,9 @@
 * :mod:`.timing` - RealtimeLoop (absolute deadlines) and ``run_node``;
 * :mod:`.loopnode` - LoopNode, the base class of the loop nodes;
 * :mod:`.core_adapter` - flat parameters -> core objects;
-* :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables.
+* :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables;
+* :mod:`.supervisor` - PlantSupervisor, the plant-side safety state machine (ROS-free);
+* :mod:`.cycle` - Cycle, read -> reference -> controller -> supervisor -> write (ROS-free);
+* :mod:`.composed` - ``sea_suite``: the three nodes in one process, one cycle thread;
+* :mod:`.guard_worker` - the passivity guard's exact test in a worker process.
 """
