@@ -551,8 +551,8 @@ class MonitoredController:
             return ControllerOutput(0.0, out.mode, out.tau_s, False, mon.latched, 0.0, 0.0)
         return out
 
-    def reconfigure(self, cfg, limits=None) -> None:
-        self.controller.reconfigure(cfg, limits)
+    def reconfigure(self, cfg, limits=None, built=None) -> None:
+        self.controller.reconfigure(cfg, limits, built=built)
         self.monitor.K = cfg.plant.stiffness
         self.monitor.b0 = self._torque_gain(self.controller)
 

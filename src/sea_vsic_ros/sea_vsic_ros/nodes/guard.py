@@ -216,7 +216,7 @@ class PassivityGuard:
                             'model': cfg.passivity_model}
             return
         try:
-            res = self.evaluate(cfg)
+            passive, reason = self._decide(cfg, changed)
         except Exception as exc:        # the analysis could not decide: never guess
             reason = (f'passivity guard ({cfg.passivity_model} model): the check failed: '
                       f'{type(exc).__name__}: {exc}')
@@ -225,13 +225,23 @@ class PassivityGuard:
             if logger is not None:
                 logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
             return
-        if res.passive:
+        if passive:
             return
-        reason = self.reason(cfg, changed, res)
         if mode == 'enforce':
             raise RejectedChange(reason)
         if logger is not None:
             logger.warning(f'passivity_guard=warn, accepted anyway: {reason}')
+
+    def _decide(self, cfg: SystemConfig, changed: Iterable[str]) -> tuple[bool, str | None]:
+        """(passive, reason if not): in the guard worker process (``guard_worker``), so
+        the 10-150 ms exact test never holds the loop's GIL; in this process when the
+        worker is off (``SEA_VSIC_GUARD_WORKER=0``, and inside the worker)."""
+        from . import guard_worker
+        if guard_worker.enabled():
+            self.verdict, passive, reason = guard_worker.decide(cfg, changed, self.tunable)
+            return passive, reason
+        res = self.evaluate(cfg)
+        return bool(res.passive), (None if res.passive else self.reason(cfg, changed, res))
 
     def reason(self, cfg: SystemConfig, changed: Iterable[str], res) -> str:
         """The violated bound, and the passive range of the changed parameter that moved
@@ -637,6 +647,61 @@ class JointGuardClient:
         fut.add_done_callback(done)
 
 
+class LocalPeer:
+    """The peer of the composed loop: its accepted values, read directly (no DDS)."""
+
+    known = True
+
+    def __init__(self, node, names: Iterable[str]):
+        self._node = node
+        self.names = tuple(names)
+        self.peer = node.get_fully_qualified_name()
+
+    @property
+    def values(self) -> dict[str, Any]:
+        acc = self._node.params.accepted
+        return {n: acc[n] for n in self.names}
+
+    def status(self) -> str:
+        return 'in this process'
+
+    @property
+    def mode(self) -> str | None:
+        """The peer's own passivity_guard (the strictest of the two modes rules)."""
+        return self._node.params.accepted.get('passivity_guard')
+
+
+class LocalJoint:
+    """The joint guarantee of the composed loop: met by construction, not by a protocol.
+
+    Both nodes validate and commit under one lock (``ParameterManager.joint_lock``), each
+    checks against the other's accepted set (``LocalPeer``), and the cycle takes both
+    staged sets at one cycle boundary; so the pair that will run is the pair that was
+    checked. This has the same face as ``JointGuard`` for the node code."""
+
+    def __init__(self, node):
+        self._node = node
+        self.fault = ''
+
+    def mode(self, own: dict | None = None) -> str:
+        own = own if own is not None else self._node.params.accepted
+        peer = getattr(self._node, 'peer', None)
+        return strictest(own.get('passivity_guard'), getattr(peer, 'mode', None))
+
+    def cached_non_passive(self, own: dict) -> str | None:
+        return None            # the pair was checked under the shared lock before it landed
+
+    def trip(self, why: str):
+        if not self.fault:
+            self.fault = (f'joint passivity fault under passivity_guard=enforce, output '
+                          f'stopped (latched; restart the suite): {why}')
+            self._node.get_logger().error(self.fault)
+
+    def report(self) -> dict:
+        return {'joint_guard': 'composed (one staging point)',
+                'joint_fault': self.fault or 'none'}
+
+
 class GuardedNode:
     """The passivity-guard half of the controller and reference-generator nodes (mixin).
 
@@ -659,15 +724,22 @@ class GuardedNode:
 
     def _init_peer(self, cfg: SystemConfig, peer_node: str, peer_names: Iterable[str],
                    role: str, peer_tunable: Iterable[str] = (),
-                   share_names: Iterable[str] = ()) -> str:
+                   share_names: Iterable[str] = (), composed: bool = False) -> str:
         """Start tracking the peer; returns its fully qualified name. ``role`` is 'owner'
         (``peer_tunable``: the peer's tunable names, for reasons) or 'client'
-        (``share_names``: this node's names the owner checks)."""
+        (``share_names``: this node's names the owner checks). ``composed``: the peer
+        lives in this process, ``attach_local_peer`` follows, and the joint check is the
+        composed loop's single staging point (``LocalJoint``), not the protocol."""
         self.startup_fault = ''
         self._startup_checked = cfg.passivity_guard == 'off'
         if not peer_node.startswith('/'):
             peer_node = f'{self.get_namespace().rstrip("/")}/{peer_node}'
         self.share_names = tuple(share_names)
+        self._peer_names = tuple(peer_names)
+        if composed:
+            self.joint = LocalJoint(self)
+            self.peer = None
+            return peer_node
         if role == 'owner':
             self.joint = JointGuard(self, peer_tunable)
         else:
@@ -680,16 +752,27 @@ class GuardedNode:
     def _shared(self, flat: dict) -> dict:
         return {n: flat[n] for n in self.share_names}
 
+    def attach_local_peer(self, peer_node):
+        """Composed loop: the peer node is in this process; its values are read from its
+        ParameterManager (accepted = what runs from the next shared cycle boundary), and
+        the start-up check runs now."""
+        self.peer = LocalPeer(peer_node, self._peer_names)
+        self._on_peer_change(self.peer.values)
+
     def _peer_missing(self) -> str | None:
         """For the connection watch: what the guard still waits for (None = nothing)."""
         if self._startup_checked:
             return None
-        return f'{self.peer_what} (passivity guard; {self.peer.status()})'
+        status = self.peer.status() if self.peer is not None else 'peer not attached'
+        return f'{self.peer_what} (passivity guard; {status})'
 
     def _check_change(self, cfg: SystemConfig, flat: dict, changed: frozenset,
                       guarded: Iterable[str]):
         """Raise RejectedChange if a change of ``guarded`` names is not allowed."""
         if not (changed & set(guarded)):
+            return
+        if isinstance(self.joint, LocalJoint):
+            self._check_local(flat, changed)
             return
         if isinstance(self.joint, JointGuard):
             self.joint.check_own(cfg, flat, changed, self.peer_what)
@@ -706,6 +789,20 @@ class GuardedNode:
         if not granted:
             raise RejectedChange(reason)
         self.params.tag = seq           # the accepted set is the one reserved as ``seq``
+
+    def _check_local(self, flat: dict, changed: frozenset):
+        """Composed loop: check ``flat`` with the peer's accepted set, under the strictest
+        of the two nodes' modes (the caller holds the shared ``joint_lock``)."""
+        mode = self.joint.mode(flat)
+        if mode == 'off':
+            return
+        if getattr(self, 'peer', None) is None or not self.peer.known:
+            if mode == 'enforce':
+                raise RejectedChange(f'passivity guard: {self.peer_what} are not known yet, '
+                                     'cannot check the change')
+            return
+        self.guard.check(combined_config(dict(flat, passivity_guard=mode), self.peer.values),
+                         sorted(changed), self.get_logger())
 
     def _confirm_applied(self):
         """At a cycle boundary, after applying a staged set (client role)."""

@@ -22,6 +22,7 @@ Either way everything accepted between two cycles takes effect at the same cycle
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 from dataclasses import dataclass
@@ -112,6 +113,9 @@ class ParameterManager:
         self.tag = None
         self._accepted_tag = None
         self.applied_tag = None
+        #: held from validation to commit; the composed loop shares one between the
+        #: controller and the reference generator (their single staging point)
+        self.joint_lock = contextlib.nullcontext()
         # 1. callback first, so file values cannot bypass it
         node.add_on_set_parameters_callback(self._on_set)
         # 2. ints in files for doubles
@@ -217,21 +221,25 @@ class ParameterManager:
                 return self._reject(f'{p.name}: expected one of {list(spec.choices)}, '
                                     f'got {p.value!r}')
             changes[p.name] = p.value
-        with self._lock:
-            candidate = dict(self._accepted)
-        candidate.update(changes)
-        self.tag = None
-        try:
-            self._validate(candidate, frozenset(changes))
-        except (RejectedChange, ValueError) as exc:
-            return self._reject(str(exc))
-        with self._lock:
-            self._accepted.update(changes)
-            self._staged.update(changes)
-            if self.tag is not None:
-                self._accepted_tag = self.tag
+        with self.joint_lock:
+            with self._lock:
+                candidate = dict(self._accepted)
+            candidate.update(changes)
             self.tag = None
-            self.accepted_changes += 1
+            try:
+                self._validate(candidate, frozenset(changes))
+            except (RejectedChange, ValueError) as exc:
+                return self._reject(str(exc))
+            with self._lock:
+                # a name set to the value already accepted changes nothing in the loop
+                # (a client that re-sends an unanswered request): not staged again
+                self._staged.update({k: v for k, v in changes.items()
+                                     if k in self._staged or self._accepted[k] != v})
+                self._accepted.update(changes)
+                if self.tag is not None:
+                    self._accepted_tag = self.tag
+                self.tag = None
+                self.accepted_changes += 1
         return SetParametersResult(successful=True)
 
     def _reject(self, reason: str) -> SetParametersResult:

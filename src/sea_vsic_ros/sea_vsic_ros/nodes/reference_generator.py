@@ -20,7 +20,7 @@ from sensor_msgs.msg import JointState
 
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import build_reference, reference_specs
+from .core_adapter import build_reference, prepare_reference, reference_specs
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
@@ -54,8 +54,11 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
 class ReferenceGeneratorNode(GuardedNode, LoopNode):
     peer_what = "the controller's gains"
 
-    def __init__(self, **kwargs):
+    def __init__(self, composed: bool = False, **kwargs):
+        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
+        cycle; no state subscription, no loop node (see ``nodes.composed``)."""
         super().__init__(c.REFERENCE_NODE, **kwargs)
+        self.composed = composed
         self.guard = PassivityGuard(TUNABLE)
         self.peer = None
         self._setup_parameters(specs(), self._validate)
@@ -64,13 +67,15 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
         peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'client',
-                               share_names=SHARED_NAMES)
+                               share_names=SHARED_NAMES, composed=composed)
         depth = v['qos_depth']
-        self._create_loop_node()   # loop topics on their own executor thread
+        if not composed:
+            self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
         # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path)
-        self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth), raw=True)
+        self._state_sub = None if composed else self.loop.create_subscription(
+            JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
+            raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
@@ -88,12 +93,18 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)
-        build_reference(cfg, flat['bumpless_time_constant'])   # dry run
+        from . import guard_worker          # dry run (in the guard worker at run time)
+        guard_worker.call(prepare_reference, cfg, flat['bumpless_time_constant'],
+                          local=not self.params_ready())
+        # the parsed set, kept for the cycle boundary (apply)
+        self._prebuilt = [(dict(flat), cfg)] + getattr(self, '_prebuilt', [])[:3]
         if not self.params_ready():
             return
         self._check_change(cfg, flat, changed, GUARDED)
 
     def _missing(self) -> str | None:
+        if self.composed:             # the controller reads tau_d directly
+            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of reference/torque (controller)'
         if self._state_sub.get_publisher_count() < 1:
@@ -102,16 +113,21 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
-        if not staged:
-            return
-        cfg = SystemConfig.from_flat(self.params.values)
+        if staged:
+            self.apply(staged, stamp_ns)
+
+    def apply(self, staged: dict, stamp_ns: int):
+        """Put an accepted change set in force at this cycle boundary."""
+        v = self.params.values
+        cfg = next((c_ for f, c_ in getattr(self, '_prebuilt', []) if f == v), None) or \
+            SystemConfig.from_flat(v)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
         self._confirm_applied()
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
-        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
-                               f'{staged}')
+        getattr(self, 'log_applied', self.get_logger().info)(
+            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
 
     def _on_state(self, data: bytes):
         t_in = time.monotonic_ns()
@@ -126,25 +142,32 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
             return
         self.stats.tick(t_in)
         self._apply_staged(s.stamp_ns)            # cycle boundary
+        tau_d = self.compute(s)
+        if tau_d is None:
+            return
+        self._last_msg = c.serialize_reference(s.stamp_ns, tau_d)   # CDR fast path
+        self.pub.publish(self._last_msg)
+        self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def compute(self, s: c.PlantState) -> float | None:
+        """tau_d(k) for state k (None: refused, the reason counted)."""
         if self.startup_fault:
             self.refused += 1
             self.last_refusal = self.startup_fault
-            return
+            return None
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self.refused += 1
             self.last_refusal = 'waiting for the controller\'s parameters (guard)'
-            return
+            return None
         tau_d = self.core.step(s.th_e)
         if not (tau_d == tau_d) or tau_d in (float('inf'), float('-inf')):
             self.faults += 1
             self.refused += 1
             self.last_refusal = 'non-finite tau_d'
-            return
+            return None
         self._last_stamp = s.stamp_ns
-        self._last_msg = c.serialize_reference(s.stamp_ns, tau_d)   # CDR fast path
-        self.pub.publish(self._last_msg)
         self.references += 1
-        self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+        return tau_d
 
     def report(self):
         g = self.guard.verdict

@@ -31,7 +31,8 @@ from sensor_msgs.msg import JointState
 
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import build_controller, controller_limit_specs, controller_limits
+from .core_adapter import (build_controller, controller_limit_specs, controller_limits,
+                           prepare_controller)
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
@@ -67,8 +68,11 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
 class VSICControllerNode(GuardedNode, LoopNode):
     peer_what = "the reference generator's VE parameters"
 
-    def __init__(self, **kwargs):
+    def __init__(self, composed: bool = False, **kwargs):
+        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
+        cycle; no subscriptions, no loop node (see ``nodes.composed``)."""
         super().__init__(c.CONTROLLER_NODE, **kwargs)
+        self.composed = composed
         self.guard = PassivityGuard(TUNABLE)
         self.peer = None
         self._setup_parameters(specs(), self._validate)
@@ -79,31 +83,36 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = mon.wrap_controller(build_controller(self.cfg, controller_limits(v)), v)
         peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'owner',
-                               peer_tunable=PEER_TUNABLE)
+                               peer_tunable=PEER_TUNABLE, composed=composed)
 
         depth = v['qos_depth']
-        self._create_loop_node()   # loop topics on their own executor thread
+        if not composed:
+            self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
         # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path)
-        self._state_sub = self.loop.create_subscription(JointState, c.STATE_TOPIC, self._on_state,
-                                                   c.input_qos(self.mode, depth), raw=True)
-        self._ref_sub = self.loop.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_reference,
-                                 c.input_qos(self.mode, depth), raw=True)
+        if not composed:
+            self._state_sub = self.loop.create_subscription(
+                JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
+                raw=True)
+            self._ref_sub = self.loop.create_subscription(
+                JointState, c.REFERENCE_TOPIC, self._on_reference,
+                c.input_qos(self.mode, depth), raw=True)
         self._setup_monitor(depth)
-        # message trust: stamp rules on the reference stream, and who publishes it
-        # (lockstep: tau_d(k) may come just before state k; realtime: within the input
-        # timeout either way; lockstep needs no age bound, an old stamp is never asked for)
-        two = 2 * self.period_ns
-        timeout_ns = max(two, int(v['input_timeout'] * 1e9))
-        self._ref_gate = StampGate(c.REFERENCE_TOPIC,
-                                   timeout_ns if self.mode == 'realtime' else two,
-                                   timeout_ns if self.mode == 'realtime' else None,
-                                   self.rejected_msgs)
         self._newest_state_ns: int | None = None
         self._last_ref_rx = 0
-        PublisherWatch(self, {c.REFERENCE_TOPIC: (peer.rsplit('/', 1)[-1],),
-                                                c.STATE_TOPIC: (c.PLANT_NODE,
-                                                                'ethercat_bridge')})
+        if not composed:
+            # message trust: stamp rules on the reference stream, and who publishes it
+            # (lockstep: tau_d(k) may come just before state k; realtime: within the input
+            # timeout either way; lockstep needs no age bound, an old stamp is never asked
+            # for). The composed loop has no such topic input: the reference is a call.
+            two = 2 * self.period_ns
+            timeout_ns = max(two, int(v['input_timeout'] * 1e9))
+            self._ref_gate = StampGate(c.REFERENCE_TOPIC,
+                                       timeout_ns if self.mode == 'realtime' else two,
+                                       timeout_ns if self.mode == 'realtime' else None,
+                                       self.rejected_msgs)
+            PublisherWatch(self, {c.REFERENCE_TOPIC: (peer.rsplit('/', 1)[-1],),
+                                  c.STATE_TOPIC: (c.PLANT_NODE, 'ethercat_bridge')})
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self._refs: dict[int, float] = {}
@@ -131,7 +140,13 @@ class VSICControllerNode(GuardedNode, LoopNode):
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)            # model rules (ConfigError)
         limits = controller_limits(flat)
-        build_controller(cfg, limits)                 # dry run: discretisation checks
+        # dry run: discretisation checks, in the guard worker at run time (milliseconds
+        # of numpy that would hold this process's GIL); the result is kept for the cycle
+        # boundary, which then only swaps (apply): discretising there took 1-9 ms
+        from . import guard_worker
+        built = guard_worker.call(prepare_controller, cfg, limits,
+                                  local=not self.params_ready())
+        self._prebuilt = [(dict(flat), built)] + getattr(self, '_prebuilt', [])[:3]
         mon.monitor_params(flat)                      # monitor settings (ConfigError)
         if not self.params_ready():
             return                                    # start-up: checked once peer is known
@@ -145,6 +160,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         return STRUCTURAL_CHANGE_BETWEEN_CYCLES
 
     def _missing(self) -> str | None:
+        if self.composed:             # plant and generator are called directly
+            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
         if self.pub.get_subscription_count() < 1:
             return 'a subscriber of controller/command (plant)'
         if self._state_sub.get_publisher_count() < 1:
@@ -155,11 +172,19 @@ class VSICControllerNode(GuardedNode, LoopNode):
 
     def _apply_staged(self, stamp_ns: int):
         staged = self.params.take_staged()
-        if not staged:
-            return
+        if staged:
+            self.apply(staged, stamp_ns)
+
+    def apply(self, staged: dict, stamp_ns: int):
+        """Put an accepted change set in force at this cycle boundary."""
         v = self.params.values
-        cfg = SystemConfig.from_flat(v)
-        self.core.reconfigure(cfg, controller_limits(v))
+        built = next((b for f, b in getattr(self, '_prebuilt', []) if f == v), None)
+        if built is not None:
+            cfg = built[0]
+            self.core.reconfigure(cfg, built[2], built=built)
+        else:
+            cfg = SystemConfig.from_flat(v)
+            self.core.reconfigure(cfg, controller_limits(v))
         if mon.MONITOR_NAMES.intersection(staged):
             self.core.monitor.reconfigure(mon.monitor_params(v))
             self._monitor_decimation = v['passivity_observer.publish_decimation']
@@ -171,8 +196,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
                                 f'a set the reference generator may have in force ({bad})')
         self.applied_changes += 1
         self.last_applied_stamp_ns = stamp_ns
-        self.get_logger().info(f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: '
-                               f'{staged}')
+        getattr(self, 'log_applied', self.get_logger().info)(
+            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
 
     # -- loop ---------------------------------------------------------------------------
     def _on_reference(self, data: bytes):
@@ -257,31 +282,38 @@ class VSICControllerNode(GuardedNode, LoopNode):
 
     def _answer(self, s: c.PlantState, tau_d: float, t_in: int | None = None):
         self._apply_staged(s.stamp_ns)                    # cycle boundary
+        command = self.compute(s, tau_d)
+        if command is None:
+            return
+        self._last_msg = c.serialize_command(                 # CDR fast path
+            c.Command(s.stamp_ns, self.command_mode, command))
+        self.pub.publish(self._last_msg)
+        if t_in is not None:
+            self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+
+    def compute(self, s: c.PlantState, tau_d: float) -> float | None:
+        """The command for state k (None: refused, the reason counted)."""
         if self.startup_fault:
             self._refuse(self.startup_fault)
-            return
+            return None
         if self.joint.fault:
             self._refuse(self.joint.fault)
-            return
+            return None
         if not self._startup_checked and self.cfg.passivity_guard == 'enforce':
             self._refuse('waiting for the reference generator\'s parameters (guard)')
-            return
+            return None
         out = self.core.step(s.th_m, s.th_e, tau_d)
         if self.core.monitor.active:
             self._monitor_cycle(s.stamp_ns)
         if out.fault:
             self.faults += 1
             self._refuse(f'core fault: {out.fault}')
-            return
+            return None
         if out.saturated:
             self.saturated += 1
-        self._last_msg = c.serialize_command(                 # CDR fast path
-            c.Command(s.stamp_ns, self.command_mode, out.command))
-        self.pub.publish(self._last_msg)
         self.commands += 1
         self.last_stamp_ns = s.stamp_ns
-        if t_in is not None:
-            self.stats.latency((time.monotonic_ns() - t_in) * 1e-9)
+        return out.command
 
     # -- run-time monitor (core.monitor; issue 14) --------------------------------------
     def _setup_monitor(self, depth: int):
@@ -349,6 +381,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self._update_prediction()
         values.update(mon.diagnostics(m, self._monitor_pred, self._monitor_event_stamp_ns))
         values.update(self.joint.report())
+        from . import guard_worker
+        values['guard_worker_checks'] = guard_worker.stats['checks']
+        values['guard_worker_ms_total'] = 1e3 * guard_worker.stats['seconds']
+        if guard_worker.stats['pid'] is not None:
+            values['guard_worker_pid'] = guard_worker.stats['pid']
         if self.last_refusal:
             values['last_refusal'] = self.last_refusal
         if self.last_applied_stamp_ns is not None:
