@@ -27,7 +27,9 @@ coupled_stability:
   record: 2.0
   bound_side: upper
   search:
-    # eta <= 0.75: Re Z < 0 first near 350-1100 rad/s, inside the 1 kHz sampling band
+    # eta <= 0.75: Re Z < 0 first near 250-350 rad/s, where the sampled loop's bound is
+    # 1.2-1.4 % from the continuous one (those columns use the sampled bound); should a
+    # column not be probeable at 1 kHz it runs at 10 kHz
     rate_hz: {upper: 10000.0}
     thesis_error_pct: 10.8
     thesis_note: "Ch. 4.4: 10.8 % for the upper bound of Kvir (2.96 % for the upper bound of eta)."
