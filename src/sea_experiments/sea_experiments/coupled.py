@@ -127,7 +127,7 @@ def score(result: MapResult, spec: ExperimentSpec):
 def run_batch(spec: ExperimentSpec, *, progress=None, sampled_theory: bool = False,
               options=None) -> list[MapResult]:
     """The whole map on the batch simulator (one BatchSimulator per environment)."""
-    from sea_plant_sim.model import BatchSimulator
+    from .boundary import simulate
     cs = spec.coupled_stability
     crit = criterion_of(spec)
     envs = environments_of(spec)
@@ -140,22 +140,7 @@ def run_batch(spec: ExperimentSpec, *, progress=None, sampled_theory: bool = Fal
         nx, ny = len(cs.x.values), len(cs.y.values)
         per_env_verdicts = []
         for e_i, env in enumerate(envs):
-            sim = BatchSimulator(cfgs, options, environments=[env] * len(cfgs))
-            Ts = sim.Ts
-            n_settle = int(round(cs.settle / Ts))
-            n_rec = int(round(cs.record / Ts))
-            sim.run(n_settle, record=())
-            sim.impact(cs.impact_torque, cs.impact_duration)
-            rec = sim.run(n_rec, record=('tau_s',))
-            t = np.arange(n_rec) * Ts
-            diverged = np.asarray(sim.diverged, bool)
-            vs = []
-            for p in range(len(cfgs)):
-                if diverged[p]:
-                    vs.append(StabilityVerdict('unstable', 'diverged', math.nan, math.nan))
-                else:
-                    vs.append(classify_response(t, rec['tau_s'][p], 0.0, crit))
-            per_env_verdicts.append(vs)
+            per_env_verdicts.append(simulate(cfgs, [env] * len(cfgs), cs, crit, options))
             if progress:
                 progress(f'series {s} environment {e_i + 1}/{len(envs)} done')
         verdicts = [[combine_environments([pv[i * ny + j] for pv in per_env_verdicts])
