@@ -113,3 +113,14 @@ def test_live_stiffness_of_a_pp_spring_is_within_2_percent_and_tracks_a_change()
     for k in range(2500, 3001, 50):            # within 1 s of the change
         assert est[k] == pytest.approx(k1, rel=0.02), k
     assert abs(est[1600] - k1) > 0.1 * k1      # (it did have to move)
+
+
+def test_report_energy_trace_and_plot(tmp_path):
+    from sea_experiments import report
+    t = np.arange(2000) * 1e-3
+    th = 0.01 * np.sin(6.0 * t)
+    e = report.energy_trace(100.0 * th, th, 0.002)
+    assert e[-1] == pytest.approx(0.002 + 50.0 * (th[-1] ** 2 - th[0] ** 2), abs=1e-12)
+    p = report.plot_energy(tmp_path, t, e, np.zeros_like(t), np.zeros_like(t), title='x',
+                           energy_true=e)
+    assert p.exists() and p.stat().st_size > 1000
