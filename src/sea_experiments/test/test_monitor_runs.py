@@ -124,3 +124,23 @@ def test_report_energy_trace_and_plot(tmp_path):
     p = report.plot_energy(tmp_path, t, e, np.zeros_like(t), np.zeros_like(t), title='x',
                            energy_true=e)
     assert p.exists() and p.stat().st_size > 1000
+
+
+def test_a_passive_set_renders_bit_for_bit_with_the_layer_on_and_off():
+    """Closed loop, noisy encoders, the P-P spring structure: E stays >= 0, so control
+    mode must not touch a single command."""
+    path = [f for f in mr.structure_files() if f.endswith('/pp_spring.yaml')][0]
+    cfg, lim, simflat = mr.load_structure(path)
+    from sea_plant_sim.sim_adapter import environment
+    runs = {}
+    for mode in (None, 'off', 'monitor', 'control'):
+        cl = ClosedLoop(cfg, lim, PlantOptions(**mr.NOISY), environment(simflat), seed=5,
+                        monitor=None if mode is None else MonitorParams(mode=mode))
+        runs[mode] = cl.run(2000, record=('command', 'tau_s'))
+        if mode == 'control':
+            m = cl.controller.monitor
+            assert m.k == 2000 and m.observer.minimum >= 0.0 and m.pc_active == 0
+            assert m.observer.energy > 1e-4                     # it did observe storage
+    for mode in ('off', 'monitor', 'control'):
+        assert np.array_equal(runs[mode]['command'], runs[None]['command']), mode
+        assert np.array_equal(runs[mode]['tau_s'], runs[None]['tau_s']), mode
