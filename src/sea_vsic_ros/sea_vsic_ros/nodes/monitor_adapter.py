@@ -9,7 +9,8 @@ use the same four functions.
 ``controller/monitor`` (sensor_msgs/JointState, the suite's message type): one message
 every ``passivity_observer.publish_decimation`` cycles, stamped with the state's stamp;
 ``name`` = :data:`MONITOR_FIELDS`, ``position`` = their values (SI units, see
-docs/monitor.md; ``samples`` = samples observed since start / the last reset). The ``*_predicted`` fields are ``analysis.rendered`` of the combined
+docs/monitor.md; ``samples`` = samples observed since start / the last reset). The
+``*_predicted`` fields are ``analysis.rendered`` of the combined
 parameters in force (NaN while the reference generator's values are unknown).
 """
 
