@@ -89,12 +89,20 @@ def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
                                    == 0.0, 5.0)
 
             # a "controller" comes back: its commands are ignored while latched ...
+            # It answers the newest plant state with that state's stamp, as a restarted
+            # controller does (the plant refuses a command stamped after its newest state)
             stop = threading.Event()
+            newest = [None]
+            probe.node.create_subscription(
+                JointState, c.STATE_TOPIC,
+                lambda m: newest.__setitem__(0, c.stamp_to_ns(m.header.stamp)),
+                c.input_qos('realtime', 1))
 
             def fake_controller():
-                while not stop.is_set():           # real-time stamps are system time
-                    probe.publish(c.COMMAND_TOPIC, c.make_command(
-                        c.Command(time.time_ns(), 'torque', 0.25)))
+                while not stop.is_set():
+                    if newest[0] is not None:
+                        probe.publish(c.COMMAND_TOPIC, c.make_command(
+                            c.Command(newest[0], 'torque', 0.25)))
                     time.sleep(0.002)
 
             th = threading.Thread(target=fake_controller, daemon=True)

@@ -100,10 +100,18 @@ class Outbox:
             self._thread.join(timeout)
 
     def drain(self, timeout=2.0):
-        """Wait until every queued record is published (lockstep end)."""
+        """Wait until every queued record is published and acknowledged by the readers
+        (lockstep end): the process may shut its context down right after, and a reliable
+        writer's unacknowledged samples die with it."""
         t_end = time.monotonic() + timeout
-        while not self.q.empty() and time.monotonic() < t_end:
+        while (self.q.unfinished_tasks and self._thread.is_alive()
+               and time.monotonic() < t_end):
             time.sleep(0.005)
+        for pub in (self.plant.pub, self.ref.pub, self.ctrl.pub):
+            left = t_end - time.monotonic()
+            if left <= 0:
+                break
+            pub.wait_for_all_acked(Duration(seconds=left))
 
     def _run(self):
         if self.priority:
@@ -123,38 +131,45 @@ class Outbox:
                 rec = self.q.get(timeout=0.1)
             except queue.Empty:
                 continue
-            t0 = time.monotonic_ns()
-            if t0 - self._readers_checked > 100_000_000:
-                # a sample nobody reads is not published (serializing and writing it
-                # costs ~50 us): keep-last volatile topics give a late joiner nothing
-                # older anyway; re-asked every 0.1 s, as /clock
-                self._readers_checked = t0
-                self._readers = [p.pub.get_subscription_count() > 0
-                                 for p in (self.plant, self.ref, self.ctrl)]
-            to_state, to_ref, to_cmd = self._readers
             try:
-                if to_state:
-                    self.plant.pub.publish(c.serialize_state(rec.sample))
-                if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
-                    from rosgraph_msgs.msg import Clock
-                    self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
-                if rec.tau_d is not None and to_ref:
-                    self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
-                if rec.command is not None and to_cmd:
-                    self.ctrl.pub.publish(c.serialize_command(
-                        c.Command(rec.stamp_ns, mode, rec.command)))
-            except Exception:          # context shut down under us: the run is over
-                if not rclpy.ok(context=self.plant.context):
-                    return
-                raise
-            self.publish_s += (time.monotonic_ns() - t0) * 1e-9
-            self.published += 1
+                self._publish(rec, mode)
+            finally:
+                self.q.task_done()
             n += 1
             if self.lockstep and n % self.ack_every == 0:
                 # keep-last writers drop their oldest unacknowledged sample when the
                 # history is full: let the readers catch up before the cycle runs on
                 for pub in (self.plant.pub, self.ref.pub, self.ctrl.pub):
                     pub.wait_for_all_acked(Duration(seconds=2.0))
+
+    def _publish(self, rec: CycleRecord, mode: str):
+        t0 = time.monotonic_ns()
+        if t0 - self._readers_checked > 100_000_000:
+            # a sample nobody reads is not published (serializing and writing it
+            # costs ~50 us): keep-last volatile topics give a late joiner nothing
+            # older anyway; re-asked every 0.1 s, as /clock
+            self._readers_checked = t0
+            self._readers = [p.pub.get_subscription_count() > 0
+                             for p in (self.plant, self.ref, self.ctrl)]
+        to_state, to_ref, to_cmd = self._readers
+        try:
+            if to_state:
+                self.plant.pub.publish(c.serialize_state(rec.sample))
+            if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
+                from rosgraph_msgs.msg import Clock
+                self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
+            if rec.tau_d is not None and to_ref:
+                self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
+            if rec.command is not None and to_cmd:
+                self.ctrl.pub.publish(c.serialize_command(
+                    c.Command(rec.stamp_ns, mode, rec.command)))
+        except Exception:          # context shut down under us: the run is over
+            if not rclpy.ok(context=self.plant.context):
+                self._stop.set()
+                return
+            raise
+        self.publish_s += (time.monotonic_ns() - t0) * 1e-9
+        self.published += 1
 
 
 class ComposedSuite:
