@@ -148,7 +148,7 @@ class EthercatBridgeNode(LoopNode):
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
                                  c.input_qos('realtime'),
                                  raw=True)   # serialized CDR: contract.parse_command_cdr
-        self._cmd_gate = guard_command_input(self, c.period_ns(rate), None)
+        self._cmd_gate = guard_command_input(self, c.period_ns(rate), None, ordered=False)
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets

@@ -34,8 +34,9 @@ class StampGate:
     """Admission of one loop input by stamp (see the module docstring)."""
 
     def __init__(self, topic: str, ahead_ns: int, max_age_ns: int | None,
-                 reject: Callable[[str, str], None]):
+                 reject: Callable[[str, str], None], ordered: bool = True):
         self.topic = topic
+        self.ordered = ordered                # apply the "not behind the stream" rules
         self.ahead_ns = int(ahead_ns)
         self.max_age_ns = None if max_age_ns is None else int(max_age_ns)
         self._reject = reject                 # the node's RejectCounter
@@ -54,9 +55,9 @@ class StampGate:
               and stamp_ns < now_ns - self.max_age_ns):
             kind, why = 'old', (f'stamp {(now_ns - stamp_ns) * 1e-6:.3f} ms before the '
                                 f'newest plant state (> {self.max_age_ns * 1e-6:g} ms)')
-        elif self.newest is not None and stamp_ns < self.newest[0]:
+        elif self.ordered and self.newest is not None and stamp_ns < self.newest[0]:
             kind, why = 'behind', 'stamp older than the newest admitted message'
-        elif (self.newest is not None and stamp_ns == self.newest[0]
+        elif (self.ordered and self.newest is not None and stamp_ns == self.newest[0]
               and value != self.newest[1]):
             kind, why = 'conflict', 'a second, different value for an admitted stamp'
         if why is None:
@@ -125,10 +126,13 @@ class PublisherWatch:
                                                    for t, w in self.unexpected.items())}
 
 
-def guard_command_input(node, ahead_ns: int, max_age_ns: int | None) -> StampGate:
+def guard_command_input(node, ahead_ns: int, max_age_ns: int | None,
+                        ordered: bool = True) -> StampGate:
     """The plant side's ``controller/command`` input (simulator and EtherCAT bridge): the
     controller is the only expected publisher; returns the stamp gate (``refuse`` with the
-    newest state stamp the plant published, or its stamp clock)."""
+    newest state stamp the plant published, or its stamp clock). ``ordered=False`` leaves
+    old commands to the receiver's own check (the bridge counts them as
+    ``old_commands`` and its stale-command watchdog trips)."""
     from . import contract as c
     PublisherWatch(node, {c.COMMAND_TOPIC: (c.CONTROLLER_NODE,)})
-    return StampGate(c.COMMAND_TOPIC, ahead_ns, max_age_ns, node.rejected_msgs)
+    return StampGate(c.COMMAND_TOPIC, ahead_ns, max_age_ns, node.rejected_msgs, ordered)
