@@ -131,7 +131,9 @@ class PlantSimNode(LoopNode):
         self._cmd_sub = self.loop.create_subscription(JointState, c.COMMAND_TOPIC,
                                                  self._on_command, c.input_qos(self.mode, depth),
                                                  raw=True)
-        self._cmd_gate = guard_command_input(self, 0, int(v['watchdog.timeout'] * 1e9))
+        # (2 periods ahead: a real-time stamp is system time, a sender may stamp "now")
+        self._cmd_gate = guard_command_input(self, 2 * self.period_ns,
+                                             int(v['watchdog.timeout'] * 1e9))
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         self.create_service(Trigger, c.IMPACT_SERVICE, self._on_impact)
