@@ -90,7 +90,8 @@ def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
 
             # a "controller" comes back: its commands are ignored while latched ...
             # It answers the newest plant state with that state's stamp, as a restarted
-            # controller does (the plant refuses a command stamped after its newest state)
+            # controller does (the plant refuses a command stamped well after its newest
+            # state as from the future)
             stop = threading.Event()
             newest = [None]
             probe.node.create_subscription(
