@@ -17,6 +17,13 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- launch/*.launch.py. They also start sea_plant_sim (plant_sim) and, with record:=true,
+       sea_experiments (bag_recorder); those two exec_depend on this package, so naming
+       them here would make a dependency cycle: install the three together. -->
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

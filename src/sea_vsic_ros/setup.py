@@ -1,6 +1,17 @@
+import os
 from setuptools import find_packages, setup
 
 package_name = 'sea_vsic_ros'
+
+
+def _tree(src: str, dest: str) -> list[tuple[str, list[str]]]:
+    """data_files entries installing every file under ``src`` to ``dest`` (same layout)."""
+    out = []
+    for folder, _, files in sorted(os.walk(src)):
+        if files:
+            out.append((os.path.join(dest, os.path.relpath(folder, src)).rstrip('/.'),
+                        sorted(os.path.join(folder, f) for f in files)))
+    return out
 
 setup(
     name=package_name,
@@ -9,7 +20,13 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-    ],
+        # named one by one: a glob runs in colcon's build copy, which the first
+        # --symlink-install build fills only while setup.py runs
+        ('share/' + package_name + '/launch', ['launch/_suite.py', 'launch/sim.launch.py',
+                                                'launch/pedal.launch.py']),
+        # the workspace's params files and experiment definitions (repo-level config/), so
+        # that `ros2 launch` and a user's --params-file find them in the install space
+    ] + _tree('../../config', 'share/' + package_name + '/config'),
     install_requires=['setuptools'],
     zip_safe=True,
     maintainer='sea_vsic developers',
@@ -23,7 +40,8 @@ setup(
             'vsic_controller = sea_vsic_ros.nodes.vsic_controller:main',
             'reference_generator = sea_vsic_ros.nodes.reference_generator:main',
             'bringup = sea_vsic_ros.bringup:main',
-            'sea-passivity = sea_vsic_ros.analysis.cli:main',
+            'sea_passivity = sea_vsic_ros.analysis.cli:main',
+            'sea-passivity = sea_vsic_ros.analysis.cli:main',   # the old name, kept
             'ethercat_bridge = sea_vsic_ros.nodes.ethercat_bridge:main',
         ],
     },

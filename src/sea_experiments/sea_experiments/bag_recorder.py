@@ -31,6 +31,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.signals import SignalHandlerOptions
 
+from sea_vsic_ros.nodes.clocks import steady_timer
+
 from .bag import BagSink, qos_from_rclpy
 
 
@@ -70,7 +72,7 @@ class BagRecorder(Node):
         for topic, msgtype in suite_topics(self.get_parameter('namespace').value):
             self.sink.register(topic, msgtype)
             self._subscribe(topic, msgtype, self._wanted_reliability(topic))
-        self._qos_timer = self.create_timer(1.0, self._check_qos)
+        self._qos_timer = steady_timer(self, 1.0, self._check_qos)
         self.get_logger().info(f'recording {len(self._subs)} topics to {out} '
                                f'({self.sink.storage})')
 

@@ -40,6 +40,7 @@ from std_srvs.srv import SetBool, Trigger
 
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.nodes import contract as c
+from sea_vsic_ros.nodes.clocks import steady_timer
 from sea_vsic_ros.nodes.diagnostics import ERROR, OK, WARN
 from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
 from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
@@ -147,11 +148,11 @@ class PlantSimNode(LoopNode):
         self._connected_at = None
         self._watch_connection(self._missing)
         if self.mode == 'lockstep':
-            self._timer = self.loop.create_timer(min(0.01, v['lockstep.resend'] / 2),
-                                            self._lockstep_tick)
+            self._timer = steady_timer(self.loop, min(0.01, v['lockstep.resend'] / 2),
+                                         self._lockstep_tick)
         else:
             self._rt = None
-            self._start_timer = self.create_timer(0.02, self._maybe_start_realtime)
+            self._start_timer = steady_timer(self, 0.02, self._maybe_start_realtime)
         self.get_logger().info(
             f'{self.mode} plant at {self.cfg.loop.rate_hz:g} Hz, {self.command_mode} '
             f'commands, K={self.cfg.plant.stiffness:g} n={self.cfg.plant.transmission_ratio:g}'

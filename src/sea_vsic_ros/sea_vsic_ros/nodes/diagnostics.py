@@ -86,7 +86,8 @@ class DiagnosticsPublisher:
         self._hardware_id = hardware_id
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
         self._name = f'{node.get_namespace().rstrip("/")}/{node.get_name()}'
-        self._timer = node.create_timer(1.0 / rate_hz, self.publish)
+        from .clocks import steady_timer
+        self._timer = steady_timer(node, 1.0 / rate_hz, self.publish)
 
     def publish(self):
         level, message, values = self._report()

@@ -68,7 +68,8 @@ class PeerParameters:
         self._client = node.create_client(GetParameters, f'{peer_fqn}/get_parameters')
         self._sub = node.create_subscription(ParameterEvent, '/parameter_events',
                                              self._on_event, qos_profile_parameter_events)
-        self._timer = node.create_timer(retry_s, self._poll)
+        from .clocks import steady_timer   # must run before /clock moves
+        self._timer = steady_timer(node, retry_s, self._poll)
 
     @property
     def known(self) -> bool:

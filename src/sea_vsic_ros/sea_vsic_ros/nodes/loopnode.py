@@ -12,6 +12,7 @@ from typing import Callable
 
 from rclpy.node import Node
 
+from .clocks import steady_timer
 from .diagnostics import DiagnosticsPublisher, LoopStats, OK, WARN, ERROR
 from .params import ParamSpec, ParameterManager
 from .timing import EXECUTORS
@@ -37,6 +38,11 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
     ]
 
 
+def loop_node_name(name: str) -> str:
+    """The hidden loop node of node ``name`` (see ``LoopNode._create_loop_node``)."""
+    return f'_{name}_loop'
+
+
 class RejectCounter:
     """Counts dropped messages per topic and reason (shown in diagnostics)."""
 
@@ -57,10 +63,16 @@ class LoopNode(Node):
     def _create_loop_node(self):
         """A second node of this process that carries the loop topics and is spun by its
         own executor on its own thread (``run_node`` does that), so that a slow parameter
-        check (the passivity guard takes 10-150 ms) never stalls the loop. It has no
-        parameter services and its name is ``<name>_loop`` in the same namespace.
+        check (the passivity guard takes 10-150 ms) never stalls the loop. rclpy spins
+        nodes, not callback groups, so the two executors need two nodes.
+
+        Its name is ``_<name>_loop`` in the same namespace: the leading underscore makes
+        it a hidden node, which ``ros2 node list``, ``ros2 param list`` and the other
+        graph tools leave out unless asked (``--all`` / ``--include-hidden-nodes``); it
+        has no parameter services (its parameters are the main node's). Its topics are
+        the loop's: ``ros2 node info --include-hidden /sea/_vsic_controller_loop``.
         Returns it; ``self.loop`` is it (or ``self`` when there is none)."""
-        self.loop_node = Node(f'{self.get_name()}_loop', namespace=self.get_namespace(),
+        self.loop_node = Node(loop_node_name(self.get_name()), namespace=self.get_namespace(),
                               context=self.context, start_parameter_services=False,
                               use_global_arguments=False)
         return self.loop_node
@@ -120,7 +132,7 @@ class LoopNode(Node):
                 self.waiting_for = what
 
         self.waiting_for = 'start'
-        self._connection_timer = self.create_timer(period, poll)
+        self._connection_timer = steady_timer(self, period, poll)   # runs before /clock
 
     def write_stats(self):
         """Dump LoopStats (all cycles kept when ``stats_file`` is set) as JSON."""
@@ -149,4 +161,4 @@ class LoopNode(Node):
         self.write_stats()
 
 
-__all__ = ['LoopNode', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']
+__all__ = ['LoopNode', 'loop_node_name', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']

@@ -164,6 +164,11 @@ class ParameterManager:
         changes = {}
         for p in params:
             if p.name not in self.specs:
+                if self._node.has_parameter(p.name):
+                    # node-standard (declared by rclpy: use_sim_time, qos_overrides.*,
+                    # start_type_description_service): rclpy's descriptor and its own
+                    # callbacks (TimeSource) judge it; nothing of the loop's to stage
+                    continue
                 return self._reject(f'{p.name}: not a parameter of this node')
             if p.type_ == Parameter.Type.DOUBLE and not math.isfinite(p.value):
                 return self._reject(f'{p.name}: must be finite, got {p.value}')

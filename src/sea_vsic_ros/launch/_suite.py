@@ -1,0 +1,128 @@
+"""What ``sim.launch.py`` and ``pedal.launch.py`` share: the launch arguments and the
+nodes of the three-process suite (plant side + reference generator + VSIC controller).
+
+A launch file's own directory is not on ``sys.path``, so the two files load this one by
+path (``importlib``); it is installed beside them in ``share/sea_vsic_ros/launch``.
+
+Arguments (``ros2 launch sea_vsic_ros sim.launch.py --show-args``):
+
+* ``params_file``: ROS 2 params file(s), comma-separated, later wins;
+* ``namespace``: of every node (default ``/sea``; the suite's topics are relative);
+* ``mode``: ``lockstep`` or ``realtime`` (``loop.mode`` of every node; empty = the
+  params file's);
+* ``use_sim_time``: ``true``/``false``; empty (default) = true in lockstep, where the
+  plant's ``/clock`` drives every node, false in real time;
+* ``record``: ``true`` also starts ``sea_experiments bag_recorder`` (``bag`` = its
+  output directory, ``storage`` = mcap or sqlite3).
+
+The mode and use_sim_time go into a params section named after each node (launch_ros
+writes a dict of parameters under the node's fully qualified name when ``name`` and
+``namespace`` are given), so they beat a ``/**`` or ``/**/<node>`` section of the file.
+"""
+
+from __future__ import annotations
+
+import os
+
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+MODES = ('lockstep', 'realtime')
+#: the controllers of the loop; the plant side is plant_sim or ethercat_bridge
+CONTROLLERS = (('sea_vsic_ros', 'reference_generator'), ('sea_vsic_ros', 'vsic_controller'))
+# Where the composed one-process suite (one executable for plant + reference + controller)
+# goes once it exists: a ``composed`` argument that starts it instead of the three nodes.
+
+
+def share(package: str, *parts: str) -> str:
+    from ament_index_python.packages import get_package_share_directory
+    return os.path.join(get_package_share_directory(package), *parts)
+
+
+def arguments(default_params: str, default_mode: str = '') -> list:
+    return [
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='ROS 2 params file(s), comma-separated; later wins'),
+        DeclareLaunchArgument('namespace', default_value='/sea',
+                              description='namespace of every node of the suite'),
+        DeclareLaunchArgument('mode', default_value=default_mode,
+                              description='loop.mode of every node: lockstep or realtime '
+                                          '(empty: as in the params file)'),
+        DeclareLaunchArgument('use_sim_time', default_value='',
+                              description='true/false; empty: true in lockstep (the plant '
+                                          "publishes /clock), false in realtime"),
+        DeclareLaunchArgument('record', default_value='false',
+                              description='true: also start sea_experiments bag_recorder'),
+        DeclareLaunchArgument('bag', default_value='bag',
+                              description='record: output directory of the bag'),
+        DeclareLaunchArgument('storage', default_value='mcap',
+                              description='record: mcap or sqlite3'),
+        DeclareLaunchArgument('log_level', default_value='info',
+                              description='ROS log level of every node'),
+    ]
+
+
+def _bool(name: str, text: str) -> bool:
+    t = text.strip().lower()
+    if t in ('true', '1', 'yes', 'on'):
+        return True
+    if t in ('false', '0', 'no', 'off'):
+        return False
+    raise ValueError(f'launch argument {name}: expected true or false, got {text!r}')
+
+
+def _file_mode(files: list[str]) -> str:
+    """loop.mode as the params files set it (the last one wins), default lockstep."""
+    import yaml
+    mode = 'lockstep'
+    for path in files:
+        with open(path, encoding='utf-8') as fh:
+            doc = yaml.safe_load(fh) or {}
+        for section in doc.values():
+            params = (section or {}).get('ros__parameters', {}) or {}
+            loop = params.get('loop', {})
+            if isinstance(loop, dict) and 'mode' in loop:
+                mode = loop['mode']
+            if 'loop.mode' in params:
+                mode = params['loop.mode']
+    return mode
+
+
+def suite(plant: tuple[str, str]):
+    """OpaqueFunction building the nodes for the plant-side (package, executable)."""
+
+    def build(context):
+        get = lambda name: LaunchConfiguration(name).perform(context)   # noqa: E731
+        files = [os.path.abspath(p.strip()) for p in get('params_file').split(',')
+                 if p.strip()]
+        for path in files:
+            if not os.path.isfile(path):
+                raise FileNotFoundError(f'launch argument params_file: {path}: no such file')
+        mode = get('mode').strip()
+        if mode and mode not in MODES:
+            raise ValueError(f'launch argument mode: expected one of {list(MODES)}, '
+                             f'got {mode!r}')
+        effective = mode or _file_mode(files)
+        sim_time = get('use_sim_time').strip()
+        use_sim_time = _bool('use_sim_time', sim_time) if sim_time else \
+            effective == 'lockstep'
+        overrides = {'use_sim_time': use_sim_time}
+        if mode:
+            overrides['loop.mode'] = mode
+        namespace = get('namespace')
+        ros_args = ['--log-level', get('log_level')]
+        actions = []
+        for package, exe in (plant,) + CONTROLLERS:
+            actions.append(Node(package=package, executable=exe, name=exe,
+                                namespace=namespace, output='screen',
+                                parameters=files + [overrides], ros_arguments=ros_args))
+        if _bool('record', get('record')):
+            actions.append(Node(
+                package='sea_experiments', executable='bag_recorder', name='bag_recorder',
+                output='screen', ros_arguments=ros_args,
+                parameters=[{'output': get('bag'), 'storage': get('storage'),
+                             'namespace': namespace, 'use_sim_time': use_sim_time}]))
+        return actions
+
+    return OpaqueFunction(function=build)

@@ -1,0 +1,32 @@
+"""The real brake pedal: ethercat_bridge (in place of plant_sim) + reference_generator +
+vsic_controller. The bridge owns the clock, so the suite runs in real time.
+
+    ros2 launch sea_vsic_ros pedal.launch.py \
+        params_file:=brake_pedal.yaml,brake_pedal_ethercat.yaml [record:=true bag:=DIR]
+
+The default params files are the installed ``config/brake_pedal.yaml`` and
+``config/ethercat/brake_pedal_ethercat.yaml``; set ``ethercat.interface`` there (or in a
+last file of your own) to the pedal's port. Root (or CAP_NET_RAW) is needed for the port.
+"""
+
+import importlib.util
+import os
+
+from launch import LaunchDescription
+
+
+def _suite():
+    path = os.path.join(os.path.dirname(os.path.realpath(__file__)), '_suite.py')
+    spec = importlib.util.spec_from_file_location('sea_vsic_launch_suite', path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def generate_launch_description():
+    s = _suite()
+    files = ','.join([s.share('sea_vsic_ros', 'config', 'brake_pedal.yaml'),
+                      s.share('sea_vsic_ros', 'config', 'ethercat', 'brake_pedal_ethercat.yaml')])
+    return LaunchDescription(
+        s.arguments(files, default_mode='realtime')
+        + [s.suite(('sea_vsic_ros', 'ethercat_bridge'))])
