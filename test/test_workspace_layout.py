@@ -70,3 +70,33 @@ def test_ros2_run_shim_resolves_through_the_ament_index():
         proc = subprocess.run([shim, 'sea_vsic_ros', 'sea-passivity', '--help'], env=env,
                               capture_output=True, text=True, timeout=60)
         assert proc.returncode == 0 and 'usage' in proc.stdout.lower(), proc.stderr
+
+
+@pytest.mark.parametrize('pkg,exe', [(p, e) for p in PACKAGES for e in console_scripts(p)])
+def test_every_executable_answers_help_and_starts_nothing(pkg, exe, tmp_path):
+    """``--help`` prints a usage and exits 0 at once; the recorder in particular must not
+    start recording (it used to ignore --help and fill ./bag)."""
+    path = os.path.join(ROOT, 'install', pkg, 'lib', pkg, exe)
+    env = dict(os.environ, ROS_DOMAIN_ID='231')   # nothing may come up on it anyway
+    proc = subprocess.run([path, '--help'], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert 'usage' in proc.stdout.lower()
+    assert list(tmp_path.iterdir()) == [], 'the executable wrote files on --help'
+
+
+def test_snake_case_names_and_the_old_alias():
+    names = [e for p in PACKAGES for e in console_scripts(p)]
+    assert 'sea_passivity' in names and 'sea-passivity' in names
+    assert [n for n in names if '-' in n] == ['sea-passivity']    # only the kept alias
+
+
+def test_launch_files_and_config_installed_to_share():
+    share = os.path.join(ROOT, 'install', 'sea_vsic_ros', 'share', 'sea_vsic_ros')
+    for f in ('launch/sim.launch.py', 'launch/pedal.launch.py', 'launch/_suite.py',
+              'config/brake_pedal.yaml', 'config/ethercat/brake_pedal_ethercat.yaml',
+              'config/experiments/fig4_7_leadlag_chirp.yaml'):
+        assert os.path.isfile(os.path.join(share, f)), f
+    import xml.etree.ElementTree as ET
+    root = ET.parse(os.path.join(ROOT, 'src', 'sea_vsic_ros', 'package.xml')).getroot()
+    assert {'launch', 'launch_ros'} <= {e.text for e in root.iter('exec_depend')}

@@ -1,7 +1,13 @@
-"""bag_recorder: record every topic of the suite to a rosbag2 bag (rosbags, mcap default).
+"""bag_recorder: record the suite's topics to a rosbag2 bag (rosbags, mcap default).
 
+    ros2 run sea_experiments bag_recorder [-o runs/x/bag] [-s mcap|sqlite3] [-a | TOPIC ...]
+        [--namespace /sea] [--duration S]
     ros2 run sea_experiments bag_recorder --ros-args -p output:=runs/x/bag \
         [-p storage:=sqlite3] [-p namespace:=/sea] [-p duration:=0.0]
+
+The flags follow ``ros2 bag record`` (``-o``, ``-s``, topics, ``-a``); a flag wins over
+the parameter of the same meaning. Without topics and without ``-a`` it records all of
+the suite's topics, as ``-a`` does (``-a`` means the suite's topics, not the whole graph).
 
 Subscribes raw (serialised CDR, no deserialisation cost) to plant/state,
 reference/torque, controller/command (under ``namespace``), /clock, /diagnostics and
@@ -47,6 +53,55 @@ def suite_topics(namespace: str) -> list[tuple[str, str]]:
             ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent')]
 
 
+def select_topics(namespace: str, topics: list[str] | None) -> list[tuple[str, str]]:
+    """The suite's topics named in ``topics`` (absolute, or relative to ``namespace``);
+    all of them for None or an empty list. ValueError for a topic the suite has not."""
+    known = suite_topics(namespace)
+    if not topics:
+        return known
+    ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
+    by_name = dict(known)
+    out = []
+    for t in topics:
+        name = t if t.startswith('/') else f'{ns}/{t}'
+        if name not in by_name:
+            raise ValueError(f'{t}: not a topic of the suite (one of '
+                             f'{", ".join(n for n, _ in known)})')
+        if name not in dict(out):
+            out.append((name, by_name[name]))
+    return out
+
+
+def parse_args(argv):
+    """The recorder's own flags (like ``ros2 bag record``); ROS arguments are removed."""
+    import argparse
+    from rclpy.utilities import remove_ros_args
+    ap = argparse.ArgumentParser(
+        prog='bag_recorder', description=__doc__.split('\n\n')[0].split(': ', 1)[1],
+        epilog='ROS arguments (--ros-args -p output:=... -p storage:=... -p namespace:=... '
+               '-p duration:=...) work as well. SIGINT/SIGTERM close the bag.')
+    ap.add_argument('topics', nargs='*', metavar='TOPIC',
+                    help='suite topics to record (relative names are under --namespace); '
+                         'default: all of them')
+    ap.add_argument('-a', '--all', action='store_true',
+                    help="record all of the suite's topics (the default)")
+    ap.add_argument('-o', '--output', help='bag directory to create (default: ./bag)')
+    ap.add_argument('-s', '--storage', choices=('mcap', 'sqlite3'),
+                    help='storage plugin (default: mcap)')
+    ap.add_argument('--namespace', help="the suite's namespace (default: /sea)")
+    ap.add_argument('--duration', type=float, help='stop after this many seconds '
+                    '(default 0: until SIGINT)')
+    a = ap.parse_args(remove_ros_args(list(argv))[1:])
+    if a.all and a.topics:
+        ap.error('-a and explicit topics exclude each other')
+    if a.topics:
+        try:
+            select_topics(a.namespace if a.namespace is not None else '/sea', a.topics)
+        except ValueError as exc:
+            ap.error(str(exc))
+    return a
+
+
 def _msg_class(msgtype: str):
     pkg, _, name = msgtype.split('/')
     module = __import__(f'{pkg}.msg', fromlist=[name])
@@ -55,21 +110,26 @@ def _msg_class(msgtype: str):
 
 class BagRecorder(Node):
     def __init__(self, *, output: str | None = None, storage: str | None = None,
-                 namespace: str | None = None):
+                 namespace: str | None = None, topics: list[str] | None = None,
+                 duration: float | None = None):
         super().__init__('bag_recorder')
         self.declare_parameter('output', output or 'bag')
         self.declare_parameter('storage', storage or 'mcap')
         self.declare_parameter('namespace', namespace if namespace is not None else '/sea')
         self.declare_parameter('duration', 0.0)
         self.declare_parameter('depth', 1000)
-        out = self.get_parameter('output').value
-        self.sink = BagSink(out, self.get_parameter('storage').value)
+        # an explicit command-line flag wins over the parameter
+        out = output or self.get_parameter('output').value
+        self.sink = BagSink(out, storage or self.get_parameter('storage').value)
         self.depth = int(self.get_parameter('depth').value)
-        self.duration = float(self.get_parameter('duration').value)
+        self.duration = float(duration if duration is not None
+                              else self.get_parameter('duration').value)
+        ns = namespace if namespace is not None else self.get_parameter('namespace').value
+        self.topics = select_topics(ns, topics)
         self._subs: dict[str, object] = {}
         self._reliability: dict[str, ReliabilityPolicy] = {}
         self._qos_seen: set[str] = set()
-        for topic, msgtype in suite_topics(self.get_parameter('namespace').value):
+        for topic, msgtype in self.topics:
             self.sink.register(topic, msgtype)
             self._subscribe(topic, msgtype, self._wanted_reliability(topic))
         self._qos_timer = steady_timer(self, 1.0, self._check_qos)
@@ -120,13 +180,15 @@ class BagRecorder(Node):
 
 
 def main(argv=None):
-    rclpy.init(args=argv if argv is not None else sys.argv,
-               signal_handler_options=SignalHandlerOptions.NO)
+    argv = list(argv if argv is not None else sys.argv)
+    a = parse_args(argv)          # --help and bad flags exit here, before anything starts
+    rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     done = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    node = BagRecorder()
+    node = BagRecorder(output=a.output, storage=a.storage, namespace=a.namespace,
+                       topics=a.topics, duration=a.duration)
     try:
         from rclpy.experimental import EventsExecutor
         executor = EventsExecutor()

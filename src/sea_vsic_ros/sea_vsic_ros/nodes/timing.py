@@ -126,6 +126,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     ``executor`` parameter (or ``executor``), and on SIGINT/SIGTERM calls the node's
     ``shutdown()`` (which puts a plant into its safe state) before destroying it.
     """
+    from .cli_help import exit_if_help   # --help answers before anything starts
+    exit_if_help(getattr(node_factory, '__module__', ''), args)
     rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
     loop_thread = None
