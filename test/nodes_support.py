@@ -60,7 +60,7 @@ class Probe:
     def last_diagnostics(self, node_name: str) -> dict:
         with self.lock:
             for _, s in reversed(self.diagnostics):
-                if s.name.endswith('/' + node_name):
+                if s.name.split(': ', 1)[0].endswith('/' + node_name):   # '<node>: <task>'
                     d = {kv.key: kv.value for kv in s.values}
                     d['_level'] = s.level
                     d['_message'] = s.message

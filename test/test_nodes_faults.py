@@ -206,7 +206,7 @@ def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path):
             b.wait_connected(timeout=40)
             for node in ('vsic_controller', 'reference_generator'):
                 d = probe.wait_diagnostics(node, lambda d: 'non-passive' in d['_message'], 10)
-                assert d['_level'] == b'\x02' and d['passive'] == 'False'
+                assert d['_level'] == b'\x02' and d['passive'] == 'false'
             d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] != 'no', 10)
             assert 'lockstep: no command for state 0' in d['latched']
             assert d['step'] == '0' and d['_level'] == b'\x02'

@@ -49,7 +49,7 @@ def graph(ros_domain):
     probe.create_subscription(JointState, c.STATE_TOPIC, states.append, c.loop_qos(1000))
     probe.create_subscription(DiagnosticArray, '/diagnostics',
                               lambda m: diags.extend(s for s in m.status
-                                                     if s.name.endswith('ethercat_bridge')), 10)
+                                                     if s.name.split(': ')[0].endswith('ethercat_bridge')), 10)
     ex = SingleThreadedExecutor(context=ctx)
     ex.add_node(node)
     ex.add_node(probe)

@@ -168,10 +168,31 @@ def check_sampled_stability(cfg: SystemConfig, Ts: float | None = None,
     if not math.isfinite(rho) or rho >= 1.0 - margin:
         ts = cfg.loop.period if Ts is None else Ts
         out = cfg.output_side()
+        head = f'sampled loop unstable at Ts = {ts:g} s (clamped pedal): largest pole ' \
+               f'|z| = {rho:.4g}'
+        negative = _negative_gains(cfg)
+        if negative:          # the cause, whatever the rate: positive feedback
+            raise DiscretisationError(f'{head}; {negative} (a negative gain is positive '
+                                      'feedback, unstable at any loop rate)')
+        w_m = (out.plant.damping + out.motion_controller.kp) / out.plant.inertia
+        nyquist = math.pi / ts
+        if w_m * ts > 0.5:    # the motion-loop pole is near Nyquist: it is the cause
+            raise DiscretisationError(
+                f'{head}; motion-loop pole (B+Pm)/J = {w_m:.4g} rad/s vs Nyquist '
+                f'{nyquist:.4g} rad/s: raise loop.rate_hz or lower motion_controller.kp')
         raise DiscretisationError(
-            f'sampled loop unstable at Ts = {ts:g} s (clamped pedal): largest pole '
-            f'|z| = {rho:.4g}; motion-loop pole (B+Pm)/J = '
-            f'{(out.plant.damping + out.motion_controller.kp) / out.plant.inertia:.4g} rad/s '
-            f'vs Nyquist {math.pi / ts:.4g} rad/s: raise loop.rate_hz or lower '
-            f'motion_controller.kp')
+            f'{head}; the motion-loop pole (B+Pm)/J = {w_m:.4g} rad/s is well below Nyquist '
+            f'{nyquist:.4g} rad/s, so the torque loop is too fast for the rate: lower '
+            f'torque_controller gains (kp = {cfg.torque_controller.kp:g}, ki = '
+            f'{cfg.torque_controller.ki:g}) or raise loop.rate_hz')
     return rho
+
+
+def _negative_gains(cfg: SystemConfig) -> str:
+    """``name = value < 0`` for each gain below its domain (the parameters' descriptors
+    refuse these; the ROS-free core states the same bound), '' if none."""
+    gains = (('torque_controller.kp', cfg.torque_controller.kp),
+             ('torque_controller.ki', cfg.torque_controller.ki),
+             ('motion_controller.kp', cfg.motion_controller.kp),
+             ('motion_controller.ki', cfg.motion_controller.ki))
+    return '; '.join(f'{n} = {v:g} violates {n} >= 0' for n, v in gains if v < 0)

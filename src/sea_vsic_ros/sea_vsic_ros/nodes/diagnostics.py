@@ -12,6 +12,11 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from .contract import DIAGNOSTICS_TOPIC
 
+def status_node(name: str) -> str:
+    """The node part of a status name ``/ns/node: task``."""
+    return name.split(': ', 1)[0]
+
+
 OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
                           DiagnosticStatus.STALE)
 
@@ -67,25 +72,52 @@ class LoopStats:
 
 
 def _fmt(v) -> str:
+    """A diagnostics value as text: numbers plainly, booleans as ``true``/``false`` (as
+    ROS parameters print them), never a Python repr."""
+    if isinstance(v, bool):
+        return 'true' if v else 'false'
     if isinstance(v, float):
         return f'{v:.6g}'
+    if isinstance(v, (list, tuple)):
+        return ', '.join(_fmt(x) for x in v)
     return str(v)
+
+
+#: LoopStats keys that mean nothing in lockstep, where a cycle takes as long as its
+#: slowest peer and there is no deadline to be late for (``rate_hz`` there is the wall
+#: rate of the simulation, reported as ``steps_per_s``)
+REALTIME_ONLY = ('late_cycles', 'missed_cycles', 'rate_hz', 'period_p50_ms', 'period_p99_ms',
+                 'period_max_ms', 'jitter_ms')
+
+
+def lockstep_summary(summary: dict, rate_hz: float) -> dict:
+    """LoopStats.summary() for a lockstep node: the real-time keys replaced by the wall
+    rate of the simulation and its ratio to real time."""
+    out = {k: v for k, v in summary.items() if k not in REALTIME_ONLY}
+    if 'rate_hz' in summary:
+        out['steps_per_s'] = summary['rate_hz']
+        out['real_time_factor'] = summary['rate_hz'] / rate_hz
+    return out
 
 
 class DiagnosticsPublisher:
     """Publishes one DiagnosticStatus for the node on /diagnostics at ``rate_hz``.
 
     ``report()`` returns ``(level, message, {key: value})``; it is called from a timer on
-    the node's executor.
+    the node's executor. As diagnostic_updater does, the status is named
+    ``<node>: <task>`` (the node's fully qualified name, so two suites in two namespaces
+    stay apart) and ``hardware_id`` names the device the status is about.
+    Values with None (not known / not evaluated) are left out.
     """
 
     def __init__(self, node, report: Callable[[], tuple[int, str, dict]],
-                 hardware_id: str = 'sea_vsic', rate_hz: float = 1.0):
+                 hardware_id: str = 'sea_vsic', rate_hz: float = 1.0, task: str = 'loop'):
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
         self._pub = node.create_publisher(DiagnosticArray, DIAGNOSTICS_TOPIC, 10)
-        self._name = f'{node.get_namespace().rstrip("/")}/{node.get_name()}'
+        self._name = f'{node.get_namespace().rstrip("/")}/{node.get_name()}: {task}'
+        self.published = 0
         from .clocks import steady_timer
         self._timer = steady_timer(node, 1.0 / rate_hz, self.publish)
 
@@ -94,8 +126,10 @@ class DiagnosticsPublisher:
         status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                                   name=self._name, message=message,
                                   hardware_id=self._hardware_id)
-        status.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()]
+        status.values = [KeyValue(key=str(k), value=_fmt(v)) for k, v in values.items()
+                         if v is not None]
         msg = DiagnosticArray()
         msg.header.stamp = self._node.get_clock().now().to_msg()
         msg.status = [status]
         self._pub.publish(msg)
+        self.published += 1

@@ -13,7 +13,8 @@ from typing import Callable
 from rclpy.node import Node
 
 from .clocks import steady_timer
-from .diagnostics import DiagnosticsPublisher, LoopStats, OK, WARN, ERROR
+from .diagnostics import (DiagnosticsPublisher, LoopStats, OK, WARN, ERROR,
+                          lockstep_summary)
 from .params import ParamSpec, ParameterManager
 from .timing import EXECUTORS
 
@@ -38,9 +39,32 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
     ]
 
 
+#: diagnostics task of each node (status name ``<node>: <task>``)
+TASKS = {'plant_sim': 'simulated plant', 'vsic_controller': 'VSIC loop',
+         'reference_generator': 'virtual environment', 'ethercat_bridge': 'EtherCAT cycle'}
+
+
 def loop_node_name(name: str) -> str:
     """The hidden loop node of node ``name`` (see ``LoopNode._create_loop_node``)."""
     return f'_{name}_loop'
+
+
+class CountingPublisher:
+    """A publisher that counts what it sent (``published``, in diagnostics), so that a
+    recorder can tell a sample it missed from a sample nobody sent."""
+
+    __slots__ = ('_pub', 'published')
+
+    def __init__(self, pub):
+        self._pub = pub
+        self.published = 0
+
+    def publish(self, msg):
+        self._pub.publish(msg)
+        self.published += 1
+
+    def __getattr__(self, name):
+        return getattr(self._pub, name)
 
 
 class RejectCounter:
@@ -89,7 +113,24 @@ class LoopNode(Node):
         self._stats_file = self.params.values.get('stats_file', '')
         self.stats = LoopStats(nominal_period_s,
                                window=2_000_000 if self._stats_file else 5000)
-        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics_report)
+        if getattr(self, 'pub', None) is not None:
+            self.pub = CountingPublisher(self.pub)
+        task, hardware_id = self._diagnostics_identity()
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics_report,
+                                                hardware_id=hardware_id, task=task)
+
+    def _diagnostics_identity(self) -> tuple[str, str]:
+        """(task, hardware_id) of the status: what the node does, and the device it is
+        about (the pedal the loop drives; for the bridge its EtherCAT port and slave)."""
+        v = self.params.values
+        ns = self.get_namespace().rstrip('/')
+        if 'ethercat.interface' in v:
+            return ('EtherCAT cycle', f'EtherCAT {v["ethercat.interface"]} slave '
+                    f'{v.get("ethercat.slave_position", 0)} (SEA pedal drive)')
+        task = TASKS.get(self.get_name(), 'loop')
+        if self.get_name() == 'plant_sim':
+            return task, f'simulated SEA pedal ({ns}/plant)'
+        return task, f'SEA pedal ({ns}/plant)'
 
     # subclasses extend
     def report(self) -> tuple[int, str, dict]:
@@ -98,6 +139,8 @@ class LoopNode(Node):
     def _diagnostics_report(self):
         level, message, values = self.report()
         out = dict(self.stats.summary())
+        if getattr(self, 'mode', None) == 'lockstep':
+            out = lockstep_summary(out, float(self.params.values['loop.rate_hz']))
         out['rejected_messages'] = self.rejected_msgs.total
         if self.rejected_msgs.last:
             out['last_rejected_message'] = self.rejected_msgs.last
@@ -107,6 +150,8 @@ class LoopNode(Node):
             # writer-side matched readers: an observer knows from this that this node's
             # output reaches it (its own reader-side match can come earlier)
             out['output_subscribers'] = pub.get_subscription_count()
+            # how many messages this node sent on it: a recorder compares what it got
+            out['published'] = getattr(pub, 'published', 0)
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)

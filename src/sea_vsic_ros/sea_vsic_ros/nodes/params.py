@@ -38,7 +38,11 @@ _TYPES = {
     'string': ParameterType.PARAMETER_STRING,
     'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
 }
-BIG = 1.0e9  # finite stand-in for "unbounded" in descriptor ranges (NaN/inf are refused)
+BIG = 1.0e9  # a bound at or beyond +-BIG means "unbounded": the descriptor says +-inf
+#: appended to the description of a parameter the passivity guard checks
+GUARDED_NOTE = ('; the passivity guard (passivity_guard: enforce) admits only the passive '
+                'part of this range, and a rejected change names the largest/smallest '
+                'passive value')
 
 
 @dataclass(frozen=True)
@@ -67,10 +71,14 @@ class ParamSpec:
                                 read_only=self.read_only)
         if self.choices:
             d.additional_constraints = 'one of: ' + ', '.join(self.choices)
-        if self.kind == 'double':
-            d.floating_point_range = [FloatingPointRange(
-                from_value=float(-BIG if self.lo is None else self.lo),
-                to_value=float(BIG if self.hi is None else self.hi), step=0.0)]
+        if self.kind == 'double' and (self.lo is not None or self.hi is not None):
+            # the real domain: an open side is +-inf (rclpy compares with it; finite
+            # values are still required by the set callback)
+            lo = -math.inf if self.lo is None or self.lo <= -BIG else float(self.lo)
+            hi = math.inf if self.hi is None or self.hi >= BIG else float(self.hi)
+            if math.isfinite(lo) or math.isfinite(hi):
+                d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi,
+                                                             step=0.0)]
         elif self.kind == 'int' and (self.lo is not None or self.hi is not None):
             d.integer_range = [IntegerRange(
                 from_value=int(-2**62 if self.lo is None else self.lo),
@@ -198,8 +206,9 @@ class ParameterManager:
 
 
 # -- the schema of the shared model (ARCHITECTURE.md section 4) --------------------------
-def _d(name, default, desc, unit, lo=None, hi=None, read_only=False):
-    return ParamSpec(name, float(default), 'double', desc, unit, lo, hi, read_only=read_only)
+def _d(name, default, desc, unit, lo=None, hi=None, read_only=False, guarded=False):
+    return ParamSpec(name, float(default), 'double', desc + (GUARDED_NOTE if guarded else ''),
+                     unit, lo, hi, read_only=read_only)
 
 
 def _s(name, default, desc, choices, read_only=False):
@@ -211,14 +220,16 @@ def plant_specs(cfg) -> list[ParamSpec]:
     """plant.* (shared through ``/**``): read-only, a different plant needs a restart."""
     p = cfg.plant
     return [
-        _d('plant.stiffness', p.stiffness, 'K, spring stiffness', 'Nm/rad', 0.0, BIG, True),
-        _d('plant.inertia', p.inertia, 'J, motor inertia, motor side', 'kg m^2', 0.0, BIG,
-           True),
+        # K, J, n > 0 (config.PlantParams refuses 0: the loop model divides by them)
+        _d('plant.stiffness', p.stiffness, 'K, spring stiffness (> 0)', 'Nm/rad', 0.0,
+           None, True),
+        _d('plant.inertia', p.inertia, 'J, motor inertia, motor side (> 0)', 'kg m^2', 0.0,
+           None, True),
         _d('plant.damping', p.damping, 'B, motor viscous damping, motor side', 'Nms/rad',
-           0.0, BIG, True),
+           0.0, None, True),
         _d('plant.transmission_ratio', p.transmission_ratio,
-           'n, transmission ratio (1 for the numerical tables, 38.1 for the pedal)', '-',
-           0.0, BIG, True),
+           'n, transmission ratio (1 for the numerical tables, 38.1 for the pedal; > 0)', '-',
+           0.0, None, True),
     ]
 
 
@@ -237,22 +248,25 @@ def controller_specs(cfg) -> list[ParamSpec]:
     return [
         _s('torque_controller.type', t.type, 'C_t structure: P, IR (integral with '
            'roll-off), lead/lag, PI, I', TORQUE_CONTROLLER_TYPES),
+        # gains >= 0: a negative gain turns the feedback into positive feedback
         _d('torque_controller.kp', t.kp, 'Pt, torque-loop proportional gain, motor side',
-           'rad/(s Nm)'),
+           'rad/(s Nm)', 0.0, None, guarded=True),
         _d('torque_controller.ki', t.ki, 'It, torque-loop integral gain (pi/i: rad/(s^2 Nm)'
-           '; ir: gain of It wc/(s+wc), rad/(s Nm))', 'see description'),
+           '; ir: gain of It wc/(s+wc), rad/(s Nm))', 'see description', 0.0, None,
+           guarded=True),
         _d('torque_controller.eta', t.eta, 'eta, lead/lag zero-to-pole ratio (eta<1 lead, '
-           'eta>1 lag)', '-', 0.0, BIG),
-        _d('torque_controller.cutoff', t.cutoff, 'wa (lead/lag pole) or wc (IR roll-off)',
-           'rad/s', 0.0, BIG),
+           'eta>1 lag)', '-', 0.0, None, guarded=True),
+        _d('torque_controller.cutoff', t.cutoff, 'wa (lead/lag pole) or wc (IR roll-off); '
+           '> 0 for lead_lag and ir', 'rad/s', 0.0, None, guarded=True),
         _s('motion_controller.type', m.type, 'C_m structure: P or PI', MOTION_CONTROLLER_TYPES),
-        _d('motion_controller.kp', m.kp, 'Pm, motion-loop proportional gain, motor side',
-           'Nms/rad'),
+        _d('motion_controller.kp', m.kp, 'Pm, motion-loop proportional gain, motor side; '
+           'the sampled loop also needs (B+Pm)/J well below pi*loop.rate_hz', 'Nms/rad',
+           0.0, None, guarded=True),
         _d('motion_controller.ki', m.ki, 'Im, motion-loop integral gain, motor side',
-           'Nm/rad'),
+           'Nm/rad', 0.0, None, guarded=True),
         _d('velocity_filter.cutoff', cfg.velocity_filter.cutoff,
            'wc of the velocity-feedback low-pass F = wc/(s+wc); 0 = no filter', 'rad/s',
-           0.0, BIG),
+           0.0, None, guarded=True),
         _s('command_mode', cfg.command_mode, 'torque: the controller closes the motion loop '
            'and sends tau_m; velocity: the drive does and the controller sends w_ref',
            COMMAND_MODES, True),
@@ -264,11 +278,15 @@ def environment_specs(cfg) -> list[ParamSpec]:
     e = cfg.environment
     return [
         _s('environment.type', e.type, 'Z_d, the virtual environment', ENVIRONMENT_TYPES),
-        _d('environment.stiffness', e.stiffness, 'Kref, virtual stiffness', 'Nm/rad'),
-        _d('environment.damping', e.damping, 'Bref, virtual damping', 'Nms/rad'),
-        _d('environment.mass', e.mass, 'Mref, virtual mass', 'kg m^2'),
+        # a physical (passive) environment: no negative spring, damper or mass
+        _d('environment.stiffness', e.stiffness, 'Kref, virtual stiffness', 'Nm/rad', 0.0,
+           None, guarded=True),
+        _d('environment.damping', e.damping, 'Bref, virtual damping', 'Nms/rad', 0.0, None,
+           guarded=True),
+        _d('environment.mass', e.mass, 'Mref, virtual mass', 'kg m^2', 0.0, None,
+           guarded=True),
         _d('environment.cutoff', e.cutoff, 'wa, roll-off G = wa/(s+wa) of damping and mass '
-           '(0 = none where causal)', 'rad/s', 0.0, BIG),
+           '(0 = none where causal)', 'rad/s', 0.0, None, guarded=True),
         ParamSpec('environment.filter_stiffness', bool(e.filter_stiffness), 'bool',
                   'G_k = G: roll the stiffness off too (Thm. 5.1)'),
     ]
