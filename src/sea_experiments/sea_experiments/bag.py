@@ -80,6 +80,7 @@ class BagSink:
         self._opened = threading.Event()
         self._connections: dict[str, object] = {}
         self.counts: dict[str, TopicCount] = {}
+        self.published: dict[str, dict[str, tuple[int, bool]]] = {}   # topic -> node -> (n, final)
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._lock = threading.Lock()
         self._closed = False
@@ -150,15 +151,30 @@ class BagSink:
     def pending(self) -> int:
         return self._queue.qsize()
 
+    def report_published(self, topic: str, publisher: str, count: int, final: bool):
+        """What ``publisher`` says it sent on ``topic`` so far (its diagnostics'
+        ``published``; ``final`` once it stopped): the recorder's counts are compared with
+        it, so a sample the recorder never received shows as missing."""
+        with self._lock:
+            self.published.setdefault(topic, {})[publisher] = (int(count), bool(final))
+
     def summary(self) -> dict:
         with self._lock:
             topics = {t: {'type': c.msgtype, 'received': c.received, 'written': c.written,
                           'lost_reported_by_middleware': c.lost_reported}
                       for t, c in self.counts.items()}
+            for t, pubs in self.published.items():
+                if t not in topics:
+                    continue
+                sent = sum(n for n, _ in pubs.values())
+                topics[t].update(published=sent, publishers_final=all(
+                    f for _, f in pubs.values()), missing=max(0, sent - topics[t]['received']))
         return {'path': str(self.path), 'storage': self.storage, 'topics': topics,
                 'received': sum(v['received'] for v in topics.values()),
                 'written': sum(v['written'] for v in topics.values()),
                 'dropped': sum(v['received'] - v['written'] for v in topics.values()),
+                # sent by a publisher (its own count) but never received by the recorder
+                'missing': sum(v.get('missing', 0) for v in topics.values()),
                 'error': None if self.error is None else repr(self.error)}
 
     def close(self, timeout: float = 30.0) -> dict:

@@ -20,6 +20,15 @@ Jazzy type store. SIGINT/SIGTERM (or ``duration`` elapsed) stop the subscription
 drain the queue and close the bag completely; the per-topic received/written counts go
 to stdout (JSON line ``bag_recorder summary: {...}``), the bag's custom_data and
 ``<bag>.counts.json``. What SIGKILL loses: see sea_experiments.bag.
+
+Completeness: every loop node reports in ``/diagnostics`` how many messages it sent on
+its loop topic (``published``, ``output_topic``; a last status with ``final: true``
+when it stops). The summary compares: per topic ``published`` (the publishers' own
+count), ``received`` and ``missing`` = published - received; the exit code is 1 when
+anything is missing or dropped. Whenever its publisher matches change it prints
+``bag_recorder: matched {topic: n}``: ``ros_runner`` starts a lockstep plant only once
+every recorded topic's publishers are matched (the start gate), so a bag of an
+experiment is complete from the first sample.
 """
 
 from __future__ import annotations
@@ -127,12 +136,15 @@ class BagRecorder(Node):
         ns = namespace if namespace is not None else self.get_parameter('namespace').value
         self.topics = select_topics(ns, topics)
         self._subs: dict[str, object] = {}
+        self.received = 0
         self._reliability: dict[str, ReliabilityPolicy] = {}
         self._qos_seen: set[str] = set()
         for topic, msgtype in self.topics:
             self.sink.register(topic, msgtype)
             self._subscribe(topic, msgtype, self._wanted_reliability(topic))
         self._qos_timer = steady_timer(self, 1.0, self._check_qos)
+        self._matched: dict[str, int] = {}
+        self._match_timer = steady_timer(self, 0.1, self._report_matched)
         self.get_logger().info(f'recording {len(self._subs)} topics to {out} '
                                f'({self.sink.storage})')
 
@@ -156,8 +168,39 @@ class BagRecorder(Node):
             qos, raw=True, event_callbacks=events)
         self._reliability[topic] = reliability
 
+    def matched(self) -> dict[str, int]:
+        """Publishers matched per topic (reader side)."""
+        return {t: s.get_publisher_count() for t, s in self._subs.items()}
+
+    def _report_matched(self):
+        """Print ``bag_recorder: matched {...}`` whenever the matches change: a start gate
+        (``ros_runner``) lets the plant start only once every recorded topic's publishers
+        are matched, so the bag is complete from the first sample."""
+        m = self.matched()
+        if m != self._matched:
+            self._matched = m
+            print('bag_recorder: matched ' + json.dumps(m), flush=True)
+
+    def _on_diagnostics(self, data: bytes):
+        """Each node's own count of what it published on its loop topic."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+        try:
+            msg = deserialize_message(data, DiagnosticArray)
+        except Exception:  # noqa: BLE001 - a foreign or broken message: not counted
+            return
+        for st in msg.status:
+            kv = {v.key: v.value for v in st.values}
+            topic, n = kv.get('output_topic'), kv.get('published')
+            if topic and n is not None and n.isdigit():
+                self.sink.report_published(topic, st.name.split(': ', 1)[0], int(n),
+                                           kv.get('final') == 'true')
+
     def _on_msg(self, topic: str, msgtype: str, data: bytes):
         now = time.time_ns()
+        self.received += 1
+        if topic == '/diagnostics':
+            self._on_diagnostics(data)
         qos = ()
         if topic not in self._qos_seen:
             self._qos_seen.add(topic)
@@ -199,7 +242,7 @@ def main(argv=None):
 
     def spin():
         try:
-            while not stop.is_set() and not done.is_set():
+            while not done.is_set():     # (a stop request still drains, see below)
                 executor.spin_once(timeout_sec=0.05)
         except ExternalShutdownException:
             pass
@@ -211,13 +254,21 @@ def main(argv=None):
     while not stop.wait(0.1):
         if t_end is not None and time.monotonic() >= t_end:
             break
+    # what DDS has delivered but the executor not yet taken is still in the readers:
+    # keep taking until nothing new came for 0.3 s (at most 3 s)
+    quiet_until, last, give_up = time.monotonic() + 0.3, node.received, time.monotonic() + 3.0
+    while time.monotonic() < min(quiet_until, give_up):
+        time.sleep(0.05)
+        if node.received != last:
+            last, quiet_until = node.received, time.monotonic() + 0.3
     done.set()
     spinner.join(5.0)
     summary = node.stop()
     print('bag_recorder summary: ' + json.dumps(summary), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
-    return 0 if summary['dropped'] == 0 and summary['error'] is None else 1
+    return 0 if summary['dropped'] == 0 and summary.get('missing', 0) == 0 and \
+        summary['error'] is None else 1
 
 
 if __name__ == '__main__':

@@ -216,7 +216,8 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                      f'{e.max_magnitude_error_pct:.2f} | {e.max_abs_phase_error_deg:.2f} | '
                      f'{r.quality.min():.4f} | {r.nrmse_pct:.1f} |')
     bag_lines = [f'- {k}: received {v.get("received")}, written {v.get("written")}, '
-                 f'dropped {v.get("dropped")}' for k, v in bag_summaries.items() if v]
+                 f'dropped {v.get("dropped")}, missing (sent but not received) '
+                 f'{v.get("missing")}' for k, v in bag_summaries.items() if v]
     report.write_markdown(folder, f'Excitation: {spec.name}', [
         ('Set-up', f'{spec.description}\n\nThesis: {spec.thesis}. {ex.signal}, amplitude '
                    f'{ex.amplitude:g} rad, backend {backend}. Z(jw) = tau_s / w_e by '

@@ -141,8 +141,11 @@ class SuiteProbe:
         self.last_advance = None         # ... of the last state with a new stamp
         self.latest_stamp_ns = -1
         qos = c.loop_qos(10000)
-        self.node.create_subscription(JointState, c.STATE_TOPIC, self._on_state, qos, raw=True)
-        self.node.create_subscription(JointState, c.REFERENCE_TOPIC, self._on_ref, qos)
+        self.subs = {
+            c.STATE_TOPIC: self.node.create_subscription(JointState, c.STATE_TOPIC,
+                                                         self._on_state, qos, raw=True),
+            c.REFERENCE_TOPIC: self.node.create_subscription(JointState, c.REFERENCE_TOPIC,
+                                                             self._on_ref, qos)}
         self.set_clients = {
             n: self.node.create_client(SetParameters, f'{self.ns}/{n}/set_parameters')
             for n in ('vsic_controller', 'reference_generator', 'plant_sim')}
@@ -150,6 +153,10 @@ class SuiteProbe:
             n: self.node.create_client(GetParameters, f'{self.ns}/{n}/get_parameters')
             for n in ('vsic_controller', 'reference_generator', 'plant_sim')}
         self._GetParameters = GetParameters
+        from diagnostic_msgs.msg import DiagnosticArray
+        self.diagnostics: dict[str, dict[str, str]] = {}     # node short name -> values
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self._on_diag, 100)
+        self.start_client = self.node.create_client(Trigger, c.START_SERVICE)
         self.impact_client = self.node.create_client(Trigger, c.IMPACT_SERVICE)
         self.estop_client = self.node.create_client(Trigger, c.ESTOP_SERVICE)
         self.enable_client = self.node.create_client(SetBool, c.ENABLE_SERVICE)
@@ -202,6 +209,12 @@ class SuiteProbe:
                 self.last_advance = time.monotonic()
             self.last_rx = time.monotonic()
 
+    def _on_diag(self, msg):
+        for st in msg.status:
+            node = st.name.split(': ', 1)[0].rstrip('/').split('/')[-1]
+            with self.lock:
+                self.diagnostics[node] = {kv.key: kv.value for kv in st.values}
+
     def _on_ref(self, msg):
         if len(msg.effort) == 1:
             with self.lock:
@@ -252,6 +265,13 @@ class SuiteProbe:
         res = self._call(self.get_clients[node], req, timeout, RESEND_AFTER_S)
         return {n: parameter_value_to_python(v) for n, v in zip(names, res.values)}
 
+    def start_plant(self, timeout: float = 10.0) -> str:
+        """plant/start (a lockstep plant started with ``lockstep.autostart: false``)."""
+        res = self._call(self.start_client, self._Trigger.Request(), timeout, timeout / 4)
+        if not res.success:
+            raise ExperimentAborted(f'plant/start refused: {res.message}')
+        return res.message
+
     def impact(self, timeout: float = 5.0) -> float:
         """plant/impact; returns the plant time (s) from which it acts: the stamp the
         plant reports (``stamp_ns=`` in its answer), else this probe's newest stamp."""
@@ -295,28 +315,41 @@ class Recorder:
             env=dict(env), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
             start_new_session=True)
         self._lines: list[str] = []
-        for _ in range(50):
-            line = self.proc.stdout.readline()
-            if not line:
-                break
+        self._started = threading.Event()
+        self._reader = threading.Thread(target=self._read, name='recorder-out', daemon=True)
+        self._reader.start()
+        t_end = time.monotonic() + 60.0
+        while not self._started.wait(0.1):
+            if self.proc.poll() is not None or time.monotonic() > t_end:
+                self._reader.join(2.0)
+                raise RuntimeError('bag_recorder did not start:\n' + ''.join(self._lines))
+
+    def _read(self):
+        for line in self.proc.stdout:
             self._lines.append(line)
             if line.startswith('bag_recorder: recording'):
-                break
-        else:
-            raise RuntimeError('bag_recorder did not start:\n' + ''.join(self._lines))
-        if self.proc.poll() is not None:
-            raise RuntimeError('bag_recorder exited:\n' + ''.join(self._lines))
+                self._started.set()
+
+    def matched(self) -> dict[str, int]:
+        """The recorder's last ``bag_recorder: matched {...}`` (publishers per topic)."""
+        import json
+        for line in reversed(list(self._lines)):
+            if line.startswith('bag_recorder: matched '):
+                return json.loads(line.split(': matched ', 1)[1])
+        return {}
 
     def stop(self, timeout: float = 30.0) -> dict:
         import json
         if self.proc.poll() is None:
             self.proc.send_signal(signal.SIGINT)
         try:
-            out, _ = self.proc.communicate(timeout=timeout)
+            self.proc.wait(timeout)
         except subprocess.TimeoutExpired:
             self.proc.kill()
-            out, _ = self.proc.communicate()
-        for line in (''.join(self._lines) + out).splitlines():
+            self.proc.wait()
+        self._reader.join(5.0)
+        out = ''.join(self._lines)
+        for line in out.splitlines():
             if line.startswith('bag_recorder summary: '):
                 return json.loads(line.split(': ', 1)[1])
         return {'error': 'recorder gave no summary', 'output': out[-2000:]}
@@ -327,14 +360,22 @@ class Suite:
 
     def __init__(self, params_file: Path, log_dir: Path, env: Mapping[str, str], *,
                  bag_path: Path | None = None, namespace: str = '/sea',
-                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None):
+                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None,
+                 storage: str = 'mcap'):
         from sea_vsic_ros.bringup import Bringup
+        from sea_vsic_ros.config import load_params_yaml
         self.env = dict(env)
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        nodes = SIM_SUITE if nodes is None else nodes
+        # the start gate: a lockstep plant waits for plant/start, which start() calls once
+        # the recorder and the probe have matched every publisher (complete bags)
+        self.gated = 'plant_sim' in nodes and load_params_yaml(
+            params_file, 'plant_sim').get('loop.mode', 'lockstep') == 'lockstep'
+        overrides = {'plant_sim': {'lockstep.autostart': False}} if self.gated else None
         self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
-                               log_dir=str(log_dir),
-                               nodes=SIM_SUITE if nodes is None else nodes)
+                               log_dir=str(log_dir), nodes=nodes, overrides=overrides)
         self.bag_path = bag_path
+        self.storage = storage
         self.namespace = namespace
         self.stall_timeout = stall_timeout
         self.start_timeout = start_timeout
@@ -348,14 +389,59 @@ class Suite:
         if 'vsic_controller' not in self.bringup.nodes:
             self.probe.command_publisher()      # the experiment is the plant's controller
         if self.bag_path is not None:
-            self.recorder = Recorder(self.bag_path, self.env, self.namespace)
+            self.recorder = Recorder(self.bag_path, self.env, self.namespace, self.storage)
         self.bringup.start()
         try:
             self.bringup.wait_connected(timeout)
+            if self.gated:
+                self.open_start_gate(timeout)
         except Exception as exc:
             self.abort(f'bring-up failed: {exc}')
             raise ExperimentAborted(f'bring-up failed: {exc}') from exc
         return self
+
+    #: loop topic -> the node that publishes it (the experiment itself when absent)
+    WRITERS = {'plant/state': 'plant_sim', 'reference/torque': 'reference_generator',
+               'controller/command': 'vsic_controller'}
+
+    def gate_missing(self) -> str | None:
+        """What the start gate still waits for, or None. DDS matches each writer/reader
+        pair from both ends separately, and a reliable writer sends only to the readers
+        it has matched itself: so every loop topic's publishers must be matched by the
+        recorder's and the probe's readers (reader side), and every publishing node must
+        count all the topic's subscriptions as matched (writer side, its
+        ``output_subscribers`` in diagnostics)."""
+        ns = self.namespace.rstrip('/')
+        node = self.probe.node
+        matched = self.recorder.matched() if self.recorder is not None else {}
+        for rel, writer in self.WRITERS.items():
+            topic = f'{ns}/{rel}'
+            if writer not in self.bringup.nodes:
+                continue
+            pubs = node.count_publishers(topic)
+            if pubs < 1:
+                return f'a publisher of {topic}'
+            if self.recorder is not None and matched.get(topic, 0) < pubs:
+                return f'the recorder to match the {pubs} publisher(s) of {topic}'
+            sub = self.probe.subs.get(topic)
+            if sub is not None and sub.get_publisher_count() < pubs:
+                return f'the probe to match the publisher(s) of {topic}'
+            with self.probe.lock:
+                d = dict(self.probe.diagnostics.get(writer, {}))
+            readers = node.count_subscribers(topic)
+            if int(d.get('output_subscribers', -1)) < readers:
+                return (f'{writer} to match all {readers} subscriptions of {topic} '
+                        f'(its diagnostics: {d.get("output_subscribers", "none yet")})')
+        return None
+
+    def open_start_gate(self, timeout: float = 60.0):
+        """plant/start once nothing is missing (see ``gate_missing``)."""
+        t_end = time.monotonic() + timeout
+        while (why := self.gate_missing()) is not None:
+            if time.monotonic() > t_end:
+                raise TimeoutError(f'start gate: still waiting for {why} after {timeout} s')
+            time.sleep(0.05)
+        self.probe.start_plant()
 
     def check(self):
         """Raise ExperimentAborted (after making the plant safe) if the suite broke."""
@@ -403,12 +489,14 @@ class Suite:
             time.sleep(0.02)
 
     def close(self):
+        # the nodes first: each one's last diagnostics (final published count) reaches
+        # the recorder, which then compares what it recorded with what was sent
+        self.bringup.stop()
         if self.recorder is not None and self.bag_summary is None:
             self.bag_summary = self.recorder.stop()
         if self.probe is not None:
             self.probe.close()
             self.probe = None
-        self.bringup.stop()
 
     def __enter__(self):
         return self.start()

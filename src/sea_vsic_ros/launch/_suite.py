@@ -72,20 +72,13 @@ def _bool(name: str, text: str) -> bool:
     raise ValueError(f'launch argument {name}: expected true or false, got {text!r}')
 
 
-def _file_mode(files: list[str]) -> str:
-    """loop.mode as the params files set it (the last one wins), default lockstep."""
-    import yaml
+def _file_mode(files: list[str], node: str) -> str:
+    """loop.mode of ``node`` as the params files set it (the last one wins); lockstep,
+    the nodes' default, if none does."""
+    from sea_vsic_ros.config import load_params_yaml
     mode = 'lockstep'
     for path in files:
-        with open(path, encoding='utf-8') as fh:
-            doc = yaml.safe_load(fh) or {}
-        for section in doc.values():
-            params = (section or {}).get('ros__parameters', {}) or {}
-            loop = params.get('loop', {})
-            if isinstance(loop, dict) and 'mode' in loop:
-                mode = loop['mode']
-            if 'loop.mode' in params:
-                mode = params['loop.mode']
+        mode = load_params_yaml(path, node).get('loop.mode', mode)
     return mode
 
 
@@ -103,7 +96,7 @@ def suite(plant: tuple[str, str]):
         if mode and mode not in MODES:
             raise ValueError(f'launch argument mode: expected one of {list(MODES)}, '
                              f'got {mode!r}')
-        effective = mode or _file_mode(files)
+        effective = mode or _file_mode(files, plant[1])
         sim_time = get('use_sim_time').strip()
         use_sim_time = _bool('use_sim_time', sim_time) if sim_time else \
             effective == 'lockstep'

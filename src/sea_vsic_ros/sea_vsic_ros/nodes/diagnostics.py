@@ -133,3 +133,6 @@ class DiagnosticsPublisher:
         msg.status = [status]
         self._pub.publish(msg)
         self.published += 1
+
+    def wait_for_all_acked(self, timeout) -> bool:
+        return self._pub.wait_for_all_acked(timeout)

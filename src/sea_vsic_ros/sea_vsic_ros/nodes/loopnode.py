@@ -53,13 +53,16 @@ class CountingPublisher:
     """A publisher that counts what it sent (``published``, in diagnostics), so that a
     recorder can tell a sample it missed from a sample nobody sent."""
 
-    __slots__ = ('_pub', 'published')
+    __slots__ = ('_pub', 'published', 'closed')
 
     def __init__(self, pub):
         self._pub = pub
         self.published = 0
+        self.closed = False
 
     def publish(self, msg):
+        if self.closed:         # after the final count (shutdown): nothing more goes out
+            return
         self._pub.publish(msg)
         self.published += 1
 
@@ -152,9 +155,12 @@ class LoopNode(Node):
             out['output_subscribers'] = pub.get_subscription_count()
             # how many messages this node sent on it: a recorder compares what it got
             out['published'] = getattr(pub, 'published', 0)
+            out['output_topic'] = pub.topic_name
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)
+        if getattr(self, '_final', False):
+            out['final'] = True     # the node is stopping: these counts are the last
         if self.rejected_msgs.total and level == OK:
             level, message = WARN, f'{message}; {self.rejected_msgs.total} messages rejected'
         return level, message, out
@@ -178,6 +184,25 @@ class LoopNode(Node):
 
         self.waiting_for = 'start'
         self._connection_timer = steady_timer(self, period, poll)   # runs before /clock
+
+    def final_report(self, ack_timeout_s: float = 1.0):
+        """On the way out (SIGINT/SIGTERM, before the context goes): close the loop
+        output, so that its ``published`` count is final, and publish that last status
+        (``final: true``), waiting until every reader acknowledged it. A recorder then
+        knows exactly how many messages this node sent."""
+        pub = getattr(self, 'pub', None)
+        if isinstance(pub, CountingPublisher):
+            pub.closed = True
+        diag = getattr(self, 'diagnostics', None)
+        if diag is None:
+            return
+        try:
+            self._final = True
+            diag.publish()
+            from rclpy.duration import Duration
+            diag.wait_for_all_acked(Duration(seconds=ack_timeout_s))
+        except Exception as exc:  # noqa: BLE001 - best effort on the way out
+            self.get_logger().warning(f'final diagnostics not sent: {exc}')
 
     def write_stats(self):
         """Dump LoopStats (all cycles kept when ``stats_file`` is set) as JSON."""

@@ -141,6 +141,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         stop.set()
         if node is not None and hasattr(node, 'stop_loops'):
             node.stop_loops()          # loop threads end before the context goes away
+            if hasattr(node, 'final_report'):
+                node.final_report()    # last published counts, for the recorder
         if spinning.is_set():          # during construction: just flag it
             try:
                 rclpy.try_shutdown()

@@ -1,0 +1,272 @@
+"""The suite driven as a Jazzy user drives it: the real ``ros2`` command line.
+
+``ros2 launch`` up and Ctrl-C (SIGINT) down, ``ros2 node list`` (exactly the suite's
+nodes), ``ros2 param list/describe/set/get/dump/load`` (a dump loads back; a rejected set
+leaves the old value), ``ros2 service call`` estop/enable, ``ros2 topic hz`` in real
+time, and ``use_sim_time`` both ways (the launch file's lockstep default, and set at run
+time).
+
+The CLI: a ``ros2`` on PATH (a real Jazzy install) is preferred; else the upstream Jazzy
+sources in ``<shared>/tools/ros2cli`` are built once per session into ``.ros2cli/``
+(gitignored, reused when already built). ``<shared>`` is ``$SEA_VSIC_SHARED``, default
+``<repo>/../shared``. Without either, every test here SKIPS and says why.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import signal
+import subprocess
+import time
+
+import pytest
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SUITE = ['/sea/plant_sim', '/sea/reference_generator', '/sea/vsic_controller']
+CTRL = '/sea/vsic_controller'
+
+
+def _shared() -> str:
+    return os.environ.get('SEA_VSIC_SHARED', os.path.join(ROOT, '..', 'shared'))
+
+
+@pytest.fixture(scope='session')
+def ros2_bin():
+    """Directory holding the ``ros2`` to use (PATH first, else built from shared/)."""
+    on_path = shutil.which('ros2')
+    if on_path:
+        return os.path.dirname(on_path)
+    out = os.path.join(ROOT, '.ros2cli')
+    if os.path.isfile(os.path.join(out, 'bin', 'ros2')):
+        return os.path.join(out, 'bin')
+    build = os.path.join(_shared(), 'tools', 'ros2cli', 'build.sh')
+    if not os.path.isfile(build):
+        pytest.skip(f'NO REAL ros2 CLI: no `ros2` on PATH and no {build} (set SEA_VSIC_SHARED '
+                    'to the shared folder); the ros2 CLI tests did not run')
+    proc = subprocess.run(['bash', build, os.path.join(ROOT, '.venv'), out],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, f'building the ros2 CLI failed:\n{proc.stdout}\n{proc.stderr}'
+    return os.path.join(out, 'bin')
+
+
+class Cli:
+    def __init__(self, bin_dir: str, env: dict):
+        self.env = dict(env)
+        self.env['PATH'] = bin_dir + os.pathsep + self.env.get('PATH', '')
+        prefix = os.path.dirname(bin_dir)
+        if os.path.isdir(os.path.join(prefix, 'share')):   # the overlay's ament index
+            self.env['AMENT_PREFIX_PATH'] = os.pathsep.join(
+                filter(None, [self.env.get('AMENT_PREFIX_PATH'), prefix]))
+        self.env['PYTHONUNBUFFERED'] = '1'
+
+    def run(self, *args, timeout: float = 60.0, check: bool = True):
+        for _ in range(3):     # without a daemon, discovery can miss a node: ask again
+            proc = subprocess.run(['ros2', *args], env=self.env, capture_output=True,
+                                  text=True, timeout=timeout)
+            if 'Node not found' not in proc.stdout + proc.stderr:
+                break
+        if check:
+            assert proc.returncode == 0, f'ros2 {" ".join(args)}:\n{proc.stdout}\n{proc.stderr}'
+        return proc
+
+    def param(self, verb, *args, **kw):
+        """``ros2 param VERB`` without a daemon, 3 s for discovery."""
+        return self.run('param', verb, '--no-daemon', '--spin-time', '3', *args, **kw)
+
+    def launch(self, *args, log_path: str):
+        log = open(log_path, 'wb')
+
+        def sigint_default():     # a background shell job inherits SIGINT ignored
+            signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+        proc = subprocess.Popen(['ros2', 'launch', 'sea_vsic_ros', *args], env=self.env,
+                                stdout=log, stderr=subprocess.STDOUT,
+                                preexec_fn=sigint_default, start_new_session=True)
+        proc.log_path, proc.log_file = log_path, log
+        return proc
+
+
+def _log(proc) -> str:
+    with open(proc.log_path, encoding='utf-8', errors='replace') as fh:
+        return fh.read()
+
+
+def _wait_connected(proc, n: int = 3, timeout: float = 90.0):
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        text = _log(proc)
+        if text.count('connected: ') >= n:
+            return
+        assert proc.poll() is None, f'ros2 launch exited:\n{text[-4000:]}'
+        time.sleep(0.2)
+    raise AssertionError(f'suite not connected in {timeout} s:\n{_log(proc)[-4000:]}')
+
+
+def _sigint_down(proc, timeout: float = 30.0) -> str:
+    """Ctrl-C as a terminal sends it (SIGINT to the launch process); returns the log."""
+    proc.send_signal(signal.SIGINT)
+    try:
+        rc = proc.wait(timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.log_file.close()
+    text = _log(proc)
+    assert rc == 0, f'ros2 launch exit code {rc}:\n{text[-4000:]}'
+    return text
+
+
+def _node_list(cli, expect, timeout=40.0, *extra) -> list[str]:
+    """``ros2 node list`` until it shows ``expect`` (discovery on a loaded box)."""
+    t_end = time.monotonic() + timeout
+    while True:
+        out = cli.run('node', 'list', '--no-daemon', '--spin-time', '2', *extra).stdout.split()
+        out = sorted(n for n in out if not n.startswith('/_ros2cli'))   # the CLI's own
+        if out == sorted(expect) or time.monotonic() > t_end:
+            return out
+
+
+def _get(cli, node, name) -> str:
+    out = cli.param('get', node, name).stdout.strip()
+    return out.split(': ', 1)[1]
+
+
+def _clock(cli) -> float:
+    out = cli.run('topic', 'echo', '--once', '--no-daemon', '/clock', 'rosgraph_msgs/msg/Clock',
+                  timeout=60).stdout
+    sec = int(re.search(r'sec: (\d+)', out).group(1))
+    nsec = int(re.search(r'nanosec: (\d+)', out).group(1))
+    return sec + nsec * 1e-9
+
+
+@pytest.fixture
+def cli(ros2_bin, ros_env):
+    c = Cli(ros2_bin, ros_env)
+    assert c.run('--help', timeout=60).returncode == 0
+    return c
+
+
+def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
+    proc = cli.launch('sim.launch.py', log_path=str(tmp_path / 'launch.log'))
+    try:
+        _wait_connected(proc)
+        # exactly the suite's nodes: the per-process loop nodes are hidden
+        assert _node_list(cli, SUITE) == SUITE
+        loops = [f'/sea/_{n.rsplit("/", 1)[1]}_loop' for n in SUITE]
+        assert _node_list(cli, SUITE + loops, 40.0, '--all') == sorted(SUITE + loops)
+
+        # use_sim_time: the launch file sets it in lockstep and the plant's /clock drives it
+        assert _get(cli, CTRL, 'use_sim_time') == 'True'
+        t0 = _clock(cli)
+        t1 = _clock(cli)
+        assert t1 > t0 >= 0.0, (t0, t1)
+
+        # param list: fast and without a timed-out service
+        start = time.monotonic()
+        listed = cli.param('list')
+        took = time.monotonic() - start
+        assert 'timed out' not in listed.stderr + listed.stdout, listed.stderr
+        for node in SUITE:
+            assert f'{node}:' in listed.stdout
+        assert '  torque_controller.kp' in listed.stdout
+        # ~3 s on a quiet machine (3 s of it the discovery spin); a margin for a loaded one
+        assert took < 60.0, f'ros2 param list took {took:.1f} s'
+
+        # describe: the domain and unit, and the guard's note
+        d = cli.param('describe', CTRL, 'torque_controller.kp').stdout
+        assert 'rad/(s Nm)' in d and 'Min value: 0.0' in d and 'Max value: inf' in d, d
+        assert 'passivity guard' in d, d
+
+        # set / get; a rejected set names the parameter and its bound, leaves the value
+        ok = cli.param('set', CTRL, 'torque_controller.kp', '8.0')
+        assert 'Set parameter successful' in ok.stdout, ok.stdout + ok.stderr
+        assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
+        bad = cli.param('set', CTRL, 'torque_controller.kp', '-1.0',
+                      check=False)
+        assert 'failed' in bad.stdout + bad.stderr
+        assert 'torque_controller.kp' in bad.stdout and 'Min: 0.0' in bad.stdout, bad.stdout
+        assert 'motion_controller' not in bad.stdout
+        assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
+        guard = cli.param('set', '/sea/reference_generator',
+                        'environment.stiffness', '100000.0', check=False)
+        assert 'passivity guard' in guard.stdout and 'largest passive value' in guard.stdout, \
+            guard.stdout
+        assert _get(cli, '/sea/reference_generator', 'environment.stiffness') == '100.0'
+
+        # dump loads back: dump (kp 8), change it, load the dump -> 8 again
+        dump = tmp_path / 'ctrl.yaml'
+        dump.write_text(cli.param('dump', CTRL).stdout)
+        assert 'torque_controller.kp: 8.0' in dump.read_text()
+        cli.param('set', CTRL, 'torque_controller.kp', '9.0')
+        loaded = cli.param('load', CTRL, str(dump))
+        assert 'Set parameter torque_controller.kp successful' in loaded.stdout, loaded.stdout
+        # what does not load is only what is read-only (restart to change)
+        failed = [ln for ln in loaded.stdout.splitlines() if 'failed' in ln]
+        assert failed and all('read-only' in ln for ln in failed), failed
+        assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
+
+        # use_sim_time the other way at run time, and back: accepted like any rclpy node's
+        for value in ('false', 'true'):
+            r = cli.param('set', CTRL, 'use_sim_time', value)
+            assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
+        assert _get(cli, CTRL, 'use_sim_time') == 'True'
+
+        # estop / enable
+        e = cli.run('service', 'call', '/sea/plant/estop', 'std_srvs/srv/Trigger').stdout
+        assert 'success=True' in e and 'estop' in e, e
+        en = cli.run('service', 'call', '/sea/plant/enable', 'std_srvs/srv/SetBool',
+                     '{data: true}').stdout
+        assert 'success=True' in en and 'cleared: estop' in en, en
+        assert _clock(cli) > t1          # still stepping after all of it
+    finally:
+        text = _sigint_down(proc)
+    for exe in ('plant_sim', 'reference_generator', 'vsic_controller'):
+        assert re.search(rf'\[{exe}-\d+\]: process has finished cleanly', text), text[-3000:]
+
+
+def test_launch_realtime_topic_hz_and_use_sim_time_set_at_run_time(cli, tmp_path):
+    proc = cli.launch('sim.launch.py', 'mode:=realtime', log_path=str(tmp_path / 'rt.log'))
+    try:
+        _wait_connected(proc)
+        assert _node_list(cli, SUITE) == SUITE
+        assert _get(cli, CTRL, 'loop.mode') == 'realtime'
+        assert _get(cli, CTRL, 'use_sim_time') == 'False'     # no /clock in real time
+
+        def hz() -> float:
+            """``ros2 topic hz`` until it printed 3 averages (its start-up alone can take
+            many seconds on a loaded machine), then Ctrl-C; the last average."""
+            p = subprocess.Popen(['ros2', 'topic', 'hz', '--window', '1000',
+                                  '/sea/plant/state'], env=cli.env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.STDOUT, text=True,
+                                 start_new_session=True)
+            rates, lines, t_end = [], [], time.monotonic() + 90.0
+            try:
+                for line in p.stdout:
+                    lines.append(line)
+                    m = re.search(r'average rate: ([\d.]+)', line)
+                    if m:
+                        rates.append(float(m.group(1)))
+                    if len(rates) >= 3 or time.monotonic() > t_end:
+                        break
+            finally:
+                os.killpg(p.pid, signal.SIGINT)
+                try:
+                    p.communicate(timeout=20)
+                except subprocess.TimeoutExpired:
+                    os.killpg(p.pid, signal.SIGKILL)
+            assert rates, ''.join(lines)
+            return rates[-1]
+
+        assert 800.0 < hz() < 1200.0
+        # use_sim_time true in real time: nothing publishes /clock, but housekeeping and
+        # the loop do not depend on ROS time, so the loop keeps its rate
+        r = cli.param('set', CTRL, 'use_sim_time', 'true')
+        assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
+        assert 800.0 < hz() < 1200.0
+        cli.param('set', CTRL, 'use_sim_time', 'false')
+    finally:
+        _sigint_down(proc)
