@@ -187,20 +187,22 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
         bad = cli.param('set', CTRL, 'torque_controller.kp', '-1.0',
                       check=False)
-        assert 'failed' in bad.stdout + bad.stderr
-        assert 'torque_controller.kp' in bad.stdout and 'Min: 0.0' in bad.stdout, bad.stdout
-        assert 'motion_controller' not in bad.stdout
+        said = bad.stdout + bad.stderr
+        assert 'failed' in said and 'torque_controller.kp' in said and 'Min: 0.0' in said, said
+        assert 'motion_controller' not in said
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
         guard = cli.param('set', '/sea/reference_generator',
                         'environment.stiffness', '100000.0', check=False)
-        assert 'passivity guard' in guard.stdout and 'largest passive value' in guard.stdout, \
-            guard.stdout
+        said = guard.stdout + guard.stderr
+        assert 'passivity guard' in said and 'largest passive value' in said, said
         assert _get(cli, '/sea/reference_generator', 'environment.stiffness') == '100.0'
 
         # dump loads back: dump (kp 8), change it, load the dump -> 8 again
         dump = tmp_path / 'ctrl.yaml'
         dump.write_text(cli.param('dump', CTRL).stdout)
-        assert 'torque_controller.kp: 8.0' in dump.read_text()
+        import yaml
+        dumped = yaml.safe_load(dump.read_text())[CTRL]['ros__parameters']
+        assert dumped['torque_controller']['kp'] == 8.0, dumped
         cli.param('set', CTRL, 'torque_controller.kp', '9.0')
         loaded = cli.param('load', CTRL, str(dump))
         assert 'Set parameter torque_controller.kp successful' in loaded.stdout, loaded.stdout
@@ -229,7 +231,13 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
 
 
 def test_launch_realtime_topic_hz_and_use_sim_time_set_at_run_time(cli, tmp_path):
-    proc = cli.launch('sim.launch.py', 'mode:=realtime', log_path=str(tmp_path / 'rt.log'))
+    # as the other real-time tests: SCHED_FIFO where permitted (root), else a loaded
+    # 2-core machine cannot hold 1 kHz through Python processes (README)
+    rt = tmp_path / 'rt.yaml'
+    rt.write_text('/**:\n  ros__parameters:\n    rt_priority: 10\n')
+    files = os.path.join(ROOT, 'config', 'brake_pedal.yaml') + ',' + str(rt)
+    proc = cli.launch('sim.launch.py', 'mode:=realtime', f'params_file:={files}',
+                      log_path=str(tmp_path / 'rt.log'))
     try:
         _wait_connected(proc)
         assert _node_list(cli, SUITE) == SUITE
@@ -239,8 +247,11 @@ def test_launch_realtime_topic_hz_and_use_sim_time_set_at_run_time(cli, tmp_path
         def hz() -> float:
             """``ros2 topic hz`` until it printed 3 averages (its start-up alone can take
             many seconds on a loaded machine), then Ctrl-C; the last average."""
-            p = subprocess.Popen(['ros2', 'topic', 'hz', '--window', '1000',
-                                  '/sea/plant/state'], env=cli.env, stdout=subprocess.PIPE,
+            # the CLI's own subscriber must keep up with 1 kHz too: SCHED_FIFO if root
+            chrt = ['chrt', '-f', '5'] if os.geteuid() == 0 and shutil.which('chrt') else []
+            p = subprocess.Popen(chrt + ['ros2', 'topic', 'hz', '--window', '1000',
+                                         '/sea/plant/state'], env=cli.env,
+                                 stdout=subprocess.PIPE,
                                  stderr=subprocess.STDOUT, text=True,
                                  start_new_session=True)
             rates, lines, t_end = [], [], time.monotonic() + 90.0
