@@ -205,9 +205,10 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         assert dumped['torque_controller']['kp'] == 8.0, dumped
         cli.param('set', CTRL, 'torque_controller.kp', '9.0')
         loaded = cli.param('load', CTRL, str(dump))
-        assert 'Set parameter torque_controller.kp successful' in loaded.stdout, loaded.stdout
+        said = loaded.stdout + loaded.stderr
+        assert 'Set parameter torque_controller.kp successful' in said, said
         # what does not load is only what is read-only (restart to change)
-        failed = [ln for ln in loaded.stdout.splitlines() if 'failed' in ln]
+        failed = [ln for ln in said.splitlines() if 'failed' in ln]
         assert failed and all('read-only' in ln for ln in failed), failed
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
 

@@ -318,9 +318,13 @@ class Recorder:
         self._started = threading.Event()
         self._reader = threading.Thread(target=self._read, name='recorder-out', daemon=True)
         self._reader.start()
-        t_end = time.monotonic() + 60.0
+        # no short time-out: importing rclpy and rosbags alone can take a minute on a
+        # loaded 2-core machine; a recorder that never says so is ended here
+        t_end = time.monotonic() + 300.0
         while not self._started.wait(0.1):
             if self.proc.poll() is not None or time.monotonic() > t_end:
+                if self.proc.poll() is None:
+                    self.proc.kill()
                 self._reader.join(2.0)
                 raise RuntimeError('bag_recorder did not start:\n' + ''.join(self._lines))
 
