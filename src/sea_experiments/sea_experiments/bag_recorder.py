@@ -62,6 +62,17 @@ def suite_topics(namespace: str) -> list[tuple[str, str]]:
             ('/parameter_events', 'rcl_interfaces/msg/ParameterEvent')]
 
 
+_OUT = threading.Lock()
+
+
+def say(line: str):
+    """One status line on stdout, written whole: the spin thread and the main thread both
+    report, and a reader (ros_runner) parses the lines."""
+    with _OUT:
+        sys.stdout.write(line + '\n')
+        sys.stdout.flush()
+
+
 def select_topics(namespace: str, topics: list[str] | None) -> list[tuple[str, str]]:
     """The suite's topics named in ``topics`` (absolute, or relative to ``namespace``);
     all of them for None or an empty list. ValueError for a topic the suite has not."""
@@ -179,7 +190,7 @@ class BagRecorder(Node):
         m = self.matched()
         if m != self._matched:
             self._matched = m
-            print('bag_recorder: matched ' + json.dumps(m), flush=True)
+            say('bag_recorder: matched ' + json.dumps(m))
 
     def _on_diagnostics(self, data: bytes):
         """Each node's own count of what it published on its loop topic."""
@@ -247,9 +258,9 @@ def main(argv=None):
         except ExternalShutdownException:
             pass
 
+    say('bag_recorder: recording')
     spinner = threading.Thread(target=spin, name='spin', daemon=True)
     spinner.start()
-    print('bag_recorder: recording', flush=True)
     t_end = time.monotonic() + node.duration if node.duration > 0 else None
     while not stop.wait(0.1):
         if t_end is not None and time.monotonic() >= t_end:
@@ -264,7 +275,7 @@ def main(argv=None):
     done.set()
     spinner.join(5.0)
     summary = node.stop()
-    print('bag_recorder summary: ' + json.dumps(summary), flush=True)
+    say('bag_recorder summary: ' + json.dumps(summary))
     node.destroy_node()
     rclpy.try_shutdown()
     return 0 if summary['dropped'] == 0 and summary.get('missing', 0) == 0 and \

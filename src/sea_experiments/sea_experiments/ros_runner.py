@@ -331,7 +331,7 @@ class Recorder:
     def _read(self):
         for line in self.proc.stdout:
             self._lines.append(line)
-            if line.startswith('bag_recorder: recording'):
+            if 'bag_recorder: recording' in line:
                 self._started.set()
 
     def matched(self) -> dict[str, int]:
