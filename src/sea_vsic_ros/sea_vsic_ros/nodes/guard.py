@@ -75,7 +75,8 @@ class PeerParameters:
         self._client = node.create_client(GetParameters, f'{peer_fqn}/get_parameters')
         self._sub = node.create_subscription(ParameterEvent, '/parameter_events',
                                              self._on_event, qos_profile_parameter_events)
-        self._timer = node.create_timer(retry_s, self._poll)
+        from .clocks import steady_timer   # must run before /clock moves
+        self._timer = steady_timer(node, retry_s, self._poll)
 
     @property
     def known(self) -> bool:
@@ -564,13 +565,14 @@ class JointGuardClient:
     """The peer's half (the reference generator): every guarded change is reserved with the
     owner before it is accepted, every applied set is confirmed to it after its cycle
     boundary. The blocking reserve call is made from the parameter callback's thread, so
-    the clients live on their own node spun by their own thread."""
+    the clients live on their own hidden node (``_<name>_guard``: ``ros2 node list``
+    shows only the suite's nodes) spun by their own thread."""
 
     def __init__(self, node, owner_fqn: str, confirm_period_s: float = 0.05):
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
         self.owner = owner_fqn
-        self._node = Node(f'{node.get_name()}_guard', namespace=node.get_namespace(),
+        self._node = Node(f'_{node.get_name()}_guard', namespace=node.get_namespace(),
                           context=node.context, start_parameter_services=False,
                           use_global_arguments=False)
         self._reserve = self._node.create_client(SetParametersAtomically,

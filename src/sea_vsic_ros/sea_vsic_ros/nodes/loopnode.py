@@ -12,7 +12,9 @@ from typing import Callable
 
 from rclpy.node import Node
 
-from .diagnostics import DiagnosticsPublisher, LoopStats, OK, WARN, ERROR
+from .clocks import steady_timer
+from .diagnostics import (DiagnosticsPublisher, LoopStats, OK, WARN, ERROR,
+                          lockstep_summary)
 from .params import ParamSpec, ParameterManager
 from .timing import EXECUTORS
 
@@ -37,6 +39,37 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
     ]
 
 
+#: diagnostics task of each node (status name ``<node>: <task>``)
+TASKS = {'plant_sim': 'simulated plant', 'vsic_controller': 'VSIC loop',
+         'reference_generator': 'virtual environment', 'ethercat_bridge': 'EtherCAT cycle'}
+
+
+def loop_node_name(name: str) -> str:
+    """The hidden loop node of node ``name`` (see ``LoopNode._create_loop_node``)."""
+    return f'_{name}_loop'
+
+
+class CountingPublisher:
+    """A publisher that counts what it sent (``published``, in diagnostics), so that a
+    recorder can tell a sample it missed from a sample nobody sent."""
+
+    __slots__ = ('_pub', 'published', 'closed')
+
+    def __init__(self, pub):
+        self._pub = pub
+        self.published = 0
+        self.closed = False
+
+    def publish(self, msg):
+        if self.closed:         # after the final count (shutdown): nothing more goes out
+            return
+        self._pub.publish(msg)
+        self.published += 1
+
+    def __getattr__(self, name):
+        return getattr(self._pub, name)
+
+
 class RejectCounter:
     """Counts dropped messages per topic and reason (shown in diagnostics)."""
 
@@ -57,10 +90,16 @@ class LoopNode(Node):
     def _create_loop_node(self):
         """A second node of this process that carries the loop topics and is spun by its
         own executor on its own thread (``run_node`` does that), so that a slow parameter
-        check (the passivity guard takes 10-150 ms) never stalls the loop. It has no
-        parameter services and its name is ``<name>_loop`` in the same namespace.
+        check (the passivity guard takes 10-150 ms) never stalls the loop. rclpy spins
+        nodes, not callback groups, so the two executors need two nodes.
+
+        Its name is ``_<name>_loop`` in the same namespace: the leading underscore makes
+        it a hidden node, which ``ros2 node list``, ``ros2 param list`` and the other
+        graph tools leave out unless asked (``--all`` / ``--include-hidden-nodes``); it
+        has no parameter services (its parameters are the main node's). Its topics are
+        the loop's: ``ros2 node info --include-hidden /sea/_vsic_controller_loop``.
         Returns it; ``self.loop`` is it (or ``self`` when there is none)."""
-        self.loop_node = Node(f'{self.get_name()}_loop', namespace=self.get_namespace(),
+        self.loop_node = Node(loop_node_name(self.get_name()), namespace=self.get_namespace(),
                               context=self.context, start_parameter_services=False,
                               use_global_arguments=False)
         return self.loop_node
@@ -77,7 +116,24 @@ class LoopNode(Node):
         self._stats_file = self.params.values.get('stats_file', '')
         self.stats = LoopStats(nominal_period_s,
                                window=2_000_000 if self._stats_file else 5000)
-        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics_report)
+        if getattr(self, 'pub', None) is not None:
+            self.pub = CountingPublisher(self.pub)
+        task, hardware_id = self._diagnostics_identity()
+        self.diagnostics = DiagnosticsPublisher(self, self._diagnostics_report,
+                                                hardware_id=hardware_id, task=task)
+
+    def _diagnostics_identity(self) -> tuple[str, str]:
+        """(task, hardware_id) of the status: what the node does, and the device it is
+        about (the pedal the loop drives; for the bridge its EtherCAT port and slave)."""
+        v = self.params.values
+        ns = self.get_namespace().rstrip('/')
+        if 'ethercat.interface' in v:
+            return ('EtherCAT cycle', f'EtherCAT {v["ethercat.interface"]} slave '
+                    f'{v.get("ethercat.slave_position", 0)} (SEA pedal drive)')
+        task = TASKS.get(self.get_name(), 'loop')
+        if self.get_name() == 'plant_sim':
+            return task, f'simulated SEA pedal ({ns}/plant)'
+        return task, f'SEA pedal ({ns}/plant)'
 
     # subclasses extend
     def report(self) -> tuple[int, str, dict]:
@@ -86,6 +142,8 @@ class LoopNode(Node):
     def _diagnostics_report(self):
         level, message, values = self.report()
         out = dict(self.stats.summary())
+        if getattr(self, 'mode', None) == 'lockstep':
+            out = lockstep_summary(out, float(self.params.values['loop.rate_hz']))
         out['rejected_messages'] = self.rejected_msgs.total
         if self.rejected_msgs.last:
             out['last_rejected_message'] = self.rejected_msgs.last
@@ -97,9 +155,14 @@ class LoopNode(Node):
             # (+ the in-process consumers of the composed loop, which read it directly)
             out['output_subscribers'] = pub.get_subscription_count() + \
                 getattr(self, 'direct_consumers', 0)
+            # how many messages this node sent on it: a recorder compares what it got
+            out['published'] = getattr(pub, 'published', 0)
+            out['output_topic'] = pub.topic_name
         if self.params.last_rejection:
             out['last_parameter_rejection'] = self.params.last_rejection
         out.update(values)
+        if getattr(self, '_final', False):
+            out['final'] = True     # the node is stopping: these counts are the last
         for watch in getattr(self, 'publisher_watches', ()):    # nodes/trust.py
             out.update(watch.report())
             if watch.unexpected and level == OK:
@@ -126,7 +189,26 @@ class LoopNode(Node):
                 self.waiting_for = what
 
         self.waiting_for = 'start'
-        self._connection_timer = self.create_timer(period, poll)
+        self._connection_timer = steady_timer(self, period, poll)   # runs before /clock
+
+    def final_report(self, ack_timeout_s: float = 1.0):
+        """On the way out (SIGINT/SIGTERM, before the context goes): close the loop
+        output, so that its ``published`` count is final, and publish that last status
+        (``final: true``), waiting until every reader acknowledged it. A recorder then
+        knows exactly how many messages this node sent."""
+        pub = getattr(self, 'pub', None)
+        if isinstance(pub, CountingPublisher):
+            pub.closed = True
+        diag = getattr(self, 'diagnostics', None)
+        if diag is None:
+            return
+        try:
+            self._final = True
+            diag.publish()
+            from rclpy.duration import Duration
+            diag.wait_for_all_acked(Duration(seconds=ack_timeout_s))
+        except Exception as exc:  # noqa: BLE001 - best effort on the way out
+            self.get_logger().warning(f'final diagnostics not sent: {exc}')
 
     def write_stats(self):
         """Dump LoopStats (all cycles kept when ``stats_file`` is set) as JSON."""
@@ -155,4 +237,4 @@ class LoopNode(Node):
         self.write_stats()
 
 
-__all__ = ['LoopNode', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']
+__all__ = ['LoopNode', 'loop_node_name', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']

@@ -127,6 +127,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     ``shutdown()`` (which puts a plant into its safe state) before destroying it.
     """
     from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
+    from .cli_help import exit_if_help   # --help answers before anything starts
+    exit_if_help(getattr(node_factory, '__module__', ''), args)
     with exit_on_startup_error():
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None
@@ -141,6 +143,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         stop.set()
         if node is not None and hasattr(node, 'stop_loops'):
             node.stop_loops()          # loop threads end before the context goes away
+            if hasattr(node, 'final_report'):
+                node.final_report()    # last published counts, for the recorder
         if spinning.is_set():          # during construction: just flag it
             try:
                 rclpy.try_shutdown()

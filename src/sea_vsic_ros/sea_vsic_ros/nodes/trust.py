@@ -29,6 +29,8 @@ from __future__ import annotations
 import collections
 from typing import Callable, Iterable
 
+from .loopnode import loop_node_name
+
 
 class StampGate:
     """Admission of one loop input by stamp (see the module docstring)."""
@@ -77,9 +79,9 @@ class PublisherWatch:
     """Warns when a loop topic has a publisher other than the configured peer.
 
     ``expected`` maps a topic (relative to the node's namespace) to the node names
-    allowed to publish it; a publisher matches when its node name is one of them or one
-    of them followed by ``_`` (a peer's internal loop node, e.g. ``reference_generator_
-    loop``) and it is in the same namespace.
+    allowed to publish it; a publisher matches when its node name is one of them or the
+    hidden loop node of one of them (``loopnode.loop_node_name``, e.g.
+    ``_reference_generator_loop``) and it is in the same namespace.
     """
 
     def __init__(self, node, expected: dict[str, Iterable[str]], period_s: float = 1.0):
@@ -95,7 +97,7 @@ class PublisherWatch:
 
     def _allowed(self, name: str, ns: str, allowed: tuple[str, ...]) -> bool:
         own_ns = self._node.get_namespace()
-        return ns == own_ns and any(name == a or name.startswith(a + '_') for a in allowed)
+        return ns == own_ns and any(name in (a, loop_node_name(a)) for a in allowed)
 
     def poll(self):
         ns = self._node.get_namespace().rstrip('/')
