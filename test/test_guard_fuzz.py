@@ -183,7 +183,7 @@ def test_joint_guarantee_fuzz(ros_env, tmp_path, mode):
         with Bringup(FILES, overrides=overrides(mode), env=ros_env,
                      log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=60)
-            probe.wait_diagnostics(CTRL, lambda d: d.get('peer_parameters_known') == 'True',
+            probe.wait_diagnostics(CTRL, lambda d: d.get('peer_parameters_known') == 'true',
                                    30)
             s = Sender(probe)
             t0 = time.monotonic()

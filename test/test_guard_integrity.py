@@ -100,7 +100,7 @@ def test_guard_integrity_on_the_suite(ros_env, tmp_path):
         with Bringup(FILES, overrides=overrides, env=ros_env, log_dir=str(tmp_path)) as b:
             b.wait_connected(timeout=60)
             probe.wait_diagnostics('vsic_controller',
-                                   lambda d: d.get('peer_parameters_known') == 'True', 30)
+                                   lambda d: d.get('peer_parameters_known') == 'true', 30)
             ctrl, ref = 'vsic_controller', 'reference_generator'
 
             # -- safety parameters are read-only -------------------------------------
@@ -141,7 +141,7 @@ def test_guard_integrity_on_the_suite(ros_env, tmp_path):
             # Pt = 30 is passive with Kref = 0, not with the 260 really in force
             (r,) = probe.set_parameters(ctrl, **{'torque_controller.kp': 30.0})
             assert not r.successful and 'passivity guard' in r.reason, r.reason
-            d = probe.wait_diagnostics(ctrl, lambda d: d.get('passive') == 'True', 10)
+            d = probe.wait_diagnostics(ctrl, lambda d: d.get('passive') == 'true', 10)
             assert d['joint_fault'] == 'none'
 
             # -- a non-passive pair seen in force: safe state, latched, says why -------

@@ -210,9 +210,15 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         loaded = cli.param('load', CTRL, str(dump))
         said = loaded.stdout + loaded.stderr
         assert 'Set parameter torque_controller.kp successful' in said, said
-        # what does not load is only what is read-only (restart to change)
+        # what does not load is only what is read-only (restart to change), and the
+        # string 'off' of passivity_observer.mode: ros2param re-parses every value it
+        # loads as YAML, so the dump's quoted 'off' arrives as the bool false (upstream
+        # ros2cli behaviour; docs/monitor.md says to quote it on the command line)
         failed = [ln for ln in said.splitlines() if 'failed' in ln]
-        assert failed and all('read-only' in ln for ln in failed), failed
+        assert failed and all(
+            'read-only' in ln or ln.startswith('Set parameter passivity_observer.mode '
+                                               'failed: Wrong parameter type')
+            for ln in failed), failed
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
 
         # use_sim_time the other way at run time, and back: accepted like any rclpy node's

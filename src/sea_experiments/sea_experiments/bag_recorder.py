@@ -236,8 +236,8 @@ class BagRecorder(Node):
 def main(argv=None):
     from sea_vsic_ros.startup import StartupError, exit_on_startup_error
     argv = list(argv if argv is not None else sys.argv)
-    a = parse_args(argv)          # --help and bad flags exit here, before anything starts
     with exit_on_startup_error('bag_recorder'):    # one line + exit 2, not a traceback
+        a = parse_args(argv)      # --help and bad flags exit here, before anything starts
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO)
         stop = threading.Event()
         done = threading.Event()

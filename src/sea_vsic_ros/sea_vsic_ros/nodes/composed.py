@@ -385,13 +385,11 @@ def main(args=None):
     """Entry point: as ``run_node`` for the three nodes of one process."""
     if args is None:
         args = sys.argv
-    if any(a in ('-h', '--help') for a in args[1:2]):
-        print('sea_suite [--ros-args ...]: plant_sim, reference_generator and '
-              'vsic_controller in one process with one cycle thread (see '
-              'sea_vsic_ros.nodes.composed). Same parameters, services and topics as '
-              'the three executables.')
-        return 0
-    rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
+    from .cli_help import exit_if_help             # --help answers before anything starts
+    exit_if_help(__name__, args)
+    with exit_on_startup_error():
+        rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # GIL hand-over 0.1 ms (default 5 ms): the executor thread's Python (parameter
     # services) yields to the cycle that soon; 0.5 ms let 50 plant parameter changes
     # make 32 late periods (measured), 0.1 ms 2
@@ -413,7 +411,8 @@ def main(args=None):
     signal.signal(signal.SIGINT, _handler)
     signal.signal(signal.SIGTERM, _handler)
     try:
-        suite = ComposedSuite()
+        with exit_on_startup_error():
+            suite = ComposedSuite()
         if stop.is_set():
             return 0
         kind = suite.plant.get_parameter('executor').value

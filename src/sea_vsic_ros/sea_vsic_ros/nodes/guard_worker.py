@@ -38,8 +38,27 @@ def enabled() -> bool:
     return os.environ.get(ENV, '1') not in ('0', 'false', 'off')
 
 
+def _children_at_normal_priority():
+    """Processes this thread starts run at SCHED_OTHER (SCHED_RESET_ON_FORK): a worker
+    spawned from a SCHED_FIFO thread (``rt_priority`` puts every thread of a node at
+    FIFO) would otherwise start Python and import scipy at real-time priority, ahead of
+    the loops of every process on the machine."""
+    try:
+        policy = os.sched_getscheduler(0)
+        if policy & os.SCHED_RESET_ON_FORK:
+            return
+        if policy in (os.SCHED_FIFO, os.SCHED_RR):
+            os.sched_setscheduler(0, policy | os.SCHED_RESET_ON_FORK, os.sched_getparam(0))
+    except (AttributeError, OSError):
+        pass
+
+
 def _init(parent_pid: int):
     os.environ[ENV] = '0'          # the worker decides in-process
+    try:                           # and never at real-time priority (see above)
+        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    except OSError:
+        pass
 
     def watch():
         while True:
@@ -61,6 +80,7 @@ def _work(flat: dict, changed: list, tunable: tuple):
 
 def _executor():
     global _pool
+    _children_at_normal_priority()      # the pool spawns its worker from this thread
     with _lock:
         if _pool is None:
             import concurrent.futures

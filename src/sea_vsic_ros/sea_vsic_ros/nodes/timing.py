@@ -98,7 +98,8 @@ def set_realtime_priority(priority: int, logger=None) -> int:
     changed = 0
     for tid in os.listdir('/proc/self/task'):
         try:   # a thread that already runs higher (a cycle thread) keeps its priority
-            if os.sched_getscheduler(int(tid)) == os.SCHED_FIFO and \
+            policy = os.sched_getscheduler(int(tid)) & ~getattr(os, 'SCHED_RESET_ON_FORK', 0)
+            if policy == os.SCHED_FIFO and \
                     os.sched_getparam(int(tid)).sched_priority >= int(priority):
                 continue
             os.sched_setscheduler(int(tid), os.SCHED_FIFO, os.sched_param(int(priority)))

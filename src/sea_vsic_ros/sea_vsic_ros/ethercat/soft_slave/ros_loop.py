@@ -46,6 +46,7 @@ def main(argv=None) -> int:
     from ... import bringup as bu
     from ...nodes import contract as c
     from ...nodes.clients import SpinThread, call_service
+    from ...nodes.diagnostics import status_node
     root = _config_dir().parent.parent
     override = tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False)
     override.write(f"""/**:
@@ -83,7 +84,7 @@ def main(argv=None) -> int:
 
             def on_diag(msg):
                 for s in msg.status:
-                    if s.name.endswith('/ethercat_bridge'):
+                    if status_node(s.name).endswith('/ethercat_bridge'):
                         with lock:
                             diags.append((s.message, {kv.key: kv.value for kv in s.values}))
 
