@@ -120,3 +120,36 @@ def test_batch_mass_damper_map_finds_both_bounds_of_the_theory():
     # the passive range narrows as Bref grows, in the simulation as in the theory
     assert lo['experimental'][-1] > lo['experimental'][0]
     assert hi['experimental'][-1] < hi['experimental'][0]
+
+
+def test_coupled_report_shows_the_observed_energy_of_its_least_and_most_stable_points(tmp_path):
+    """Issue 14: the coupled-stability report carries the run-time monitor's energy
+    trace; the growing point generates energy at the port (E < 0), the decaying one
+    does not, and a recorded trial (ROS backend) is observed as recorded."""
+    from sea_experiments import coupled, report
+    from sea_experiments.cli import run_coupled
+    spec = parse_experiment(DEMO_MAP, 'demo')
+    folder, _ = run_coupled(spec, tmp_path, 'batch', {}, lambda m: None)
+    png = folder / 'energy_map_0.png'
+    assert png.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and png.stat().st_size > 5000
+    assert '![energy_map_0](energy_map_0.png)' in (folder / 'report.md').read_text()
+
+    (r,) = run_batch(spec)
+    traces = coupled.energy_traces(spec, r)
+    assert sorted((tr['i'], tr['y']) for tr in traces) == [(0, 250.0), (0, 280.0),
+                                                           (1, 250.0), (1, 280.0)]
+    cs = spec.coupled_stability
+    for tr in traces:
+        assert len(tr['energy']) == round(cs.record / 1e-3) and np.all(np.isfinite(tr['energy']))
+        e0 = tr['energy'].max()                  # what the impact put in
+        assert e0 > 1e-3
+        if tr['verdict'] == 'stable':
+            assert tr['energy'].min() > -0.01 * e0, tr
+        else:                      # the port gives back more than the impact put in
+            assert tr['energy'].min() < -0.1 * e0, tr
+    # recorded traces (ROS backend) are observed as recorded, not re-simulated
+    t = np.arange(100) * 1e-3
+    th_e = 0.01 * np.sin(20 * t)
+    r.traces = {(i, j): (e, t, 100.0 * th_e, th_e) for i, j, e in coupled.representative_points(r)}
+    for tr in coupled.energy_traces(spec, r):
+        assert np.array_equal(tr['energy'], report.energy_trace(100.0 * th_e, th_e))

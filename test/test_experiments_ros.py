@@ -4,6 +4,7 @@ import dataclasses
 import threading
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from sea_experiments import coupled, excitation as X
@@ -45,6 +46,13 @@ def test_ros_and_batch_backends_agree_on_shared_points(ros_env, tmp_path):
     # whose queue lags the lockstep plant once put the record window before the impact)
     for r, b in zip(ros.verdicts[0][:2], batch.verdicts[0][:2]):
         assert r.decay_rate == pytest.approx(b.decay_rate, rel=0.05, abs=0.02), detail
+    # the report's energy trace (issue 14) is the recorded trial's: the least (300) and
+    # most stable points were kept, and the growing one generates energy at the port
+    assert sorted(ros.traces) == [(0, 0), (0, 2)] or sorted(ros.traces) == [(0, 1), (0, 2)]
+    for tr in coupled.energy_traces(spec, ros):
+        assert len(tr['t']) > 1000 and np.all(np.isfinite(tr['energy']))
+        if tr['reason'] == 'growing':       # not 'aborted' (a plant safe state)
+            assert tr['energy'].min() < -0.1 * tr['energy'].max()
     # every run's bag was closed and reads back with the counts the recorder received
     bags = sorted(p for p in (tmp_path / 'bags').iterdir() if p.is_dir())
     assert bags

@@ -86,6 +86,10 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
         images.append(report.plot_stability_map(folder, cs.x.parameter, cs.y.parameter,
                                                 r.x_values, r.y_values, r.stable,
                                                 r.x_values, lo, hi, title, i, bounds))
+        images.append(report.plot_map_energy(      # run-time monitor's view (issue 14)
+            folder, coupled.energy_traces(spec, r), cs.x.parameter, cs.y.parameter,
+            f'{title}: observed energy at the human port after the impact',
+            f'energy_map_{i}.png'))
         for key, e in r.errors.items():
             lines.append(f'- {"series " + format(r.series_value, "g") + ", " if cs.series else ""}'
                          f'{key}: average boundary error {_fmt(e["mean_error_pct"])} % over '

@@ -64,6 +64,9 @@ class MapResult:
     theory_sampled_hi: list = field(default_factory=list)
     errors: dict = field(default_factory=dict)
     seconds: float = 0.0
+    # recorded post-impact (t, tau_s, th_e) of the representative points (ROS backend),
+    # {(i, j): (env index, t, tau_s, th_e)}; the batch backend re-simulates them instead
+    traces: dict = field(default_factory=dict)
 
     @property
     def stable(self) -> np.ndarray:
@@ -206,9 +209,10 @@ def _set_point(suite, point: dict, log):
                 raise RuntimeError(f'{node} reports {got} after SetParameters {vals}')
 
 
-def _trial(suite, cs, crit, external: bool = False) -> StabilityVerdict:
+def _trial(suite, cs, crit, external: bool = False, keep: list | None = None
+           ) -> StabilityVerdict:
     """Settle, impact (plant/impact, or the operator's strike on hardware without it),
-    record, classify."""
+    record, classify; ``keep`` receives (t - t_impact, tau_s, th_e) of the trial."""
     t_set = suite.probe.sim_time()
     suite.wait_sim_time(t_set + cs.settle)
     if not external or suite.probe.has_impact_service():
@@ -222,6 +226,8 @@ def _trial(suite, cs, crit, external: bool = False) -> StabilityVerdict:
         t_imp = suite.probe.sim_time()
     suite.wait_sim_time(t_imp + cs.record)
     a = suite.probe.arrays(t_imp, t_imp + cs.record)
+    if keep is not None:
+        keep[:] = [a['t'] - t_imp, a['tau_s'], a['th_e']]
     return classify_response(a['t'], a['tau_s'], t_imp, crit,
                              aborted=_safe_state_seen(a['tau_m']))
 
@@ -262,7 +268,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
         t_start = time.monotonic()
         base = _series_base(spec, s).with_values(passivity_guard='warn')
         nx, ny = len(cs.x.values), len(cs.y.values)
-        per_env = []
+        per_env, per_env_kept = [], []
         for e_i, ev in enumerate(cs.environment_values):
             coupling = ({'coupling.type': 'inertia', 'coupling.mass': float(ev)}
                         if cs.environment_type == 'inertia' else
@@ -277,12 +283,14 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
             if external:
                 _couple_external(cs, ev)
             verdicts = [[None] * ny for _ in range(nx)]
+            kept = {}
             suite = None
             n_start = 0
             try:
                 for i, x in enumerate(cs.x.values):
                     for j, y in enumerate(cs.y.values):
                         point = {cs.x.parameter: x, cs.y.parameter: y}
+                        kept[i, j] = []
                         for attempt in range(2):
                             if suite is None:
                                 n_start += 1
@@ -300,7 +308,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                                 suite.wait_sim_time(t0 + WARM_UP)
                             else:
                                 _set_point(suite, point, log)
-                            v = _trial(suite, cs, crit, external)
+                            v = _trial(suite, cs, crit, external, kept[i, j])
                             if not v.stable:        # restart from rest for the next point
                                 suite.close()
                                 suite = None
@@ -318,11 +326,15 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
                 if suite is not None:
                     suite.close()
             per_env.append(verdicts)
+            per_env_kept.append(kept)
         verdicts = [[combine_environments([pe[i][j] for pe in per_env]) for j in range(ny)]
                     for i in range(nx)]
         res = MapResult(s, list(cs.x.values), list(cs.y.values), verdicts,
                         [[[pe[i][j].verdict for j in range(ny)] for i in range(nx)]
                          for pe in per_env])
+        for i, j, e in representative_points(res):
+            if per_env_kept[e].get((i, j)):
+                res.traces[i, j] = (e, *per_env_kept[e][i, j])
         res.theory_lo, res.theory_hi = theory(spec, _series_base(spec, s))
         if sampled_theory:
             res.theory_sampled_lo, res.theory_sampled_hi = theory(spec, _series_base(spec, s),
@@ -331,3 +343,69 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
         res.seconds = time.monotonic() - t_start
         results.append(res)
     return results
+
+
+# -- the observed energy of representative trials (run-time monitor, issue 14) ----------
+
+def _instability(v: StabilityVerdict) -> tuple:
+    """Sort key, larger = less stable: unstable before stable, then the fitted decay
+    rate (diverged/aborted = +inf, settled = -inf, unfitted persistent = 0)."""
+    if v.reason in ('diverged', 'aborted'):
+        rate = math.inf
+    elif math.isnan(v.decay_rate):
+        rate = -math.inf if v.stable else 0.0
+    else:
+        rate = v.decay_rate
+    return (not v.stable, rate)
+
+
+def representative_points(result: MapResult) -> list[tuple[int, int, int]]:
+    """(i, j, environment index) of the least and the most stable point of every
+    column x_i of the map; the environment is the first one that gave the point its
+    combined verdict (the destabilising one for an unstable point)."""
+    out = []
+    for i, row in enumerate(result.verdicts):
+        order = sorted(range(len(row)), key=lambda j: _instability(row[j]))
+        for j in dict.fromkeys((order[-1], order[0])):
+            verdict = row[j].verdict
+            envs = [e for e, pe in enumerate(result.per_environment) if pe[i][j] == verdict]
+            out.append((i, j, envs[0] if envs else 0))
+    return out
+
+
+def energy_traces(spec: ExperimentSpec, result: MapResult, options=None) -> list[dict]:
+    """The run-time monitor's observed energy at the human port (``report.energy_trace``,
+    i.e. ``core.monitor.EnergyObserver``) after the impact, for the representative
+    points of the map: the recorded trials of the ROS backend, or (batch backend) the
+    same trial re-simulated on ``BatchSimulator`` (fresh state, settle, impact, record).
+    [{i, j, x, y, environment, verdict, t, energy}]."""
+    from .report import energy_trace
+    cs = spec.coupled_stability
+    points = representative_points(result)
+    missing = [p for p in points if (p[0], p[1]) not in result.traces]
+    recorded = dict(result.traces)
+    if missing:
+        from sea_plant_sim.model import BatchSimulator
+        envs = environments_of(spec)
+        base = _series_base(spec, result.series_value)
+        sim = BatchSimulator([base.with_values(**{cs.x.parameter: result.x_values[i],
+                                                   cs.y.parameter: result.y_values[j]})
+                              for i, j, _ in missing], options,
+                             environments=[envs[e] for _, _, e in missing])
+        sim.run(int(round(cs.settle / sim.Ts)), record=())
+        sim.impact(cs.impact_torque, cs.impact_duration)
+        n_rec = int(round(cs.record / sim.Ts))
+        rec = sim.run(n_rec, record=('tau_s', 'th_e'))
+        for p, (i, j, e) in enumerate(missing):
+            recorded[i, j] = (e, np.arange(n_rec) * sim.Ts, rec['tau_s'][p], rec['th_e'][p])
+    out = []
+    for i, j, _ in points:
+        e, t, tau_s, th_e = recorded[i, j]
+        v = result.verdicts[i][j]
+        out.append({'i': i, 'j': j, 'x': result.x_values[i], 'y': result.y_values[j],
+                    'environment': f'{cs.environment_type} {cs.environment_values[e]:g} '
+                                   f'{ENVIRONMENT_UNITS[cs.environment_type]}',
+                    'verdict': v.verdict,
+                    'reason': v.reason, 't': np.asarray(t, float),
+                    'energy': energy_trace(tau_s, th_e)})
+    return out

@@ -7,6 +7,7 @@
         bode_<case>.png       measured Z(jw) vs the analysis library's Z(jw), magnitude+phase
         stability_<i>.png     classified grid with the analysis bounds overlaid
         energy_<case>.png     observed port energy (and the passivity controller's work)
+        energy_map_<i>.png    observed port energy of a map's least/most stable points
         report.md             what ran, the figures, where the files are
 """
 
@@ -181,6 +182,38 @@ def plot_energy(folder: Path, t, energy, pc_conductance=None, pc_energy=None,
             ax3.plot(t, np.asarray(pc_energy, float) * 1e3, 'k--', lw=1)
             ax3.set_ylabel('PC commanded E_pc [mJ]')
     axes[-1, 0].set_xlabel('t [s]')
+    fig.tight_layout()
+    p = Path(folder) / name
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_map_energy(folder: Path, traces, x_name: str, y_name: str, title: str = '',
+                    name: str = 'energy_map.png') -> Path:
+    """Observed energy E after the impact of a coupled-stability map's representative
+    points (``coupled.energy_traces``): one axis per x column, its least and most
+    stable y. Symmetric-log energy axis: a growing trial reaches many decades above a
+    decaying one, and a negative E (generation at the port) must stay visible."""
+    plt = _plt()
+    cols = list(dict.fromkeys(tr['i'] for tr in traces))
+    fig, axes = plt.subplots(len(cols), 1, figsize=(7, 2.6 * len(cols) + 0.6), sharex=True,
+                             squeeze=False)
+    for ax, i in zip(axes[:, 0], cols):
+        for tr in (tr for tr in traces if tr['i'] == i):
+            ax.plot(tr['t'], np.asarray(tr['energy'], float) * 1e3,
+                    'C3' if tr['verdict'] != 'stable' else 'C0', lw=1,
+                    label=f"{y_name} = {tr['y']:g}: {tr['verdict']} ({tr['reason']}), "
+                          f"{tr['environment']}")
+        x = next(tr['x'] for tr in traces if tr['i'] == i)
+        ax.set_yscale('symlog', linthresh=1e-3)
+        ax.axhline(0.0, color='0.5', lw=0.5)
+        ax.set_ylabel('observer E [mJ]')
+        ax.set_title(f'{x_name} = {x:g}', fontsize=9)
+        ax.legend(fontsize=7, loc='best')
+        ax.grid(True, alpha=0.3)
+    axes[-1, 0].set_xlabel('t after the impact [s]')
+    fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     p = Path(folder) / name
     fig.savefig(p, dpi=110)
