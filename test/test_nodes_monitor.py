@@ -133,3 +133,78 @@ def test_monitor_topic_parameters_and_diagnostics(ros_env, tmp_path):
     at = msgs[19].position                       # 1 s in, before the reset (restarts it)
     dyn = at[ke] - at[me] * w * w
     assert dyn == pytest.approx(want['stiffness'] - want['mass'] * w * w, rel=0.05)
+
+
+RT = {'loop.mode': 'realtime', **({'rt_priority': 10} if os.geteuid() == 0 else {})}
+RT_SECONDS = 4.0      # of monitored real-time running after the start-up
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_monitor_in_the_real_time_suite(ros_env, tmp_path):
+    """The three processes at 1 kHz in real time (SCHED_FIFO when root, as the fault
+    tests), the monitor on (``monitor``: it flags, never acts) at the brake pedal's
+    passive set driven by a 2 Hz sine: controller/monitor at 1 kHz / DECIMATION with a
+    finite, stored energy, the monitor entries in diagnostics and no alarm."""
+    import time
+    from test_nodes_faults import running_unlatched
+    moving = {k: v for k, v in OVERRIDES['plant_sim'].items() if not k.startswith('lockstep.')}
+    overrides = {'plant_sim': {**RT, **moving},
+                 'vsic_controller': {**RT, 'passivity_observer.mode': 'monitor',
+                                     'passivity_observer.publish_decimation': DECIMATION,
+                                     'passivity_observer.initial_energy': 0.001},
+                 'reference_generator': RT}
+    probe = Probe(record=(mon.MONITOR_TOPIC,))     # 20 Hz only: no 1 kHz recording here
+    try:
+        with Bringup(FILES, overrides=overrides, env=ros_env, log_dir=str(tmp_path)) as b:
+            b.wait_connected(timeout=40)
+            running_unlatched(probe)
+            n0 = probe.count(mon.MONITOR_TOPIC)
+            t0 = time.monotonic()
+            time.sleep(RT_SECONDS)
+            wall = time.monotonic() - t0
+            t_end = time.time()
+            msgs = probe.snapshot(mon.MONITOR_TOPIC)[n0:]
+            diag = probe.wait_diagnostics('vsic_controller',
+                                          lambda d: 'monitor_energy' in d, 10)
+            plant = probe.last_diagnostics('plant_sim')
+    finally:
+        probe.close()
+
+    f = {name: i for i, name in enumerate(mon.MONITOR_FIELDS)}
+    rate = 1000.0 / DECIMATION
+    # -- decimated rate: 20 Hz over the wall clock, DECIMATION samples apart ------------
+    assert 0.7 * rate * wall <= len(msgs) <= 1.2 * rate * wall + 2, (len(msgs), wall)
+    samples = [int(m.position[f['samples']]) for m in msgs]
+    steps = [b_ - a_ for a_, b_ in zip(samples, samples[1:])]
+    assert all(s > 0 and s % DECIMATION == 0 for s in steps), steps
+    assert steps.count(DECIMATION) >= 0.9 * len(steps), steps   # a lost message is rare
+    stamps = [c.stamp_to_ns(m.header.stamp) for m in msgs]
+    dt = sorted(b_ - a_ for a_, b_ in zip(stamps, stamps[1:]))
+    median = dt[len(dt) // 2] * 1e-9
+    assert 0.9 * DECIMATION / 1000.0 <= median <= 1.1 * DECIMATION / 1000.0, median
+    # real time, not lockstep: a real-time sample is stamped with the system time
+    assert abs(stamps[-1] * 1e-9 - t_end) < 2.0, (stamps[-1], t_end)
+    # -- finite, stored energy; no alarm, no generation at a passive set ---------------
+    energy = [m.position[f['energy']] for m in msgs]
+    assert all(math.isfinite(e) for e in energy)
+    assert min(energy) > 0.0 and max(energy) > 0.001          # passive: energy stored
+    assert all(m.position[f['oscillation_alarm']] == 0.0 for m in msgs)
+    assert all(m.position[f['generation_events']] == 0.0 for m in msgs)
+    assert all(m.position[f['pc_conductance']] == 0.0 for m in msgs)   # monitor: no action
+    # -- diagnostics carry the monitor entries ----------------------------------------
+    assert diag['monitor_mode'] == 'monitor'
+    for key in ('monitor_energy', 'monitor_energy_min', 'monitor_generation_events',
+                'monitor_pc_energy', 'monitor_oscillation_alarms', 'monitor_kvir_estimate',
+                'monitor_kvir_predicted'):
+        assert math.isfinite(float(diag[key])), (key, diag[key])
+    assert int(diag['monitor_oscillation_alarms']) == 0
+    assert int(diag['monitor_generation_events']) == 0
+    assert float(diag['monitor_pc_energy']) == 0.0
+    assert plant.get('latched', 'no') == 'no', plant
+    print(f"\nreal time {RT}: {len(msgs)} monitor messages in {wall:.2f} s "
+          f"({len(msgs) / wall:.1f} Hz), median stamp step {median * 1e3:.1f} ms, "
+          f"{steps.count(DECIMATION)}/{len(steps)} steps of {DECIMATION} samples, energy "
+          f"{min(energy) * 1e3:.3f}..{max(energy) * 1e3:.3f} mJ, alarms 0, generation "
+          f"events 0, kvir estimate {float(diag['monitor_kvir_estimate']):.1f} vs predicted "
+          f"{float(diag['monitor_kvir_predicted']):.1f} Nm/rad")
