@@ -147,12 +147,17 @@ def test_monitor_in_the_real_time_suite(ros_env, tmp_path):
     passive set driven by a 2 Hz sine: controller/monitor at 1 kHz / DECIMATION with a
     finite, stored energy, the monitor entries in diagnostics and no alarm."""
     import time
-    from test_nodes_faults import running_unlatched
+    from test_nodes_faults import WATCHDOG, running_unlatched
     moving = {k: v for k, v in OVERRIDES['plant_sim'].items() if not k.startswith('lockstep.')}
-    overrides = {'plant_sim': {**RT, **moving},
-                 'vsic_controller': {**RT, 'passivity_observer.mode': 'monitor',
+    # the fault tests' watchdog and input timeout: the loaded 2-core box, not the monitor
+    overrides = {'plant_sim': {**RT, **moving, 'watchdog.timeout': WATCHDOG},
+                 'vsic_controller': {**RT, 'input_timeout': 0.15,
+                                     'passivity_observer.mode': 'monitor',
                                      'passivity_observer.publish_decimation': DECIMATION,
-                                     'passivity_observer.initial_energy': 0.001},
+                                     # in real time the pedal is already moving when the
+                                     # controller observes its first sample: E0 covers what
+                                     # is stored in it then (0.5 K A^2 = 19 mJ at 0.02 rad)
+                                     'passivity_observer.initial_energy': 0.05},
                  'reference_generator': RT}
     probe = Probe(record=(mon.MONITOR_TOPIC,))     # 20 Hz only: no 1 kHz recording here
     try:
@@ -188,7 +193,7 @@ def test_monitor_in_the_real_time_suite(ros_env, tmp_path):
     # -- finite, stored energy; no alarm, no generation at a passive set ---------------
     energy = [m.position[f['energy']] for m in msgs]
     assert all(math.isfinite(e) for e in energy)
-    assert min(energy) > 0.0 and max(energy) > 0.001          # passive: energy stored
+    assert min(energy) > 0.0 and max(energy) > 0.06           # passive: energy stored
     assert all(m.position[f['oscillation_alarm']] == 0.0 for m in msgs)
     assert all(m.position[f['generation_events']] == 0.0 for m in msgs)
     assert all(m.position[f['pc_conductance']] == 0.0 for m in msgs)   # monitor: no action
@@ -206,5 +211,5 @@ def test_monitor_in_the_real_time_suite(ros_env, tmp_path):
           f"({len(msgs) / wall:.1f} Hz), median stamp step {median * 1e3:.1f} ms, "
           f"{steps.count(DECIMATION)}/{len(steps)} steps of {DECIMATION} samples, energy "
           f"{min(energy) * 1e3:.3f}..{max(energy) * 1e3:.3f} mJ, alarms 0, generation "
-          f"events 0, kvir estimate {float(diag['monitor_kvir_estimate']):.1f} vs predicted "
+          f"events 0, E min {float(diag['monitor_energy_min']) * 1e3:.3f} mJ, kvir estimate {float(diag['monitor_kvir_estimate']):.1f} vs predicted "
           f"{float(diag['monitor_kvir_predicted']):.1f} Nm/rad")
