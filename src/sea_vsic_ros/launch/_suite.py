@@ -31,8 +31,6 @@ from launch_ros.actions import Node
 MODES = ('lockstep', 'realtime')
 #: the controllers of the loop; the plant side is plant_sim or ethercat_bridge
 CONTROLLERS = (('sea_vsic_ros', 'reference_generator'), ('sea_vsic_ros', 'vsic_controller'))
-# Where the composed one-process suite (one executable for plant + reference + controller)
-# goes once it exists: a ``composed`` argument that starts it instead of the three nodes.
 
 
 def share(package: str, *parts: str) -> str:
@@ -40,8 +38,13 @@ def share(package: str, *parts: str) -> str:
     return os.path.join(get_package_share_directory(package), *parts)
 
 
-def arguments(default_params: str, default_mode: str = '') -> list:
-    return [
+def arguments(default_params: str, default_mode: str = '', composed: bool = False) -> list:
+    """The launch arguments; ``composed``: offer the one-process suite (``sea_suite``)."""
+    return ([DeclareLaunchArgument(
+        'composed', default_value='false',
+        description='true: plant_sim, reference_generator and vsic_controller in ONE process '
+                    '(sea_suite: one cycle thread, direct calls; same node names, '
+                    'parameters, services and topics)')] if composed else []) + [
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='ROS 2 params file(s), comma-separated; later wins'),
         DeclareLaunchArgument('namespace', default_value='/sea',
@@ -106,7 +109,15 @@ def suite(plant: tuple[str, str]):
         namespace = get('namespace')
         ros_args = ['--log-level', get('log_level')]
         actions = []
-        for package, exe in (plant,) + CONTROLLERS:
+        composed = plant == ('sea_plant_sim', 'plant_sim') and \
+            _bool('composed', LaunchConfiguration('composed', default='false')
+                  .perform(context))
+        if composed:
+            # no name=: a node-name remap would rename all three nodes of the process
+            actions.append(Node(package='sea_vsic_ros', executable='sea_suite',
+                                namespace=namespace, output='screen',
+                                parameters=files + [overrides], ros_arguments=ros_args))
+        for package, exe in () if composed else (plant,) + CONTROLLERS:
             actions.append(Node(package=package, executable=exe, name=exe,
                                 namespace=namespace, output='screen',
                                 parameters=files + [overrides], ros_arguments=ros_args))

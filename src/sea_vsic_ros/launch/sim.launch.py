@@ -2,6 +2,7 @@
 
     ros2 launch sea_vsic_ros sim.launch.py [params_file:=F[,F2]] [namespace:=/sea]
         [mode:=lockstep|realtime] [use_sim_time:=true|false] [record:=true bag:=DIR]
+        [composed:=true]      (the three nodes in one process: sea_suite)
 
 Ctrl-C stops all of it (each node takes its safe state on the way out).
 """
@@ -23,5 +24,5 @@ def _suite():
 def generate_launch_description():
     s = _suite()
     return LaunchDescription(
-        s.arguments(s.share('sea_vsic_ros', 'config', 'brake_pedal.yaml'))
+        s.arguments(s.share('sea_vsic_ros', 'config', 'brake_pedal.yaml'), composed=True)
         + [s.suite(('sea_plant_sim', 'plant_sim'))])

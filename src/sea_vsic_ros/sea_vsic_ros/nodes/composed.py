@@ -144,15 +144,15 @@ class Outbox:
 
     def _publish(self, rec: CycleRecord, mode: str):
         t0 = time.monotonic_ns()
-        if t0 - self._readers_checked > 100_000_000:
-            # a sample nobody reads is not published (serializing and writing it
-            # costs ~50 us): keep-last volatile topics give a late joiner nothing
-            # older anyway; re-asked every 0.1 s, as /clock
-            self._readers_checked = t0
-            self._readers = [p.pub.get_subscription_count() > 0
-                             for p in (self.plant, self.ref, self.ctrl)]
-        to_state, to_ref, to_cmd = self._readers
         try:
+            if t0 - self._readers_checked > 100_000_000:
+                # a sample nobody reads is not published (serializing and writing it
+                # costs ~50 us): keep-last volatile topics give a late joiner nothing
+                # older anyway; re-asked every 0.1 s, as /clock
+                self._readers_checked = t0
+                self._readers = [p.pub.get_subscription_count() > 0
+                                 for p in (self.plant, self.ref, self.ctrl)]
+            to_state, to_ref, to_cmd = self._readers
             if to_state:
                 self.plant.pub.publish(c.serialize_state(rec.sample))
             if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
