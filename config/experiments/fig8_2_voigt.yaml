@@ -33,6 +33,10 @@ coupled_stability:
     # boundary; 2 s windows resolve 12.6 rad/s (m ~ Kvir / w^2)
     window: 2.0
     record: 10.0
-    rate_hz: {upper: 10000.0}
+    # the upper Bref bound (w* 2250-2600 rad/s) is not probeable at 1 kHz: its sampled bound
+    # comes within 2 % of the continuous one at 1 MHz for Kref = 150 (1.8 %) and at 2 MHz
+    # for the others (benchmarks/probe_rate.py); 50 ms windows hold 18 periods at w*
+    rate_hz: {upper: 1000000.0}
+    rate_window: {upper: 0.05}
     thesis_error_pct: 7.11
     thesis_note: "Ch. 8.2.2: average error 7.11 %."

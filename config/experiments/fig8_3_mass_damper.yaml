@@ -28,5 +28,10 @@ coupled_stability:
   record: 2.0
   bound_side: both
   search:
+    # the upper Mref bounds of Bref = 0.5 / 1 (w* 855 / 395 rad/s) are not probeable at
+    # 1 kHz; at 100 kHz the sampled bound of Bref = 1 is 1.4 % from the continuous one
+    # (Bref = 0.5: a bound of 7e-5 kg m^2, ~0 against the 0.011 kg m^2 y scale)
+    rate_hz: {upper: 100000.0}
+    rate_window: {upper: 0.1}
     thesis_error_pct: 8.89
     thesis_note: "Ch. 8.2.3: average error 8.89 %."

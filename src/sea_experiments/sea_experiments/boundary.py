@@ -59,6 +59,9 @@ FAMILY = (0.25, 0.5, 1.0, 2.0, 4.0)    # environment factors around the cancelli
 DC_PERIODS = 4           # periods of the coupled oscillation one criterion window holds
 NEGLIGIBLE = 0.01        # sampled vs continuous bound differ less: sampling negligible
 PROBE_LIMIT = 0.5        # w* >= this x w_s: not probeable at the loop rate
+ONSET_BAND = 1.5         # the sampled loop's band of a bound at w* > 0: below this x w*
+RATE_GAP = 0.02          # a rate where the sampled bound is this close to the continuous
+RATE_LADDER = (1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, 2e5, 5e5, 1e6, 2e6, 5e6)   # Hz
 BRACKET = (0.17, 0.23)   # initial bracket: y_b (1 - 0.17) ... y_b (1 + 0.23) on the bound's side
 SECTIONS = 4             # interior points per search round
 W_MIN = 1e-2             # rad/s, lowest frequency of the Re Z grids
@@ -281,7 +284,10 @@ def theory_of(cfg, name: str, side: str, scale: float) -> Theory:
                           f'{w0 * cfg.loop.period / math.pi:.2f}) lies in the sampling band '
                           f'(from {w_s:.4g} rad/s) at {rate:g} Hz, whose depth there equals '
                           f'a {100 * shift:.1f} % change of the bound')
-    bs = sampled_bound(cfg, name, b, side, scale, w_s, y_in)
+    # a band opening at w* > 0: the sampled loop's band near w*, not the sampling band
+    # above it, whose lower edge creeps below w_s(y_in) as y nears the bound
+    w_top = min(w_s, ONSET_BAND * w0) if w0 else w_s
+    bs = sampled_bound(cfg, name, b, side, scale, w_top, y_in)
     if bs is None and w0 == 0:
         return Theory(side, b, None, w0, w_s, rate, 'continuous',
                       'band at w -> 0; the sampled loop has no bound of it near the '
@@ -299,6 +305,21 @@ def theory_of(cfg, name: str, side: str, scale: float) -> Theory:
     return Theory(side, b, bs, w0, w_s, rate, 'sampled',
                   f'sampled bound {100 * d:.2f} % from the continuous one (>= '
                   f'{100 * NEGLIGIBLE:g} %) at {rate:g} Hz')
+
+
+def select_rate(cfg, name: str, side: str, scale: float, rates=RATE_LADDER,
+                gap: float = RATE_GAP) -> tuple[float | None, Theory | None]:
+    """The lowest of ``rates`` at which one column side can be probed against a theory
+    within ``gap`` of the continuous bound: its sampled bound exists and differs from
+    the continuous one by less than ``gap`` (relative). (None, theory at the highest
+    rate) if no rate qualifies."""
+    th = None
+    for r in sorted(rates):
+        th = theory_of(cfg.with_values(**{'loop.rate_hz': float(r)}), name, side, scale)
+        if (th.model != 'not probeable' and th.continuous and th.sampled is not None
+                and abs(th.sampled - th.continuous) < gap * abs(th.continuous)):
+            return float(r), th
+    return None, th
 
 
 # --- simulation -----------------------------------------------------------------------
@@ -398,6 +419,20 @@ def search_criterion(spec, min_decay_rate: float | None = None) -> StabilityCrit
     return replace(crit, min_decay_rate=rate, window=s.window or crit.window)
 
 
+def column_criterion(spec, side: str, rate_hz: float) -> tuple[StabilityCriterion, float]:
+    """(criterion, record) of one column: the search's, or where the side runs at its
+    ``search.rate_hz`` with a ``search.rate_window``, that window and a record of
+    skip + 2 min_windows windows."""
+    cs = spec.coupled_stability
+    crit = search_criterion(spec)
+    win = cs.search.rate_window.get(side)
+    if win and rate_hz == cs.search.rate_hz.get(side) \
+            and rate_hz != spec.base_config.loop.rate_hz:
+        crit = replace(crit, window=win)
+        return crit, crit.skip + 2 * crit.min_windows * win
+    return crit, cs.search.record or cs.record
+
+
 def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
     """Every bound of every column (``only``: a predicate on (series, x, side))."""
     from .coupled import _series_base
@@ -405,7 +440,6 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
     s_spec = cs.search
     sides = ('lower', 'upper') if cs.bound_side == 'both' else (cs.bound_side,)
     scale = y_scale(spec)
-    crit = search_criterion(spec)
     y_mid = float(np.median(cs.y.values))
     cols = []
     for s in (cs.series.values if cs.series else (None,)):
@@ -422,6 +456,7 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                     th0 = th
                     th = theory_of(cfg, cs.y.parameter, side, scale)
                     th.why = f'at the loop rate: {th0.why}; run at {rate:g} Hz: {th.why}'
+                crit = column_criterion(spec, side, cfg.loop.rate_hz)[0]
                 for label in labels:
                     col = Column(s, float(x), side, cfg, th, [], label)
                     b = th.bound
@@ -432,7 +467,7 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                         if th.model == 'sampled' and th.onset:
                             # the sampled loop's band near the continuous w*, not the
                             # sampling band that opens just beyond it
-                            w_max = min(w_max, 1.5 * th.onset)
+                            w_max = min(w_max, ONSET_BAND * th.onset)
                         p = probe_environment(cfg, cs.y.parameter, b, side, scale,
                                               crit.window, th.model, w_max, s_spec.family)
                         col.probe = p
@@ -477,13 +512,26 @@ def _classify_points(cols, ys_per_col, cs, crit, options, record):
     return stable
 
 
+def _classify_columns(spec, cols, ys_per_col, options):
+    """``_classify_points`` per (criterion, record) group of columns (``column_criterion``)."""
+    cs = spec.coupled_stability
+    groups: dict = {}
+    for i, c in enumerate(cols):
+        groups.setdefault(column_criterion(spec, c.side, c.cfg.loop.rate_hz), []).append(i)
+    out = [None] * len(cols)
+    for (crit, record), idx in groups.items():
+        st = _classify_points([cols[i] for i in idx], [ys_per_col[i] for i in idx], cs,
+                              crit, options, record)
+        for i, v in zip(idx, st):
+            out[i] = v
+    return out
+
+
 def search_boundaries(spec, cols: list[Column], *, tolerance: float | None = None,
                       options=None, progress=None, max_rounds: int = 12) -> list[Column]:
     """Multi-section search of every column's boundary (module doc); fills ``found``."""
     cs = spec.coupled_stability
     tol = tolerance if tolerance is not None else cs.search.tolerance
-    crit = search_criterion(spec)
-    record = cs.search.record or cs.record
     scale = y_scale(spec)
     active = [c for c in cols if c.environments and c.theory.bound is not None
               and c.theory.model != 'not probeable']
@@ -498,8 +546,7 @@ def search_boundaries(spec, cols: list[Column], *, tolerance: float | None = Non
         todo = [c for c in active if c.status == 'bracketing']
         if not todo:
             break
-        st = _classify_points(todo, [[c.inside, c.outside] for c in todo], cs, crit,
-                              options, record)
+        st = _classify_columns(spec, todo, [[c.inside, c.outside] for c in todo], options)
         for c, s in zip(todo, st):
             ok_in, ok_out = bool(s[0]), not bool(s[1])
             if ok_in and ok_out:
@@ -527,7 +574,7 @@ def search_boundaries(spec, cols: list[Column], *, tolerance: float | None = Non
         if not todo:
             break
         ys = [c.inside + (c.outside - c.inside) * frac for c in todo]
-        st = _classify_points(todo, ys, cs, crit, options, record)
+        st = _classify_columns(spec, todo, ys, options)
         for c, y, s in zip(todo, ys, st):
             c.rounds += 1
             bad = np.flatnonzero(~s)

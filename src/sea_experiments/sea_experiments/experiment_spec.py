@@ -27,7 +27,8 @@ Schema (``kind`` selects the section that must be present)::
       criterion: {window:, skip:, noise_floor:, min_decay_rate:, ...}  # optional
       bound_side: upper | lower | both           # which boundary to score
       search: {tolerance:, family: [..], min_decay_rate:, record:, window:,
-               rate_hz: {upper: Hz}, thesis_error_pct:, thesis_note:}
+               rate_hz: {upper: Hz}, rate_window: {upper: s}, thesis_error_pct:,
+               thesis_note:}
                                     # optional: the boundary search (sea_experiments.boundary)
 
     excitation:
@@ -153,6 +154,10 @@ class SearchSpec:
     record: float | None = None              # s after the impact (default: record)
     window: float | None = None              # s, criterion window (default: the map's)
     rate_hz: Mapping[str, float] = field(default_factory=dict)   # side -> loop rate
+    # side -> criterion window (s) of that side's columns at rate_hz (their record is
+    # skip + 2 min_windows windows): a bound probed at w* ~ 1e3 rad/s needs no 2 s windows,
+    # and a 1 MHz loop cannot afford them
+    rate_window: Mapping[str, float] = field(default_factory=dict)
     thesis_error_pct: float | None = None    # the thesis's reported error, same figure
     thesis_note: str = ''                    # where that number is / what it covers
 
@@ -354,7 +359,7 @@ def _coupled(ck, body, known) -> CoupledStabilitySpec:
 def _search(ck, body, crit, side) -> 'SearchSpec':
     p = 'coupled_stability.search'
     ck.mapping(p, body, {'tolerance', 'family', 'min_decay_rate', 'record', 'window',
-                         'rate_hz', 'thesis_error_pct', 'thesis_note'})
+                         'rate_hz', 'rate_window', 'thesis_error_pct', 'thesis_note'})
     kw: dict[str, Any] = {}
     if body.get('thesis_error_pct') is not None:
         kw['thesis_error_pct'] = ck.number(f'{p}.thesis_error_pct', body['thesis_error_pct'],
@@ -385,6 +390,11 @@ def _search(ck, body, crit, side) -> 'SearchSpec':
         rates = ck.mapping(f'{p}.rate_hz', body['rate_hz'], set(sides))
         kw['rate_hz'] = {k: ck.number(f'{p}.rate_hz.{k}', v, positive=True)
                          for k, v in rates.items()}
+    if 'rate_window' in body:
+        wins = ck.mapping(f'{p}.rate_window', body['rate_window'],
+                          set(kw.get('rate_hz', {})))
+        kw['rate_window'] = {k: ck.number(f'{p}.rate_window.{k}', v, positive=True)
+                             for k, v in wins.items()}
     return SearchSpec(**kw)
 
 

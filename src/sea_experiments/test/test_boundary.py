@@ -116,6 +116,8 @@ def _doc(**search):
     ({'tolerance': 0.5}, 'tolerance'),
     ({'window': 1.0, 'record': 2.0}, 'record'),          # 4 windows of 1 s do not fit
     ({'family': [1.0, -2.0]}, 'family'),
+    ({'rate_window': {'upper': 0.05}}, 'rate_window'),   # no rate_hz for that side
+    ({'rate_hz': {'upper': 1e5}, 'rate_window': {'upper': -1.0}}, 'rate_window'),
 ])
 def test_search_section_is_checked(search, key):
     with pytest.raises(ExperimentSpecError, match=key):
@@ -137,6 +139,10 @@ def test_not_probeable_columns_are_reported_not_scored():
     no boundary error (no simulation runs for them)."""
     from sea_experiments import report
     spec = _spec('fig8_2')
+    cs = spec.coupled_stability
+    # at 10 kHz (the file runs its upper bound at 1 MHz, too slow for a unit test)
+    spec = replace(spec, coupled_stability=replace(cs, search=replace(
+        cs.search, rate_hz={'upper': 10000.0})))
     cols = B.columns_of(spec, only=lambda s, x, side: side == 'upper' and x == 0.0)
     assert {c.status for c in cols} == {'not probeable'}
     assert all(c.cfg.loop.rate_hz == 10000.0 for c in cols)
@@ -147,3 +153,58 @@ def test_not_probeable_columns_are_reported_not_scored():
     assert 'not probeable' in table and 'w*/Nyquist' in table and '7.11' in table
     (row,) = [r for r in sr.summary() if r['label'] == 'designed']
     assert row['found'] == 0 and row['mean_error_pct'] is None
+
+
+def _fig8_3_upper(bref):
+    spec = _spec('fig8_3')
+    cfg = spec.base_config.with_values(**{'environment.damping': bref,
+                                          'environment.mass': -0.09})
+    return spec, cfg, B.y_scale(spec)
+
+
+def test_select_rate_picks_the_lowest_rate_within_the_gap():
+    """fig8_3 upper, Bref = 1: not probeable at 1 kHz; the lowest ladder rate whose
+    sampled bound is within RATE_GAP of the continuous one, and the rate below it is not."""
+    spec, cfg, scale = _fig8_3_upper(1.0)
+    assert B.theory_of(cfg, 'environment.mass', 'upper', scale).model == 'not probeable'
+    ladder = (1e3, 1e4, 5e4, 1e5, 3e5)
+    rate, th = B.select_rate(cfg, 'environment.mass', 'upper', scale, ladder)
+    assert rate in ladder and rate > 1e3
+    assert th.rate_hz == rate and th.model != 'not probeable'
+    assert abs(th.sampled - th.continuous) < B.RATE_GAP * abs(th.continuous)
+    below = B.theory_of(cfg.with_values(**{'loop.rate_hz': ladder[ladder.index(rate) - 1]}),
+                        'environment.mass', 'upper', scale)
+    assert (below.model == 'not probeable' or below.sampled is None
+            or abs(below.sampled - below.continuous) >= B.RATE_GAP * abs(below.continuous))
+    # no rate of a too-short ladder qualifies: None, with the theory at its top rate
+    r2, th2 = B.select_rate(cfg, 'environment.mass', 'upper', scale, (1e3,))
+    assert r2 is None and th2.rate_hz == 1e3
+
+
+def test_sampled_bound_is_the_band_near_w_star():
+    """fig8_3 upper, Bref = 1.8 at 1 kHz: the sampled bound is where the sampled loop's
+    Re Z1 first goes negative below ONSET_BAND w* (the band the designed inertia probes),
+    not where the sampling band above it creeps down."""
+    import numpy as np
+    spec, cfg, scale = _fig8_3_upper(1.8)
+    th = B.theory_of(cfg, 'environment.mass', 'upper', scale)
+    assert th.model == 'sampled' and 0 < th.onset < th.sampling_edge / B.ONSET_BAND
+    w = B.frequency_grid(cfg)
+    w = w[w < B.ONSET_BAND * th.onset]
+
+    def re_min(y):
+        return float(np.min(B.port_impedance(cfg.with_values(**{'environment.mass': y}), w,
+                                             'sampled').real))
+    assert re_min(B._outside(th.sampled, 'upper', scale, -0.01)) >= 0
+    assert re_min(B._outside(th.sampled, 'upper', scale, 0.01)) < 0
+
+
+def test_column_criterion_at_the_probe_rate():
+    spec = _spec('fig8_2')
+    s = spec.coupled_stability.search
+    crit, record = B.column_criterion(spec, 'upper', s.rate_hz['upper'])
+    assert crit.window == s.rate_window['upper']
+    assert record == pytest.approx(crit.skip + 2 * crit.min_windows * crit.window)
+    crit1, record1 = B.column_criterion(spec, 'upper', spec.base_config.loop.rate_hz)
+    assert crit1.window == s.window and record1 == s.record
+    assert B.column_criterion(spec, 'lower', s.rate_hz['upper'])[1] == s.record
