@@ -482,11 +482,33 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                                                 for v in cs.environment_values]
                         else:
                             col.environments = [(p.kind, v) for v in p.family]
+                            # at a probe rate only: at the file's rate the full family's
+                            # boundaries were checked against the theory as they are
+                            if th.model == 'sampled' and rate and cfg.loop.rate_hz == rate:
+                                col.environments, col.why_environment = _below_sampling_band(
+                                    cfg, cs.y.parameter, b, p, s_spec.family)
                     else:
                         col.environments = [(cs.environment_type, float(v))
                                             for v in cs.environment_values]
                     cols.append(col)
     return cols
+
+
+def _below_sampling_band(cfg, name: str, b: float, p: Probe, factors):
+    """The family members whose coupled frequency (w_p / sqrt(factor), an inertia or a
+    spring on the same port) lies below the sampling band at the bound: the lighter
+    ones resonate in that band, where Re Z1 ~ -1e-4 Nms/rad at every y, and sit at the
+    criterion's decay threshold on both sides of the bound (they probe the sampling,
+    not the bound)."""
+    w_sb = sampling_band_edge(cfg.with_values(**{name: b}))
+    keep = [(p.kind, v) for f, v in zip(factors, p.family)
+            if p.probe_frequency / math.sqrt(f if p.kind == 'inertia' else 1.0 / f) < w_sb]
+    if len(keep) == len(p.family):
+        return keep, ''
+    if not keep:
+        keep = [(p.kind, p.value)]
+    return keep, (f'{len(p.family) - len(keep)} of {len(p.family)} family members resonate '
+                  f'above the sampling band edge {w_sb:.4g} rad/s at the bound: not used')
 
 
 def _bad(v: StabilityVerdict) -> bool:

@@ -208,3 +208,24 @@ def test_column_criterion_at_the_probe_rate():
     crit1, record1 = B.column_criterion(spec, 'upper', spec.base_config.loop.rate_hz)
     assert crit1.window == s.window and record1 == s.record
     assert B.column_criterion(spec, 'lower', s.rate_hz['upper'])[1] == s.record
+
+
+def test_probe_rate_column_runs_there_with_the_family_below_the_sampling_band():
+    """fig8_1 upper, wa = 50: not probeable at 1 kHz, run at the file's search.rate_hz
+    against the sampled theory there; the family members that would resonate in the
+    sampling band are left out, the nominal probe is kept."""
+    spec = _spec('fig8_1')
+    s = spec.coupled_stability.search
+    (col,) = B.columns_of(spec, labels=('designed',),
+                          only=lambda sv, x, side: x == 50.0 and side == 'upper')
+    assert col.cfg.loop.rate_hz == s.rate_hz['upper'] > spec.base_config.loop.rate_hz
+    assert col.theory.model in ('sampled', 'continuous') and col.status == 'pending'
+    assert 'at the loop rate' in col.theory.why and 'sampling band' in col.theory.why
+    assert abs(col.theory.sampled - col.theory.continuous) < B.RATE_GAP * col.theory.continuous
+    assert 0 < len(col.environments) < len(s.family)
+    assert (col.probe.kind, col.probe.value) in col.environments
+    w_sb = B.sampling_band_edge(col.cfg.with_values(**{'environment.damping':
+                                                       col.theory.bound}))
+    for kind, v in col.environments:
+        assert col.probe.probe_frequency * (col.probe.value / v) ** 0.5 < w_sb
+    assert 'family members' in col.why_environment
