@@ -470,6 +470,17 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                             w_max = min(w_max, ONSET_BAND * th.onset)
                         p = probe_environment(cfg, cs.y.parameter, b, side, scale,
                                               crit.window, th.model, w_max, s_spec.family)
+                        if (p is not None and th.model == 'sampled' and rate
+                                and cfg.loop.rate_hz == rate and p.frequency >= (
+                                    1 - RATE_GAP) * sampling_band_edge(
+                                        cfg.with_values(**{cs.y.parameter: b}))):
+                            # at a probe rate the sampled loop's first negative frequency
+                            # just beyond its bound can be the sampling band's lower edge,
+                            # where Re Z1 ~ 0 at every y: probe the continuous band at w*
+                            # instead (its bound is within RATE_GAP of the sampled one)
+                            p = probe_environment(cfg, cs.y.parameter, th.continuous, side,
+                                                  scale, crit.window, 'continuous',
+                                                  math.inf, s_spec.family)
                         col.probe = p
                         if p is None:
                             # no Re Z band beyond the bound (below w_max): the loop
