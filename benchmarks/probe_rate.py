@@ -3,7 +3,7 @@
 the boundary search there (issue #17).
 
     source env.sh && python benchmarks/probe_rate.py config/experiments/fig8_2_voigt.yaml \
-        --side upper [--search 150] [--json out.json]
+        --side upper [--search 150] [--no-rates] [--json out.json]
 
 Per column of ``--side``: the theory at the file's loop rate, and
 ``boundary.select_rate`` over ``boundary.RATE_LADDER`` (the lowest rate whose sampled
@@ -39,6 +39,7 @@ def main():
     ap.add_argument('--series', type=float, default=None)
     ap.add_argument('--search', type=float, nargs='*', default=())
     ap.add_argument('--json', default=None)
+    ap.add_argument('--no-rates', action='store_true', help='skip the per-column rate ladder')
     a = ap.parse_args()
     spec = load_experiment(a.file)
     cs = spec.coupled_stability
@@ -48,7 +49,7 @@ def main():
                                                     else None)
     base = _series_base(spec, series)
     out = {'file': a.file, 'side': a.side, 'series': series, 'columns': [], 'search': []}
-    for x in cs.x.values:
+    for x in ([] if a.no_rates else cs.x.values):
         cfg = base.with_values(**{cs.x.parameter: x, cs.y.parameter: y_mid})
         t0 = time.monotonic()
         th0 = boundary.theory_of(cfg, cs.y.parameter, a.side, scale)
