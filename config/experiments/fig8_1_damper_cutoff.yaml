@@ -33,9 +33,9 @@ coupled_stability:
     record: 10.0
     # the upper Bref bound (w* 830-2650 rad/s) is not probeable at 1 kHz: its sampled bound
     # comes within 2 % of the continuous one from 100 kHz (wa = 50) to 2 MHz (wa >= 200)
-    # (benchmarks/probe_rate.py); at 100 kHz wa = 50 is compared with the continuous bound,
-    # the other columns with the sampled one of 100 kHz where it exists. 50 ms windows
-    # hold 6 periods at w* = 834 rad/s.
+    # (benchmarks/probe_rate.py); at 100 kHz every column is compared with the sampled
+    # bound of 100 kHz (wa = 50: 1.1 % from the continuous one). 50 ms windows hold 6
+    # periods at w* = 834 rad/s.
     rate_hz: {upper: 100000.0}
     rate_window: {upper: 0.05}
     thesis_error_pct: 7.4
