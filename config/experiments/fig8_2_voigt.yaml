@@ -36,8 +36,8 @@ coupled_stability:
     # the upper Bref bound (w* 2250-2600 rad/s) is not probeable at 1 kHz: its sampled bound
     # comes within 2 % of the continuous one at 1 MHz for Kref = 150 (1.8 %) and at 2 MHz
     # for the others (benchmarks/probe_rate.py). The coupled modes there decay at
-    # |rate| < 0.1 1/s on both sides of the bound: the search error is record-limited
-    # (Kref = 150: 49 % with 50 ms windows / a 0.45 s record, 23 % with 0.1 s / 0.85 s)
+    # |rate| < 0.1 1/s on both sides of the bound (Kref = 150: 49 % with 50 ms windows /
+    # a 0.45 s record, 23 % with 0.1 s / 0.85 s, 23.7 % with 0.2 s / 1.65 s)
     rate_hz: {upper: 1000000.0}
     rate_window: {upper: 0.1}
     thesis_error_pct: 7.11
