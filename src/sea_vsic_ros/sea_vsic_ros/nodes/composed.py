@@ -42,11 +42,10 @@ import time
 
 import rclpy
 from rclpy.duration import Duration
-from rclpy.executors import ExternalShutdownException
 
 from . import contract as c
 from .cycle import Cycle, CycleRecord
-from .timing import RealtimeLoop, make_executor, set_realtime_priority
+from .timing import RealtimeLoop, make_executor, set_realtime_priority, spin_until_stopped
 
 
 class Outbox:
@@ -429,16 +428,7 @@ def main(args=None):
             # too: any thread that holds the GIL must not be preempted by normal load
             suite.plant.create_timer(1.0, lambda: set_realtime_priority(prio))
         spinning.set()
-        try:
-            while rclpy.ok() and not stop.is_set():
-                try:
-                    ex.spin_once(timeout_sec=0.1)
-                except Exception:
-                    if stop.is_set() or not rclpy.ok():
-                        break
-                    raise
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        spin_until_stopped(ex, stop)
     finally:
         stop.set()
         if suite is not None:

@@ -120,6 +120,24 @@ def make_executor(kind: str, context=None):
     raise ValueError(f'executor: expected one of {EXECUTORS}, got {kind!r}')
 
 
+def spin_until_stopped(ex, stop: threading.Event) -> None:
+    """Spin ``ex`` until ``stop`` is set or the context shuts down (SIGINT/SIGTERM)."""
+    try:
+        # spin_once in a loop: EventsExecutor.spin() of these Jazzy wheels never fires
+        # timers and ignores shutdown (spin_once works)
+        while rclpy.ok() and not stop.is_set():
+            try:
+                ex.spin_once(timeout_sec=0.1)
+            except Exception:
+                # A callback that raced the signal handler's shutdown sees an invalid
+                # context: that is the requested stop, not a failure.
+                if stop.is_set() or not rclpy.ok():
+                    break
+                raise
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+
+
 def run_node(node_factory: Callable[[], object], args=None, executor: str | None = None):
     """Entry point body shared by the node executables.
 
@@ -197,20 +215,7 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         spinning.set()
         if stop.is_set():
             return
-        try:
-            # spin_once in a loop for both: EventsExecutor.spin() of these Jazzy wheels
-            # never fires timers and ignores shutdown (measured; spin_once works)
-            while rclpy.ok() and not stop.is_set():
-                try:
-                    ex.spin_once(timeout_sec=0.1)
-                except Exception:
-                    # A callback that raced the signal handler's shutdown sees an invalid
-                    # context: that is the requested stop, not a failure.
-                    if stop.is_set() or not rclpy.ok():
-                        break
-                    raise
-        except (KeyboardInterrupt, ExternalShutdownException):
-            pass
+        spin_until_stopped(ex, stop)
     finally:
         stop.set()
         if loop_thread is not None and loop_thread.is_alive():
