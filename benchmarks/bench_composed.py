@@ -28,7 +28,7 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-from bench_nodes import FILES, FINISHED, ROOT, cpu_seconds  # noqa: E402,F401
+from bench_nodes import FILES, FINISHED, ROOT, cpu_seconds, measure_running  # noqa: E402,F401
 
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
 
@@ -76,27 +76,8 @@ def realtime(layout: str, seconds: float, watchdog: float, prio: dict) -> dict:
             'vsic_controller': {**ov, 'input_timeout': watchdog,
                                 'stats_file': stats['vsic_controller']},
             'reference_generator': {**ov, 'stats_file': stats['reference_generator']}})
-        b.start()
-        try:
-            b.wait_connected(90)
-            time.sleep(1.0)
-            pids = processes(b)
-            c0 = {n: cpu_seconds(p) for n, p in pids.items()}
-            t0 = time.monotonic()
-            time.sleep(seconds)
-            wall = time.monotonic() - t0
-            c1 = {n: cpu_seconds(p) for n, p in pids.items()}
-        finally:
-            codes = b.stop(timeout=10)
-        out = {'layout': layout, 'seconds': seconds, 'exit_codes': codes,
-               'cpu_percent': {n: 100.0 * (c1[n] - c0[n]) / wall for n in c1}}
-        for n, path in stats.items():
-            try:
-                with open(path) as fh:
-                    out[n] = json.load(fh)
-            except OSError:
-                out[n] = {'error': 'no stats file', 'log': b.log(n)[-500:]}
-    return out
+        return {'layout': layout, **measure_running(b, lambda: processes(b), seconds,
+                                                    stats, connect_timeout=90)}
 
 
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'fraction_late_1p5',

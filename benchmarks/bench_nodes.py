@@ -86,26 +86,36 @@ def realtime(executor: str, seconds: float, watchdog: float) -> dict:
             'vsic_controller': {**ov, 'input_timeout': watchdog,
                                 'stats_file': stats['vsic_controller']},
             'reference_generator': {**ov, 'stats_file': stats['reference_generator']}})
-        b.start()
+        return {'executor': executor,
+                **measure_running(b, lambda: {n: b.pid(n) for n in b.nodes}, seconds,
+                                  stats, connect_timeout=60)}
+
+
+def measure_running(b: Bringup, processes, seconds: float, stats: dict,
+                    connect_timeout: float) -> dict:
+    """Start ``b``, measure each process's CPU over ``seconds`` of the running loop
+    (``processes()``: name -> pid), stop it; the CPU % of one core per process, the exit
+    codes and each node's ``stats_file`` (``stats``: node -> path)."""
+    b.start()
+    try:
+        b.wait_connected(connect_timeout)
+        time.sleep(1.0)
+        pids = processes()
+        c0 = {n: cpu_seconds(p) for n, p in pids.items()}
+        t0 = time.monotonic()
+        time.sleep(seconds)
+        wall = time.monotonic() - t0
+        c1 = {n: cpu_seconds(p) for n, p in pids.items()}
+    finally:
+        codes = b.stop(timeout=10)
+    out = {'seconds': seconds, 'exit_codes': codes,
+           'cpu_percent': {n: 100.0 * (c1[n] - c0[n]) / wall for n in c1}}
+    for n, path in stats.items():
         try:
-            b.wait_connected(60)
-            time.sleep(1.0)
-            pids = {n: b.pid(n) for n in b.nodes}
-            c0 = {n: cpu_seconds(p) for n, p in pids.items()}
-            t0 = time.monotonic()
-            time.sleep(seconds)
-            wall = time.monotonic() - t0
-            c1 = {n: cpu_seconds(p) for n, p in pids.items()}
-        finally:
-            codes = b.stop(timeout=10)
-        out = {'executor': executor, 'seconds': seconds, 'exit_codes': codes,
-               'cpu_percent': {n: 100.0 * (c1[n] - c0[n]) / wall for n in c1}}
-        for n, path in stats.items():
-            try:
-                with open(path) as fh:
-                    out[n] = json.load(fh)
-            except OSError:
-                out[n] = {'error': 'no stats file', 'log': b.log(n)[-500:]}
+            with open(path) as fh:
+                out[n] = json.load(fh)
+        except OSError:
+            out[n] = {'error': 'no stats file', 'log': b.log(n)[-500:]}
     return out
 
 
