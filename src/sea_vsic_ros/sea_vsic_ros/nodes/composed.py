@@ -390,8 +390,7 @@ def main(args=None):
     with exit_on_startup_error():
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # GIL hand-over 0.1 ms (default 5 ms): the executor thread's Python (parameter
-    # services) yields to the cycle that soon; 0.5 ms let 50 plant parameter changes
-    # make 32 late periods (measured), 0.1 ms 2
+    # services) must yield to the 1 ms cycle well inside its period, not after 5 ms
     sys.setswitchinterval(0.0001)
     stop = threading.Event()
     suite = None
