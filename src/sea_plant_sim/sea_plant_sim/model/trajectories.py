@@ -41,6 +41,16 @@ def _ramp(t, t_in, t_out=None, t_end=None):
     return env, denv
 
 
+def _ramp_scalar(t: float, t_in: float):
+    """``_ramp`` at one time, fade-in only (``t_out`` None)."""
+    if t < 0:
+        return 0.0, 0.0
+    if 0 < t_in and t < t_in:
+        x = math.pi * t / t_in
+        return 0.5 * (1 - math.cos(x)), 0.5 * math.pi / t_in * math.sin(x)
+    return 1.0, 0.0
+
+
 class Trajectory:
     def position(self, t):  # pragma: no cover - interface
         raise NotImplementedError
@@ -80,14 +90,26 @@ class Sine(Trajectory):
             raise ValueError('Sine.ramp_time must be >= 0')
 
     def position(self, t):
+        if isinstance(t, float):
+            # a scalar (the simulator's per-step sample): the same formula in ``math``,
+            # ~30x cheaper than numpy's scalar path (the real-time cycle's budget)
+            env, _ = _ramp_scalar(t, self.ramp_time)
+            return self.offset + env * self.amplitude * math.sin(self.frequency * t +
+                                                                 self.phase)
         t = np.asarray(t, dtype=float)
+        if self.ramp_time <= 0 and t.size and t.min() >= 0:     # no envelope: env = 1
+            return self.offset + self.amplitude * np.sin(self.frequency * t + self.phase)
         env, _ = _ramp(t, self.ramp_time)
         return self.offset + env * self.amplitude * np.sin(self.frequency * t + self.phase)
 
     def velocity(self, t):
+        a, w = self.amplitude, self.frequency
+        if isinstance(t, float):
+            env, denv = _ramp_scalar(t, self.ramp_time)
+            return a * (env * w * math.cos(w * t + self.phase) +
+                        denv * math.sin(w * t + self.phase))
         t = np.asarray(t, dtype=float)
         env, denv = _ramp(t, self.ramp_time)
-        a, w = self.amplitude, self.frequency
         return a * (env * w * np.cos(w * t + self.phase) + denv * np.sin(w * t + self.phase))
 
 

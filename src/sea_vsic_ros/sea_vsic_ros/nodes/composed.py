@@ -47,6 +47,8 @@ from . import contract as c
 from .cycle import Cycle, CycleRecord
 from .timing import RealtimeLoop, make_executor, set_realtime_priority, spin_until_stopped
 
+_NO_WAIT = Duration(nanoseconds=0)
+
 
 class Outbox:
     """The publisher thread: publishes each cycle's state, tau_d and command."""
@@ -64,12 +66,35 @@ class Outbox:
         self._stop = threading.Event()
         self._readers_checked = -10**18
         self._readers = [True, True, True]
+        #: no topic has a reader (and /clock none): the cycle does not even queue its
+        #: record (queueing and taking it cost the cycle ~15 % of a lockstep step)
+        self.idle = False
+        self.unread = 0             # records nobody would have read (not queued)
         self._thread = threading.Thread(target=self._run, name='outbox', daemon=True)
 
     def start(self):
         self._thread.start()
 
+    def refresh_readers(self, now_ns: int | None = None):
+        """Ask the topics for readers now. A sample nobody reads is not published
+        (serializing and writing it costs ~50 us): keep-last volatile topics give a late
+        joiner nothing older anyway. Re-asked every 0.1 s (as /clock), and by the drivers
+        right before their first cycle, so that an observer that matched before
+        plant/start gets every sample."""
+        now = time.monotonic_ns() if now_ns is None else now_ns
+        self._readers_checked = now
+        self._readers = [p.pub.get_subscription_count() > 0
+                         for p in (self.plant, self.ref, self.ctrl)]
+        clock = False
+        if self.plant.clock_pub is not None:
+            self.plant._clock_checked_ns = -10**18        # ask now, too
+            clock = self.plant._clock_wanted(now)
+        self.idle = not (any(self._readers) or clock)
+
     def put(self, rec: CycleRecord):
+        if self.idle:
+            self.unread += 1
+            return
         if self.lockstep:
             while not self._stop.is_set():
                 try:
@@ -106,11 +131,24 @@ class Outbox:
         while (self.q.unfinished_tasks and self._thread.is_alive()
                and time.monotonic() < t_end):
             time.sleep(0.005)
-        for pub in (self.plant.pub, self.ref.pub, self.ctrl.pub):
-            left = t_end - time.monotonic()
-            if left <= 0:
+        self._wait_acked(t_end)
+
+    def _wait_acked(self, t_end: float) -> bool:
+        """Until every reader of the three loop topics has acknowledged every sample, or
+        ``t_end`` (monotonic s). rclpy's ``wait_for_all_acked`` holds the GIL for as long
+        as it waits (measured: a 1 s wait froze every Python thread of the process for
+        1 s), so it is only asked without waiting, and the waits between the questions
+        are ``time.sleep`` (GIL released: the cycle thread runs on meanwhile)."""
+        pending = [self.plant.pub, self.ref.pub, self.ctrl.pub]
+        pause = 50e-6
+        while pending:
+            pending = [p for p in pending if not p.wait_for_all_acked(_NO_WAIT)]
+            if not pending or time.monotonic() >= t_end or (
+                    self._stop.is_set() and not self.lockstep):
                 break
-            pub.wait_for_all_acked(Duration(seconds=left))
+            time.sleep(pause)
+            pause = min(2 * pause, 1e-3)
+        return not pending
 
     def _run(self):
         if self.priority:
@@ -129,6 +167,8 @@ class Outbox:
             try:
                 rec = self.q.get(timeout=0.1)
             except queue.Empty:
+                if time.monotonic_ns() - self._readers_checked > 100_000_000:
+                    self.refresh_readers()
                 continue
             try:
                 self._publish(rec, mode)
@@ -137,20 +177,15 @@ class Outbox:
             n += 1
             if self.lockstep and n % self.ack_every == 0:
                 # keep-last writers drop their oldest unacknowledged sample when the
-                # history is full: let the readers catch up before the cycle runs on
-                for pub in (self.plant.pub, self.ref.pub, self.ctrl.pub):
-                    pub.wait_for_all_acked(Duration(seconds=2.0))
+                # history is full: let the readers catch up before this thread publishes
+                # more (the cycle meanwhile fills the queue, then waits on it)
+                self._wait_acked(time.monotonic() + 2.0)
 
     def _publish(self, rec: CycleRecord, mode: str):
         t0 = time.monotonic_ns()
         try:
             if t0 - self._readers_checked > 100_000_000:
-                # a sample nobody reads is not published (serializing and writing it
-                # costs ~50 us): keep-last volatile topics give a late joiner nothing
-                # older anyway; re-asked every 0.1 s, as /clock
-                self._readers_checked = t0
-                self._readers = [p.pub.get_subscription_count() > 0
-                                 for p in (self.plant, self.ref, self.ctrl)]
+                self.refresh_readers(t0)
             to_state, to_ref, to_cmd = self._readers
             if to_state:
                 self.plant.pub.publish(c.serialize_state(rec.sample))
@@ -271,6 +306,7 @@ class ComposedSuite:
     def _report(self) -> dict:
         o = self.outbox
         return {'unpublished_records': o.dropped, 'published_records': o.published,
+                'unread_records': o.unread,
                 'publish_ms_mean': 1e3 * o.publish_s / o.published if o.published else 0.0,
                 'boundaries_deferred': self.boundaries_deferred,
                 'apply_ms_max': self.apply_ms_max}
@@ -304,6 +340,7 @@ class ComposedSuite:
             time.sleep(0.005)
         if self._stop.is_set():
             return
+        self.outbox.refresh_readers()
         p._started = True
         p._t_start = time.monotonic_ns()
         k = 0
@@ -345,6 +382,7 @@ class ComposedSuite:
             return
         p = self.plant
         prio = int(p.params.values['rt_priority'])
+        self.outbox.refresh_readers()
         self._sys0 = time.time_ns()
         p._sys0 = self._sys0
         p._t_start = time.monotonic_ns()
