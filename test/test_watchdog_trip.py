@@ -1,0 +1,151 @@
+"""The command watchdog's trip time is bounded in EVERY run (issue #11, item 9):
+trip <= watchdog.timeout + 2 periods (+ a stated margin for a loaded 2-core VM).
+
+A fuzz once saw the real-time plant trip 1,002 ms after a controller kill instead of
+~20 ms (2 of 15 kills): its loop had run nothing for about a second. One bound over many
+runs is what catches such a stall; a single kill (``test_nodes_faults``) rarely does.
+
+* composed layout: the cycle ``sea_suite`` runs (``nodes.cycle.Cycle`` +
+  ``PlantSupervisor`` on ``RealtimeLoop`` at 1 kHz, SCHED_FIFO where permitted), with a
+  controller that stops answering at a different cycle in each run (in one process a
+  "dead controller" is a controller that refuses: the cycle counts no command);
+* three processes: SIGKILL of the real controller process, several kills in one
+  bring-up (the controller restarted between them), the plant's own trip delay
+  (last command received -> latch) from its diagnostics.
+
+MARGIN: on this shared 2-core VM a SCHED_FIFO loop still wakes up to a few ms late
+(host CPU steal, other engineers' SCHED_FIFO loads); 10 ms is an order of magnitude
+below the stall this catches and above every trip measured here (0.5-0.7 ms over the
+timeout at 1 kHz).
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
+MOVING = {'coupling.type': 'motion_source', 'excitation.type': 'sine',
+          'excitation.amplitude': 0.02, 'excitation.frequency': 12.566}
+WATCHDOG = 0.02     # s: the plant's default
+PERIOD = 1e-3       # s: 1 kHz
+MARGIN = 0.010      # s: loaded shared VM (see the module docstring)
+BOUND = WATCHDOG + 2 * PERIOD + MARGIN
+
+
+def _can_fifo() -> bool:
+    try:
+        p = os.sched_getscheduler(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, p, os.sched_param(0))
+        return True
+    except (OSError, AttributeError):
+        return False
+
+
+def test_cycle_watchdog_trips_within_two_periods_every_run():
+    """The composed cycle, real time at 1 kHz: 8 runs, each with its controller going
+    silent at another cycle; every trip lands in [timeout, timeout + 2 periods +
+    MARGIN] after the last valid command."""
+    from sea_plant_sim.plant_sim_node import build_supervisor
+    from sea_plant_sim.sim_adapter import build_simulator
+    from sea_vsic_ros.config import SystemConfig
+    from sea_vsic_ros.nodes.core_adapter import (build_controller, build_reference,
+                                                 controller_limits)
+    from sea_vsic_ros.nodes.cycle import Cycle, realtime_step
+    from sea_vsic_ros.nodes.offline import node_parameters
+    from sea_vsic_ros.nodes.timing import RealtimeLoop
+    prio = 11 if _can_fifo() else 0
+    fp = node_parameters('plant_sim', FILES, {**MOVING, 'watchdog.timeout': WATCHDOG})
+    fr = node_parameters('reference_generator', FILES)
+    fc = node_parameters('vsic_controller', FILES)
+    delays = []
+    for run in range(8):
+        sim = build_simulator(fp)
+        ref = build_reference(SystemConfig.from_flat(fr), fr['bumpless_time_constant'])
+        ctrl = build_controller(SystemConfig.from_flat(fc), controller_limits(fc))
+        sup = build_supervisor(sim, fp)
+        k_dead = 150 + 37 * run          # the controller's last answer
+        answered = []
+
+        def controller(m, tau_d, k_dead=k_dead, ctrl=ctrl, answered=answered):
+            if len(answered) >= k_dead:
+                return None                  # dead: no command from here on
+            answered.append(1)
+            return ctrl.step(m.th_m, m.th_e, tau_d).command
+
+        cycle = Cycle(sim, lambda m, ref=ref: ref.step(m.th_e), controller, sup,
+                      realtime=True)
+        loop = RealtimeLoop(int(PERIOD * 1e9), realtime_step(cycle, time.time_ns(),
+                                                             int(PERIOD * 1e9)),
+                            priority=prio, spin_margin_ns=0 if prio else 150_000)
+        loop.start()
+        t_end = time.monotonic() + 5.0
+        while not sup.latched and time.monotonic() < t_end:
+            time.sleep(0.005)
+        loop.stop()
+        assert sup.latched.startswith('watchdog'), (run, sup.latched)
+        assert len(answered) == k_dead and sup.trips == 1     # it ran, then went silent
+        delays.append(sup.trip_delay)
+    print('\ncycle watchdog trips [ms]: ' + ', '.join(f'{1e3 * d:.2f}' for d in delays))
+    assert all(WATCHDOG <= d <= BOUND for d in delays), (delays, BOUND)
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_sigkill_controller_trip_bounded_every_kill(ros_env, tmp_path):
+    """Three processes, real time, 1 kHz, SCHED_FIFO: 4 SIGKILLs of the controller
+    in one bring-up; every trip <= timeout + 2 periods + MARGIN."""
+    from nodes_support import Probe
+    from sea_vsic_ros.bringup import Bringup
+    rt = {'loop.mode': 'realtime', 'rt_priority': 10}
+    overrides = {'plant_sim': {**rt, **MOVING, 'watchdog.timeout': WATCHDOG},
+                 'vsic_controller': {**rt, 'input_timeout': 0.15},
+                 'reference_generator': rt}
+    probe = Probe(record=())
+    delays = []
+    try:
+        with Bringup(FILES, overrides=overrides, env=ros_env, log_dir=str(tmp_path)) as b:
+            b.wait_connected(timeout=60)
+            argv = b.command_lines()['vsic_controller']
+            for i in range(4):
+                # running: unlatched and 300 fresh commands applied (a (re)started
+                # controller's first answers can be later than 20 ms on a loaded box:
+                # the plant rightly latches, and this enables it again, as an operator)
+                t_end = time.monotonic() + 60
+                while True:
+                    d = probe.wait_diagnostics('plant_sim', lambda x: 'latched' in x, 20)
+                    if d['latched'] == 'no' and float(d['last_applied_command']) != 0.0:
+                        c0 = int(d['commands'])
+                        d = probe.wait_diagnostics('plant_sim', lambda x: int(
+                            x['commands']) > c0 + 300 or x['latched'] != 'no', 20)
+                        if d['latched'] == 'no':
+                            break
+                    assert time.monotonic() < t_end, f'kill {i}: never running: {d}'
+                    assert probe.enable(True).success
+                    time.sleep(0.5)
+                trips = int(d['watchdog_trips'])
+                b.kill('vsic_controller', signal.SIGKILL)
+                b.procs['vsic_controller'].wait(10)
+                d = probe.wait_diagnostics('plant_sim', lambda x: int(
+                    x['watchdog_trips']) > trips, 10.0)
+                assert 'watchdog' in d['latched'], d['latched']
+                delays.append(float(d['watchdog_trip_delay_ms']) * 1e-3)
+                if i < 3:                   # the next controller
+                    log = open(os.path.join(str(tmp_path), f'vsic_controller.{i}.log'), 'wb')
+                    b.procs['vsic_controller'] = subprocess.Popen(
+                        argv, stdout=log, stderr=subprocess.STDOUT, env=b.env,
+                        start_new_session=True)
+                    time.sleep(2.0)
+                    assert probe.enable(True).success
+    finally:
+        probe.close()
+    print('\nSIGKILL -> plant trip [ms]: ' + ', '.join(f'{1e3 * x:.2f}' for x in delays))
+    assert len(delays) == 4
+    assert all(WATCHDOG <= x <= BOUND for x in delays), (delays, BOUND)
