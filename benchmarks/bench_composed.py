@@ -4,13 +4,18 @@ side by side in one run (issue #10).
     python benchmarks/bench_composed.py                  # 60 s real time each + lockstep
     python benchmarks/bench_composed.py --seconds 10     # a quick look
     python benchmarks/bench_composed.py --only realtime --rt-priority 10
+    sudo python benchmarks/bench_composed.py --host-steal 5   # + 5 x 60 s composed runs
+                                                     # under scripts/host_steal.py (default)
 
 Real time, 1 kHz, simulator (brake pedal, ideal sine motion source at the pedal): rate,
 period p50/p99/max, % of periods > 1.5 ms, state -> command latency p50/p99 (three
 processes: the plant publishes state k -> receives command k; composed: the cycle reads
 state k -> the controller's command k), missed cycles, watchdog trips, CPU per process
 (% of one core, /proc utime+stime over the window). Lockstep: steps/s of each layout
-(the plant's own count from its first state to its last), and the ratio.
+(the plant's own count from its first state to its last), and the ratio. With
+``--host-steal N``: N more composed real-time runs of ``--seconds`` each while
+``scripts/host_steal.py`` runs at its defaults (root: SCHED_FIFO 80 bursts on every core),
+each with its period figures and watchdog latches (target: no latch in any run).
 
 Targets (composed): >= 99.9 % of periods within 1.5 ms, period p99 <= 1.1 ms, latency
 p99 <= 0.3 ms, <= 50 % of one core; lockstep >= 5x the three processes. On a shared
@@ -66,6 +71,35 @@ def lockstep(layout: str, steps: int, prio: dict) -> dict:
             'cpu_percent': {k: 100.0 * (c1[k] - c0[k]) / wall for k in c1}}
 
 
+def bare_loop_child(seconds: float, priority: int, path: str) -> None:
+    """The reference: ``RealtimeLoop`` at 1 kHz with an empty step, the cycle's
+    SCHED_FIFO priority, in its own process. Its late periods are the machine's (wake-up
+    latency, other processes), not any suite's."""
+    import numpy as np
+    from sea_vsic_ros.nodes.diagnostics import LoopStats
+    from sea_vsic_ros.nodes.timing import RealtimeLoop
+    stats = LoopStats(1e-3, window=int(seconds * 1000) + 10)
+    loop = RealtimeLoop(1_000_000, lambda k, d: stats.tick(), priority=priority,
+                        spin_margin_ns=0 if priority else 150_000)
+    loop.start()
+    time.sleep(seconds)
+    loop.stop()
+    out = stats.summary()
+    out['fraction_late_1p5'] = float(np.mean(np.asarray(stats.periods) > 1.5e-3))
+    with open(path, 'w') as fh:
+        json.dump(out, fh)
+
+
+def bare_loop(seconds: float, priority: int):
+    """Start the reference loop process (alongside a run): ``(process, result path)``."""
+    import subprocess
+    fd, path = tempfile.mkstemp(suffix='.json')
+    os.close(fd)
+    proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), '--bare-loop-child',
+                             f'{seconds}:{priority}:{path}'])
+    return proc, path
+
+
 def realtime(layout: str, seconds: float, watchdog: float, prio: dict) -> dict:
     ov = {'loop.mode': 'realtime', **prio}
     with tempfile.TemporaryDirectory() as d:
@@ -76,12 +110,62 @@ def realtime(layout: str, seconds: float, watchdog: float, prio: dict) -> dict:
             'vsic_controller': {**ov, 'input_timeout': watchdog,
                                 'stats_file': stats['vsic_controller']},
             'reference_generator': {**ov, 'stats_file': stats['reference_generator']}})
-        return {'layout': layout, **measure_running(b, lambda: processes(b), seconds,
-                                                    stats, connect_timeout=90)}
+        ref = {}
+
+        def procs():
+            # the reference loop starts with the measured window, for as long
+            ref['proc'], ref['path'] = bare_loop(seconds, prio.get('rt_priority', 0) + 1
+                                                 if prio.get('rt_priority') else 0)
+            return processes(b)
+        out = {'layout': layout, **measure_running(b, procs, seconds, stats,
+                                                   connect_timeout=90)}
+        if 'proc' in ref:
+            ref['proc'].wait(30)
+            with open(ref['path']) as fh:
+                out['bare_loop'] = json.load(fh)
+            os.unlink(ref['path'])
+        return out
 
 
 KEYS = ('rate_hz', 'period_p50_ms', 'period_p99_ms', 'period_max_ms', 'fraction_late_1p5',
-        'latency_p50_ms', 'latency_p99_ms', 'missed_cycles', 'watchdog_trips', 'cycles')
+        'latency_p50_ms', 'latency_p99_ms', 'missed_cycles', 'watchdog_trips', 'latched',
+        'cycles', 'unpublished_records')
+TARGETS = {'fraction_late_1p5': 0.001, 'period_p99_ms': 1.1, 'latency_p99_ms': 0.3}
+CPU_TARGET = 50.0      # % of one core, composed
+
+
+def verdict(r: dict) -> str:
+    """The composed targets of issue #10 against one real-time result."""
+    p = r['plant_sim']
+    out = []
+    for k, lim in TARGETS.items():
+        v = p.get(k)
+        out.append(f'{k} {"ok" if v is not None and v <= lim else "NOT met"}')
+    cpu = sum(r['cpu_percent'].values())
+    out.append(f'CPU {"ok" if cpu <= CPU_TARGET else "NOT met"}')
+    out.append('no latch' if str(p.get('latched', 'no')) in ('no', 'false', 'False') and
+               not p.get('watchdog_trips') else 'LATCHED')
+    return ', '.join(out)
+
+
+def host_steal(n: int, seconds: float, watchdog: float, prio: dict) -> list:
+    """``n`` composed real-time runs, each under its own ``scripts/host_steal.py``."""
+    import subprocess
+    out = []
+    for i in range(n):
+        steal = subprocess.Popen([sys.executable, os.path.join(ROOT, 'scripts',
+                                                               'host_steal.py'),
+                                  '--seconds', str(seconds + 120)])
+        try:
+            r = realtime('composed', seconds, watchdog, prio)
+        finally:
+            steal.kill()
+            steal.wait()
+        out.append(r)
+        p = r['plant_sim']
+        print(f'  host_steal run {i + 1}/{n}: ' + ', '.join(
+            f'{k}={p.get(k)!s:.8}' for k in KEYS) + f'; {verdict(r)}', flush=True)
+    return out
 
 
 def table(rt: dict) -> str:
@@ -99,6 +183,15 @@ def table(rt: dict) -> str:
         lines.append(f'  CPU % of one core ({c}): ' + ', '.join(
             f'{k}={v:.1f}' for k, v in rt[c]['cpu_percent'].items()) +
             f' (total {sum(rt[c]["cpu_percent"].values()):.1f})')
+    for c in cols:
+        r = rt[c].get('bare_loop')
+        if r:
+            lines.append(f'  bare 1 kHz loop, same priority, alongside ({c}): ' + ', '.join(
+                f'{k}={r.get(k)!s:.8}' for k in ('period_p99_ms', 'period_max_ms',
+                                                 'fraction_late_1p5')) +
+                '  <- the machine\'s own late periods')
+    if 'composed' in rt:
+        lines.append(f'  composed targets: {verdict(rt["composed"])}')
     return '\n'.join(lines)
 
 
@@ -111,8 +204,16 @@ def main(argv=None):
                     help='plant watchdog / controller input timeout for the RT run [s]')
     ap.add_argument('--rt-priority', type=int, default=10,
                     help='SCHED_FIFO priority (rt_priority parameter; 0 = normal)')
+    ap.add_argument('--host-steal', type=int, default=0, metavar='N',
+                    help='also N composed real-time runs under scripts/host_steal.py '
+                         '(root; steals CPU from everything on the machine)')
     ap.add_argument('--json', default=None, help='also write all results here')
+    ap.add_argument('--bare-loop-child', default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.bare_loop_child:
+        secs, pr, path = a.bare_loop_child.split(':', 2)
+        bare_loop_child(float(secs), int(pr), path)
+        return 0
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     prio = {'rt_priority': a.rt_priority} if a.rt_priority else {}
     results = {'load_average_start': os.getloadavg(), 'cpus': os.cpu_count()}
@@ -133,6 +234,11 @@ def main(argv=None):
                   f"in {r['seconds']:.2f} s); CPU %: " + ', '.join(
                       f'{k}={v:.0f}' for k, v in r['cpu_percent'].items()), flush=True)
         print(f'  lockstep composed / three processes: {ratio:.1f}x', flush=True)
+    if a.host_steal:
+        hs = host_steal(a.host_steal, a.seconds, a.watchdog, prio)
+        results['host_steal'] = hs
+        latched = sum(1 for r in hs if 'LATCHED' in verdict(r))
+        print(f'  host_steal: {latched} of {len(hs)} runs latched', flush=True)
     results['load_average_end'] = os.getloadavg()
     if a.json:
         with open(a.json, 'w') as fh:

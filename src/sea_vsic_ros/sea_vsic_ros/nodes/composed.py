@@ -459,6 +459,8 @@ def main(args=None):
         if prio:
             n = set_realtime_priority(prio, suite.plant.get_logger())
             suite.plant.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
+        from .heap import freeze_startup_heap
+        freeze_startup_heap()          # no full collection of start-up objects at run time
         suite.start()
         if prio:
             # threads started since (publisher thread, guard worker pipes) run at prio

@@ -210,6 +210,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         if prio:
             n = set_realtime_priority(prio, node.get_logger())   # the loop thread then raises its own
             node.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
+        from .heap import freeze_startup_heap
+        freeze_startup_heap()          # no full collection of start-up objects at run time
         if loop_node is not None:
             loop_thread.start()
         spinning.set()
