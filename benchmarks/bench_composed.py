@@ -84,7 +84,7 @@ def bare_loop_child(seconds: float, priority: int, path: str) -> None:
     loop.start()
     time.sleep(seconds)
     loop.stop()
-    out = stats.summary()
+    out = stats.summary(full=True)
     out['fraction_late_1p5'] = float(np.mean(np.asarray(stats.periods) > 1.5e-3))
     with open(path, 'w') as fh:
         json.dump(out, fh)

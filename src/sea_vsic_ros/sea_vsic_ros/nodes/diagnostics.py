@@ -29,11 +29,18 @@ class LoopStats:
     totals since start.
     """
 
+    #: samples the 1 Hz report is computed from, however long ``window`` is: a report
+    #: over a whole run's samples (``stats_file`` keeps them all) held the GIL for
+    #: milliseconds a second, and that alone made late periods
+    RECENT = 5000
+
     def __init__(self, nominal_period_s: float, window: int = 5000, late_factor: float = 1.5):
         self.nominal = float(nominal_period_s)
         self.late_factor = late_factor
         self.periods = collections.deque(maxlen=window)
         self.latencies = collections.deque(maxlen=window)
+        self._recent = (collections.deque(maxlen=min(window, self.RECENT)),
+                        collections.deque(maxlen=min(window, self.RECENT)))
         self.cycles = 0
         self.late = 0
         self.missed = 0
@@ -47,6 +54,7 @@ class LoopStats:
             if self._last is not None:
                 dt = (now_ns - self._last) * 1e-9
                 self.periods.append(dt)
+                self._recent[0].append(dt)
                 if dt > self.late_factor * self.nominal:
                     self.late += 1
             self._last = now_ns
@@ -54,13 +62,20 @@ class LoopStats:
     def latency(self, seconds: float):
         with self._lock:
             self.latencies.append(seconds)
+            self._recent[1].append(seconds)
 
-    def summary(self) -> dict[str, float]:
+    def summary(self, full: bool = False) -> dict[str, float]:
+        """Counts since start; percentiles over the last ``RECENT`` samples (``full``:
+        over all ``window`` samples kept)."""
+        periods, latencies = (self.periods, self.latencies) if full else self._recent
         with self._lock:
-            p = np.asarray(self.periods, float)
-            lat = np.asarray(self.latencies, float)
+            # only the copies under the lock (~20 us): the loop's tick() waits on it, and
+            # converting 5000 samples to arrays here held it for milliseconds per report
+            p, lat = list(periods), list(latencies)
             out = {'cycles': self.cycles, 'late_cycles': self.late,
                    'missed_cycles': self.missed}
+        p = np.array(p, float)
+        lat = np.array(lat, float)
         if p.size:
             out.update(rate_hz=1.0 / p.mean(), period_p50_ms=1e3 * np.percentile(p, 50),
                        period_p99_ms=1e3 * np.percentile(p, 99), period_max_ms=1e3 * p.max(),

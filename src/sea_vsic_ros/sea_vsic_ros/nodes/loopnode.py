@@ -215,7 +215,7 @@ class LoopNode(Node):
         if not getattr(self, '_stats_file', ''):
             return
         import json
-        out = self.stats.summary()
+        out = self.stats.summary(full=True)
         import numpy as np
         p = np.asarray(self.stats.periods, float)
         if p.size:
