@@ -149,3 +149,42 @@ def test_sigkill_controller_trip_bounded_every_kill(ros_env, tmp_path):
     print('\nSIGKILL -> plant trip [ms]: ' + ', '.join(f'{1e3 * x:.2f}' for x in delays))
     assert len(delays) == 4
     assert all(WATCHDOG <= x <= BOUND for x in delays), (delays, BOUND)
+
+
+class _TimedLock:
+    """A lock that records how long each holder kept it."""
+
+    def __init__(self):
+        import threading
+        self._lock = threading.Lock()
+        self.holds = []
+
+    def __enter__(self):
+        self._lock.acquire()
+        self._t = time.perf_counter()
+
+    def __exit__(self, *exc):
+        self.holds.append(time.perf_counter() - self._t)
+        self._lock.release()
+
+
+def test_loop_stats_report_never_holds_the_loop_lock_long():
+    """A loop stall that grows with the run: with ``stats_file`` set a node keeps every
+    sample (up to 2,000,000) and its 1 Hz report used to convert all of them to arrays
+    under the lock its loop's ``tick()`` takes -- tens of ms after 10 minutes at 1 kHz,
+    about a second on a loaded VM after half an hour, during which the loop (and its
+    watchdog) ran nothing. The report must hold that lock for a copy of a bounded window
+    only, however many samples are kept."""
+    from sea_vsic_ros.nodes.diagnostics import LoopStats
+    stats = LoopStats(PERIOD, window=2_000_000)       # a node with stats_file set
+    t = 0
+    for _ in range(600_000):                          # 10 minutes at 1 kHz
+        t += 1_000_000
+        stats.tick(t)
+        stats.latency(1e-4)
+    stats._lock = _TimedLock()
+    for _ in range(3):
+        s = stats.summary()
+    assert s['cycles'] == 600_000 and s['period_p99_ms'] == pytest.approx(1.0)
+    print(f'\nreport: lock held at most {1e3 * max(stats._lock.holds):.2f} ms')
+    assert max(stats._lock.holds) < 0.005, stats._lock.holds
