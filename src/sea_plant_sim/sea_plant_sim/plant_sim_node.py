@@ -45,7 +45,7 @@ from sea_vsic_ros.nodes.diagnostics import ERROR, OK, WARN
 from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
 from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
                                        plant_specs)
-from sea_vsic_ros.nodes.supervisor import PlantSupervisor
+from sea_vsic_ros.nodes.supervisor import PlantSupervisor, supervisor_limits, supervisor_specs
 from sea_vsic_ros.nodes.timing import RealtimeLoop
 from sea_vsic_ros.nodes.trust import guard_command_input
 
@@ -65,8 +65,6 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   read_only=True),
         ParamSpec('seed', 0, 'int', 'seed of the measurement-noise generator', lo=0,
                   hi=2**31 - 1, read_only=True),
-        ParamSpec('watchdog.timeout', 0.02, 'double', 'realtime: no fresh command for this '
-                  'long -> safe state, latched until plant/enable', 's', 1e-4, 10.0),
         ParamSpec('lockstep.timeout', 2.0, 'double', 'lockstep: no command for the '
                   'current state within this time -> safe state + error', 's', 1e-3, 600.0),
         ParamSpec('lockstep.start_timeout', 30.0, 'double', 'lockstep: the same for the '
@@ -89,30 +87,16 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   read_only=True),
         ParamSpec('start_enabled', True, 'bool', 'apply commands from the start (else wait '
                   'for plant/enable true)', read_only=True),
-        ParamSpec('safety.max_deflection', 1.0, 'double', 'spring deflection that latches '
-                  'the safe state', 'rad', 1e-6, BIG, read_only=True),
-        # issue #11: a torque limit by default. 100 Nm is the pedal's rated torque at the
-        # output side (the controller's limits.torque of config/brake_pedal.yaml); a
-        # params file sets the plant's own rating here.
-        ParamSpec('safety.max_torque', 100.0, 'double', 'torque mode: |tau_m| applied is '
-                  'clamped to this (counted): the pedal\'s rated torque, output side', 'Nm',
-                  1e-6, BIG, read_only=True),
-        ParamSpec('safety.max_torque_rate', 5.0e4, 'double', 'torque mode: a tau_m that '
-                  'moves faster than this from the last applied one is clamped (counted)',
-                  'Nm/s', 1e-6, BIG, read_only=True),
-    ] + simulator_specs() + common_specs())
+    ] + supervisor_specs(watchdog_timeout=0.02, max_deflection=1.0, watchdog_tunable=True)
+        + simulator_specs() + common_specs())
 
 
 def build_supervisor(sim, flat, *, lock=None, log_error=None) -> PlantSupervisor:
     """The plant-side supervisor of a plant with these flat parameters."""
     cfg = SystemConfig.from_flat(flat)
     return PlantSupervisor(sim, command_mode=cfg.command_mode, period_s=cfg.loop.period,
-                           watchdog_timeout=flat['watchdog.timeout'],
-                           max_deflection=flat['safety.max_deflection'],
-                           max_torque=flat['safety.max_torque'],
-                           max_torque_rate=flat['safety.max_torque_rate'],
-                           enabled=bool(flat['start_enabled']), lock=lock,
-                           log_error=log_error)
+                           **supervisor_limits(flat), enabled=bool(flat['start_enabled']),
+                           lock=lock, log_error=log_error)
 
 
 class PlantSimNode(LoopNode):
@@ -307,8 +291,7 @@ class PlantSimNode(LoopNode):
     def configure_supervisor(self):
         """The supervisor's limits from the parameters in effect (cycle boundary)."""
         v = self.params.values
-        self.supervisor.configure(v['watchdog.timeout'], v['safety.max_deflection'],
-                                  v['safety.max_torque'], v['safety.max_torque_rate'])
+        self.supervisor.configure(**supervisor_limits(v))
 
     def _publish_state(self, s: c.PlantState):
         """Publish one state (the CDR bytes of contract.make_state: the fast path)."""

@@ -120,7 +120,7 @@ def test_velocity_mode_uses_csv_and_scales_velocity():
 
 
 def test_limits_clamp_the_command():
-    bridge, fake, clock = make(torque_limit=2.0)
+    bridge, fake, clock = make(max_torque=2.0)
     enable(bridge, clock, 10.0)
     run(bridge, clock, 3, 10.0)
     assert fake.drive.od.get(0x6071) == round(2.0 / N * 2000)
@@ -133,10 +133,10 @@ def test_non_finite_command_refused():
 
 
 def test_stale_command_trips_and_latches_until_enable():
-    bridge, fake, clock = make(command_timeout_s=0.02)
+    bridge, fake, clock = make(watchdog_timeout=0.02)
     enable(bridge, clock, 1.0)
     run(bridge, clock, 30)                      # controller stops answering
-    assert bridge.latched and bridge.trip_reason.startswith('stale_command')
+    assert bridge.latched and bridge.trip_reason.startswith('watchdog')
     assert state(fake) is cia402.DriveState.SWITCH_ON_DISABLED
     assert fake.drive.od.get(0x6071) == 0
     run(bridge, clock, 50, 1.0)                 # commands resume: still latched
@@ -268,7 +268,7 @@ def test_watchdog_shorter_than_three_cycles_is_refused():
 
 
 def test_command_limit_ramps_up_after_enable():
-    bridge, fake, clock = make(enable_ramp_s=0.1, torque_limit=10.0)
+    bridge, fake, clock = make(enable_ramp_s=0.1, max_torque=10.0)
     assert bridge.set_enabled(True)[0]
     raw = []
     for _ in range(150):
@@ -302,7 +302,7 @@ def test_bring_up_tries_a_short_mapping_again_and_gives_up_after_its_attempts():
 
 
 def test_command_answering_a_too_old_state_is_refused():
-    bridge, fake, clock = make(command_timeout_s=0.05)
+    bridge, fake, clock = make(watchdog_timeout=0.05)
     enable(bridge, clock, command=1.0)
     now_ns = bridge.stamp_clock()
     assert not bridge.set_command(2.0, stamp_ns=now_ns - 60_000_000)   # 60 ms > 50 ms

@@ -43,7 +43,7 @@ def graph(ros_domain):
     fake = FakeTransport()
     node = EthercatBridgeNode(transport=fake, context=ctx, namespace='/sea',
                               parameter_overrides=[
-                                  Parameter('ethercat.command_timeout', value=0.1)])
+                                  Parameter('watchdog.timeout', value=0.1)])
     probe = rclpy.create_node('probe', namespace='/sea', context=ctx)
     states, diags = [], []
     probe.create_subscription(JointState, c.STATE_TOPIC, states.append, c.loop_qos(1000))
@@ -107,7 +107,7 @@ def test_bridge_node_contract(graph):
         _wait(lambda: node.rejected_msgs.total >= 1, 2, 'rejected command')
         sending.clear()                                 # controller goes quiet
         _wait(lambda: node.bridge.latched, 2, 'stale-command latch')
-        assert node.bridge.trip_reason.startswith('stale_command')
+        assert node.bridge.trip_reason.startswith('watchdog')
         _wait(lambda: cia402.decode_statusword(fake.drive.od.get(0x6041))
               is cia402.DriveState.SWITCH_ON_DISABLED, 2, 'drive disabled')
         sending.set()
@@ -119,7 +119,7 @@ def test_bridge_node_contract(graph):
         # none is applied, and the stale-command watchdog latches the safe state
         stamp_age_s[0] = 0.5
         _wait(lambda: node.bridge.latched, 2, 'old-answer latch')
-        assert node.bridge.trip_reason.startswith('stale_command')
+        assert node.bridge.trip_reason.startswith('watchdog')
         assert node.bridge.old_commands > 0
         _wait(lambda: fake.drive.od.get(0x6071) == 0, 1, 'zero torque')
         stamp_age_s[0] = 0.0

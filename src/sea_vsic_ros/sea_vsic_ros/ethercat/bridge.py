@@ -12,9 +12,17 @@ factors scale raw counts to motor-side SI units; the bridge applies n.
 tau_s = K (th_e - th_m): from the spring deflection encoder directly (K * deflection)
 or from the end-effector encoder (K * (th_e - th_m)), whichever the config maps.
 
-Safety (latched until an explicit ``set_enabled(True)``): stale command, ``wkc_miss_limit``
+Safety: the plant-side supervisor every plant host shares (``nodes.supervisor.
+PlantSupervisor``: command watchdog, estop, latch, deflection/torque/velocity limits,
+torque-rate clamp, non-finite refusal, enable) plus what only a bus has: ``wkc_miss_limit``
 consecutive working-counter misses, AL state != OP (or AL error), drive fault, enable
-timeout, deflection limit, estop -> zero setpoints and ``disable voltage``.
+timeout -> zero setpoints and ``disable voltage``, latched until an explicit
+``set_enabled(True)``. After enable the command limit ramps up over ``enable_ramp_s``.
+
+Two ways to run a cycle: ``step()`` (the standalone ``ethercat_bridge`` node: the latest
+``set_command()`` goes through the supervisor, then write -> exchange -> read), or the
+composed loop's ``nodes.cycle.Cycle`` with ``read_cycle()`` (exchange -> read) and
+``write_cycle(applied)`` (the supervisor already ran in the cycle) as the plant.
 Bus failures additionally start a bounded, rate-limited recovery that escalates
 from reconfiguration (acknowledge / reconfigure / re-address the slave, back to OP)
 to a full re-initialisation (close, scan, map, OP).
@@ -23,14 +31,15 @@ to a full re-initialisation (close, scan, map, OP).
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
-import traceback
 from collections import Counter, deque
 from dataclasses import dataclass
 from typing import Callable
 
+from ..nodes.diagnostics import LoopStats
+from ..nodes.supervisor import SAFE_COMMAND, PlantSupervisor
+from ..nodes.timing import RealtimeLoop
 from . import cia402
 from .slave_config import SlaveConfig
 from .transport import (OP, SAFEOP, STATE_ACK, AlStatus, ProcessDataLengthError, Transport,
@@ -52,13 +61,15 @@ class BridgeParams:
     stiffness: float = 252.0                  # K [Nm/rad]
     transmission_ratio: float = 38.1          # n
     slave_position: int = 0
-    command_timeout_s: float = 0.05           # older command -> stale -> safe state
+    # the supervisor's (nodes/supervisor.py; parameters watchdog.timeout, safety.*)
+    watchdog_timeout: float = 0.05            # older command -> stale -> safe state [s]
+    max_torque: float = math.inf              # |tau_m| [Nm, output side]
+    max_velocity: float = math.inf            # |w_ref| [rad/s, output side]
+    max_deflection: float = math.inf          # |th_e - th_m| [rad] -> safe state
+    max_torque_rate: float = math.inf         # |d tau_m / dt| [Nm/s]
     wkc_miss_limit: int = 3                   # consecutive misses -> safe state
     al_check_period_s: float = 0.1            # AL status probe period
     enable_timeout_s: float = 0.5             # enable request -> OPERATION_ENABLED
-    torque_limit: float = math.inf            # |tau_m| [Nm, output side]
-    velocity_limit: float = math.inf          # |w_ref| [rad/s, output side]
-    deflection_limit: float = math.inf        # |th_e - th_m| [rad] -> safe state
     recovery_min_interval_s: float = 0.5      # rate limit between recovery attempts
     recovery_max_attempts: int = 6            # then give up until the next enable
     reconfigure_attempts: int = 2             # attempts before a full re-initialisation
@@ -70,10 +81,10 @@ class BridgeParams:
     def __post_init__(self):
         if self.command_mode not in cia402.MODE_FOR_COMMAND:
             raise ValueError(f'command_mode: expected torque|velocity, got {self.command_mode!r}')
-        for name in ('rate_hz', 'stiffness', 'transmission_ratio', 'command_timeout_s',
-                     'al_check_period_s', 'enable_timeout_s', 'torque_limit',
-                     'velocity_limit', 'deflection_limit', 'exchange_timeout_s',
-                     'op_timeout_s'):
+        for name in ('rate_hz', 'stiffness', 'transmission_ratio', 'watchdog_timeout',
+                     'al_check_period_s', 'enable_timeout_s', 'max_torque',
+                     'max_velocity', 'max_deflection', 'max_torque_rate',
+                     'exchange_timeout_s', 'op_timeout_s'):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v > 0) or math.isnan(v):
                 raise ValueError(f'{name}: must be > 0, got {v!r}')
@@ -103,32 +114,6 @@ class PlantSample:
     enabled: bool
 
 
-class PeriodStats:
-    """Cycle period statistics over a sliding window (seconds)."""
-
-    def __init__(self, nominal: float, window: int = 120_000):
-        self.nominal = nominal
-        self.periods: deque[float] = deque(maxlen=window)
-        self.late = 0          # period > 1.5 nominal
-        self.count = 0
-
-    def add(self, period: float) -> None:
-        self.periods.append(period)
-        self.count += 1
-        if period > 1.5 * self.nominal:
-            self.late += 1
-
-    def summary(self) -> dict:
-        if not self.periods:
-            return {'n': 0}
-        s = sorted(self.periods)
-        pick = lambda q: s[min(len(s) - 1, int(q * (len(s) - 1) + 0.5))]  # noqa: E731
-        mean = sum(s) / len(s)
-        return {'n': len(s), 'rate_hz': 1.0 / mean if mean > 0 else 0.0,
-                'p50_ms': 1e3 * pick(0.5), 'p99_ms': 1e3 * pick(0.99),
-                'max_ms': 1e3 * s[-1], 'late': self.late}
-
-
 class EthercatBridge:
     """Cyclic bridge between the plant contract and one CiA 402 slave."""
 
@@ -154,15 +139,20 @@ class EthercatBridge:
             raise BridgeError(f'sm_watchdog_ms {slave.sm_watchdog_ms:g} is shorter than 3 '
                               f'cycles at {params.rate_hz:g} Hz: the slave would trip')
         self.psm = cia402.PowerStateMachine()
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         # command (written by the ROS side)
         self._command: float | None = None
         self._command_time = -math.inf
-        # safety
-        self.want_enabled = False
-        self.latched = True               # start in the safe state: enable only on request
-        self.trip_reason = 'not enabled yet'
-        self.trips: Counter = Counter()
+        # safety: the shared supervisor; the drive starts disabled (enable only on request)
+        self.trips: Counter = Counter()   # latches by reason (bus events: every one)
+        self.supervisor = PlantSupervisor(
+            self, command_mode=params.command_mode, period_s=1.0 / params.rate_hz,
+            watchdog_timeout=params.watchdog_timeout, max_deflection=params.max_deflection,
+            max_torque=params.max_torque, max_velocity=params.max_velocity,
+            max_torque_rate=params.max_torque_rate, enabled=False, lock=self._lock,
+            log_error=lambda m: self.log(m), clock_ns=lambda: int(self.clock() * 1e9),
+            on_latch=lambda reason: self.trips.update([reason.split(':')[0]]))
+        self._idle_reason = 'not enabled yet'
         self._enable_time = -math.inf
         self._resetting_fault = False
         self._oe_since: float | None = None   # first cycle with the drive enabled
@@ -177,9 +167,8 @@ class EthercatBridge:
         self._last_al_check = -math.inf
         self._al_unreachable = 0
         # measurement
-        self.stats = PeriodStats(1.0 / params.rate_hz)
+        self.stats = LoopStats(1.0 / params.rate_hz, window=120_000)
         self.exchange_times: deque[float] = deque(maxlen=120_000)
-        self._last_step = None
         self.cycles = 0
         self.wkc_misses = 0
         self.wkc_consecutive = 0
@@ -189,6 +178,34 @@ class EthercatBridge:
         self.last_sample: PlantSample | None = None
         self._last_th_e: tuple[float, float] | None = None
         self.applied_command = 0.0
+
+    # ---------------------------------------------------------------- supervisor
+    # the plant interface of PlantSupervisor: the next output image carries the safe
+    # command and "disable voltage" once the supervisor is safe; nothing to do at once
+    def safe_state(self) -> None:
+        pass
+
+    def enable(self) -> None:
+        pass
+
+    @property
+    def want_enabled(self) -> bool:
+        return not self.supervisor.safe
+
+    @property
+    def latched(self) -> bool:
+        """The drive is held disabled: a latched reason, or not enabled (on request or
+        not yet)."""
+        return self.supervisor.safe
+
+    @property
+    def trip_reason(self) -> str:
+        return self.supervisor.latched or ('' if self.supervisor.enabled
+                                           else self._idle_reason)
+
+    @property
+    def command_timeout_s(self) -> float:
+        return self.supervisor.watchdog_timeout
 
     # ---------------------------------------------------------------- bring-up
     def _startup_sdos(self) -> None:
@@ -279,20 +296,20 @@ class EthercatBridge:
         self.al = self.t.al_status(self.pos)
         self.phase = 'operational'
         self.wkc_consecutive = 0
-        self._last_step = None
+        self.stats.restart()
 
     # ---------------------------------------------------------------- ROS-side API
     def set_command(self, value: float, now: float | None = None,
                     stamp_ns: int | None = None) -> bool:
         """Latest controller command (output side); non-finite values are refused, and so
         is a command whose ``stamp_ns`` (the state it answers, ``stamp_clock`` time) is
-        older than ``command_timeout_s``: a backlog must never be applied as fresh, and
-        the stale-command watchdog (arrival time) then trips if nothing fresher comes."""
+        older than ``watchdog.timeout``: a backlog must never be applied as fresh, and
+        the command watchdog (arrival time) then trips if nothing fresher comes."""
         value = float(value)
         if not math.isfinite(value):
             return False
         if stamp_ns is not None and \
-                (self.stamp_clock() - stamp_ns) * 1e-9 > self.p.command_timeout_s:
+                (self.stamp_clock() - stamp_ns) * 1e-9 > self.command_timeout_s:
             self.old_commands += 1
             return False
         with self._lock:
@@ -304,8 +321,10 @@ class EthercatBridge:
         """Explicit enable (clears the latch) or disable. Returns (success, message)."""
         with self._lock:
             if not enable:
-                self.want_enabled = False
-                self._trip_locked('disabled on request', count=False)
+                self._idle_reason = 'disabled on request'
+                if self.supervisor.enabled:
+                    self.log('safe state: disabled on request')
+                self.supervisor.disable()
                 return True, 'disabled'
             if self.phase == 'failed':
                 self.phase = 'recovering'
@@ -316,9 +335,7 @@ class EthercatBridge:
                 return False, f'bus not operational ({self.phase}: {self.recovery_reason})'
             if not self.al.reachable or self.al.state != OP or self.al.error:
                 return False, f'slave AL state {self.al.describe()}'
-            self.latched = False
-            self.trip_reason = ''
-            self.want_enabled = True
+            self.supervisor.enable()
             self._enable_time = self.clock()
             self._resetting_fault = cia402.is_fault(cia402.decode_statusword(self.statusword))
             if self._resetting_fault:
@@ -327,60 +344,68 @@ class EthercatBridge:
                                              if self._resetting_fault else '')
 
     def estop(self) -> None:
-        with self._lock:
-            self._trip_locked('estop')
-
-    def _trip_locked(self, reason: str, count: bool = True) -> None:
-        if count:
-            self.trips[reason.split(':')[0]] += 1
-        if not self.latched:
-            self.log(f'safe state: {reason}')
-        if not self.latched or count:
-            self.trip_reason = reason
-        self.latched = True
-        self.want_enabled = False
+        self.trip('estop')
 
     def trip(self, reason: str) -> None:
+        """Latch the safe state (the supervisor's latch); a trip while latched already
+        is counted too: a bus that keeps failing says so in ``trips``."""
         with self._lock:
-            self._trip_locked(reason)
+            if not self.supervisor.latch(reason):
+                self.trips[reason.split(':')[0]] += 1
+
+    _trip_locked = trip
 
     # ---------------------------------------------------------------- the cycle
     def _command_for_cycle(self, now: float, drive_state) -> float:
-        if self.latched or not self.want_enabled:
-            self._oe_since = None
-            return 0.0
+        """Standalone: the latest ``set_command`` value through the supervisor (its
+        watchdog armed from enable on), then the drive gate and the enable ramp."""
+        sup = self.supervisor
+        if sup.safe:
+            return self._gate(now, drive_state, sup.command(None))
         newest = max(self._command_time, self._enable_time)
-        if now - newest > self.p.command_timeout_s:
-            self._trip_locked(f'stale_command: none for {1e3 * (now - newest):.0f} ms')
-            return 0.0
-        if drive_state is not cia402.DriveState.OPERATION_ENABLED or self._command is None \
-                or self._command_time < self._enable_time - self.p.command_timeout_s:
+        if not sup.watchdog(int(now * 1e9), int(newest * 1e9)):
+            return self._gate(now, drive_state, sup.command(None))
+        if self._command is None or \
+                self._command_time < self._enable_time - self.command_timeout_s:
+            return self._gate(now, drive_state, sup.command(None))
+        return self._gate(now, drive_state, sup.command(self._command))
+
+    def _gate(self, now: float, drive_state, applied: float) -> float:
+        """The supervisor's applied command as the drive gets it: zero until the drive is
+        OPERATION ENABLED, then within a limit that ramps from 0 to safety.max_torque
+        (max_velocity) over ``enable_ramp_s`` (no jolt at the pedal)."""
+        sup = self.supervisor
+        if sup.safe or drive_state is not cia402.DriveState.OPERATION_ENABLED:
             self._oe_since = None
-            return 0.0
-        limit = self.p.torque_limit if self.p.command_mode == 'torque' else self.p.velocity_limit
+            sup.last_applied = SAFE_COMMAND
+            return SAFE_COMMAND
         if self._oe_since is None:
             self._oe_since = now
-        if self.p.enable_ramp_s > 0:   # no jolt at enable: the limit ramps up from 0
+        if self.p.enable_ramp_s > 0:
+            limit = sup.max_torque if self.p.command_mode == 'torque' else sup.max_velocity
             limit *= min(1.0, (now - self._oe_since) / self.p.enable_ramp_s)
-        return max(-limit, min(limit, self._command))
+            applied = max(-limit, min(limit, applied))
+            sup.last_applied = applied   # the rate clamp continues from what was sent
+        return applied
 
-    def _build_outputs(self, now: float) -> bytes:
+    def _build_outputs(self, now: float, applied: float | None = None) -> bytes:
         drive_state = cia402.decode_statusword(self.statusword)
         with self._lock:
             if not cia402.is_fault(drive_state):
                 self._resetting_fault = False
             elif not self.latched and not (self._resetting_fault and now - self._enable_time
                                            <= self.p.enable_timeout_s):
-                self._trip_locked(f'drive_fault: statusword 0x{self.statusword:04X}')
-            if self.want_enabled and not self.latched and \
+                self.trip(f'drive_fault: statusword 0x{self.statusword:04X}')
+            if not self.latched and \
                     drive_state is not cia402.DriveState.OPERATION_ENABLED and \
                     now - self._enable_time > self.p.enable_timeout_s:
-                self._trip_locked(f'enable_timeout: drive {drive_state.value}')
+                self.trip(f'enable_timeout: drive {drive_state.value}')
             if self.latched and self.slave.auto_fault_reset and \
                     drive_state is cia402.DriveState.FAULT and not self.psm.reset_pending:
                 self.psm.request_fault_reset()
-            command = self._command_for_cycle(now, drive_state)
-            want = self.want_enabled and not self.latched
+            command = self._command_for_cycle(now, drive_state) if applied is None else \
+                self._gate(now, drive_state, applied)
+            want = not self.latched
         cw = self.psm.controlword(self.statusword, want)
         self.applied_command = command
         n = self.p.transmission_ratio
@@ -413,29 +438,55 @@ class EthercatBridge:
         else:
             tau_m = self.applied_command if self.p.command_mode == 'torque' else 0.0
         state = cia402.decode_statusword(self.statusword)
-        if abs(deflection) > self.p.deflection_limit:
-            self.trip(f'deflection_limit: {deflection:.4f} rad')
+        self.supervisor.check_deflection(th_m, th_e)
         return PlantSample(stamp_ns, th_m, th_e, w_m, w_e, tau_m, K * deflection,
                            self.statusword, state.value,
                            state is cia402.DriveState.OPERATION_ENABLED)
 
-    def step(self) -> PlantSample | None:
-        """One cycle. Returns the new sample, or None when there is none this cycle."""
+    def _begin_cycle(self) -> float | None:
+        """Cycle bookkeeping; None when the bus is not operational (a recovery step ran)."""
         now = self.clock()
-        if self._last_step is not None and self.phase == 'operational':
-            self.stats.add(now - self._last_step)
-        self._last_step = now
+        if self.phase == 'operational':
+            self.stats.tick(int(now * 1e9))
         self.cycles += 1
         if self.phase != 'operational':
             self._recovery_step(now)
             return None
+        return now
+
+    def _write(self, now: float, applied: float | None = None) -> bool:
         try:
-            image = self._build_outputs(now)
+            image = self._build_outputs(now, applied)
             self.t.write_outputs(self.pos, image)
         except ProcessDataLengthError as exc:
             self.length_errors += 1
             self.trip(f'length_error: {exc}')
+            return False
+        return True
+
+    def step(self) -> PlantSample | None:
+        """One standalone cycle (write the latest command -> exchange -> read). Returns
+        the new sample, or None when there is none this cycle."""
+        now = self._begin_cycle()
+        if now is None or not self._write(now):
             return None
+        return self._exchange_and_read(now)
+
+    def read_cycle(self) -> PlantSample | None:
+        """The composed cycle's read: exchange (it sends the image of the last
+        ``write_cycle``) and decode. None: no sample this cycle (bus down, WKC miss)."""
+        now = self._begin_cycle()
+        if now is None:
+            return None
+        return self._exchange_and_read(now)
+
+    def write_cycle(self, applied: float) -> None:
+        """The composed cycle's write: ``applied`` (the supervisor's, output side) into the
+        output image; the next ``read_cycle`` sends it."""
+        if self.phase == 'operational':
+            self._write(self.clock(), applied)
+
+    def _exchange_and_read(self, now: float) -> PlantSample | None:
         t0 = time.perf_counter()
         stamp_ns = self.stamp_clock()
         try:
@@ -481,7 +532,7 @@ class EthercatBridge:
             self.log(f'bus fault ({reason}): recovery starts')
         self.phase = 'recovering'
         self.recovery_reason = reason
-        self._last_step = None
+        self.stats.restart()
 
     def _recovery_step(self, now: float) -> None:
         if self.phase != 'recovering':
@@ -533,7 +584,7 @@ class EthercatBridge:
                 self.al = st
                 self.phase = 'operational'
                 self.wkc_consecutive = 0
-                self._last_step = None
+                self.stats.restart()
                 return
         if st.state in (SAFEOP, OP) and st.reachable:
             if st.error or st.state != SAFEOP:
@@ -545,10 +596,22 @@ class EthercatBridge:
         self._go_op()
 
     # ---------------------------------------------------------------- reporting
+    def period_summary(self) -> dict:
+        """The cycle's period statistics (operational cycles), ``period_*`` keys."""
+        sm = self.stats.summary()
+        out = {'period_n': len(self.stats.periods), 'period_late': sm['late_cycles']}
+        for key, name in (('rate_hz', 'period_rate_hz'), ('period_p50_ms', 'period_p50_ms'),
+                          ('period_p99_ms', 'period_p99_ms'),
+                          ('period_max_ms', 'period_max_ms')):
+            if key in sm:
+                out[name] = sm[key]
+        return out
+
     def snapshot(self) -> dict:
         ex = sorted(self.exchange_times)
         out = {
-            'phase': self.phase, 'latched': self.latched, 'trip_reason': self.trip_reason,
+            'phase': self.phase, **self.supervisor.report(),
+            'drive_held_disabled': self.latched, 'trip_reason': self.trip_reason,
             'want_enabled': self.want_enabled,
             'drive_state': cia402.decode_statusword(self.statusword).value,
             'statusword': f'0x{self.statusword:04X}',
@@ -561,73 +624,40 @@ class EthercatBridge:
             'saturated_commands': self.outputs.stats.saturated,
             'non_finite_commands': self.outputs.stats.non_finite,
         }
-        out.update({f'period_{k}': v for k, v in self.stats.summary().items()})
+        out.update(self.period_summary())
         if ex:
             out['exchange_p50_ms'] = 1e3 * ex[len(ex) // 2]
             out['exchange_p99_ms'] = 1e3 * ex[min(len(ex) - 1, int(0.99 * len(ex)))]
         return out
 
 
-class CycleThread(threading.Thread):
-    """Runs ``bridge.step()`` at the configured rate with absolute-deadline sleeps."""
+class CycleThread(RealtimeLoop):
+    """Runs ``bridge.step()`` at the configured rate: the one real-time loop driver
+    (``nodes.timing.RealtimeLoop``: absolute deadlines, optional SCHED_FIFO, overrun
+    accounting). A backlog is dropped, not caught up (``max_backlog`` 0): a burst of
+    back-to-back exchanges would only send old commands. An exception in a cycle is
+    counted and trips the safe state; the cycle goes on (the bus must keep cycling for
+    the slave's watchdog not to fault the drive)."""
 
     def __init__(self, bridge: EthercatBridge, on_sample: Callable[[PlantSample], None],
-                 *, clock: Callable[[], float] = time.perf_counter, rt_priority: int = 0,
-                 bring_up: bool = False):
-        super().__init__(name='ethercat-cycle', daemon=True)
-        self.do_bring_up = bring_up   # bring the bus up in this thread (at its priority)
-        self.ready = threading.Event()
-        self.bring_up_error: BaseException | None = None
-        self.rt_priority = int(rt_priority)
-        self.rt_status = 'off'   # what the thread got: off | SCHED_FIFO n | failed: why
+                 *, rt_priority: int = 0, bring_up: bool = False):
         self.bridge = bridge
         self.on_sample = on_sample
-        self.clock = clock
-        self.period = 1.0 / bridge.p.rate_hz
-        self._stop_evt = threading.Event()
-        self.overruns = 0        # deadlines skipped because a cycle ran too long
-        self.errors = 0
-        self.last_error = ''
+        super().__init__(int(round(1e9 / bridge.p.rate_hz)), self._cycle,
+                         name='ethercat-cycle', max_backlog=0, spin_margin_ns=0,
+                         priority=rt_priority, on_step_error=self._cycle_error,
+                         # bring-up in this thread (at its priority): from OP on, the
+                         # slave's process-data watchdog wants the cycle to follow
+                         setup=bridge.bring_up if bring_up else None)
 
-    def stop(self) -> None:
-        self._stop_evt.set()
+    bring_up_error = property(lambda self: self.setup_error)
+    overruns = property(lambda self: self.missed)
 
-    def _set_priority(self) -> None:
-        if self.rt_priority <= 0:
-            return
-        try:   # pid 0 = the calling thread on Linux
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.rt_priority))
-            self.rt_status = f'SCHED_FIFO {self.rt_priority}'
-        except (OSError, AttributeError) as exc:
-            self.rt_status = f'failed: {exc}'
+    def _cycle(self, k: int, deadline_ns: int) -> None:
+        sample = self.bridge.step()
+        if sample is not None:
+            self.on_sample(sample)
 
-    def run(self) -> None:
-        self._set_priority()
-        if self.do_bring_up:
-            try:
-                self.bridge.bring_up()
-            except BaseException as exc:  # noqa: BLE001 - handed to the starter
-                self.bring_up_error = exc
-                self.ready.set()
-                return
-        self.ready.set()
-        deadline = self.clock()
-        while not self._stop_evt.is_set():
-            deadline += self.period
-            try:
-                sample = self.bridge.step()
-                if sample is not None:
-                    self.on_sample(sample)
-            except Exception as exc:  # noqa: BLE001 - the cycle must survive and say so
-                self.errors += 1
-                self.last_error = ''.join(traceback.format_exception(exc))[-800:]
-                self.bridge.log(f'cycle exception: {self.last_error}')
-                self.bridge.trip(f'cycle_exception: {exc!r}')
-            now = self.clock()
-            if now < deadline:
-                time.sleep(deadline - now)
-            else:
-                behind = int((now - deadline) / self.period)
-                if behind:
-                    self.overruns += behind
-                    deadline += behind * self.period
+    def _cycle_error(self, exc: BaseException) -> None:
+        self.bridge.log(f'cycle exception: {self.last_error}')
+        self.bridge.trip(f'cycle_exception: {exc!r}')

@@ -24,9 +24,12 @@ OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, Diagnostic
 class LoopStats:
     """What a loop measures about itself: period, jitter, late cycles, latency.
 
-    ``tick()`` at the start of each cycle (monotonic clock); ``latency(ns)`` for an
-    input-to-output time. Keeps the last ``window`` samples for percentiles and running
-    totals since start.
+    The one period-statistics class of the suite (the nodes, the composed loop and the
+    EtherCAT bridge's cycle). ``tick()`` at the start of each cycle (monotonic clock, or
+    the host's injected clock in ns); ``latency(s)`` for an input-to-output time;
+    ``restart()`` after a gap that is not a period (bus recovery); ``reset()`` starts
+    the window and the late count afresh (a benchmark after warm-up). Keeps the last
+    ``window`` samples for percentiles and running totals since start.
     """
 
     def __init__(self, nominal_period_s: float, window: int = 5000, late_factor: float = 1.5):
@@ -54,6 +57,17 @@ class LoopStats:
     def latency(self, seconds: float):
         with self._lock:
             self.latencies.append(seconds)
+
+    def restart(self):
+        """The next tick starts a new period (the time since the last one is no period)."""
+        with self._lock:
+            self._last = None
+
+    def reset(self):
+        with self._lock:
+            self.periods.clear()
+            self.latencies.clear()
+            self.late = 0
 
     def summary(self) -> dict[str, float]:
         with self._lock:

@@ -8,9 +8,17 @@ the cycle measures. The cycle (EtherCAT exchange, safety) runs in its own thread
 ``sea_vsic_ros.ethercat.bridge.EthercatBridge``.
 
 Parameters: ``plant.*``, ``loop.rate_hz``, ``loop.mode`` (must be realtime),
-``command_mode``, ``limits.torque|velocity|deflection`` (output side), and
-``ethercat.*`` (interface, slave config YAML, timeouts, recovery bounds); all
-read-only: a change needs a restart of the bridge.
+``command_mode``, the plant-side supervisor's ``watchdog.timeout`` and
+``safety.max_torque|max_velocity|max_deflection|max_torque_rate`` (output side; the
+same names as the simulator's), and ``ethercat.*`` (interface, slave config YAML,
+timeouts, recovery bounds); all read-only: a change needs a restart of the bridge.
+Diagnostics carry the supervisor's words (``enabled``, ``safe_state``, ``latched``
+true/false, ``latch_reason``) beside the bus's.
+
+``bridge_params(values)`` and ``open_transport(values, log)`` are shared with the
+composed loop (``sea_suite`` with ``plant:=ethercat``), which hosts this node with
+``composed=True``: same name, parameters, services and diagnostics, but its cycle is
+``nodes.cycle.Cycle`` (read -> reference -> controller -> supervisor -> write).
 """
 
 from __future__ import annotations
@@ -30,7 +38,8 @@ from ..startup import StartupError
 from . import contract as c
 from .diagnostics import ERROR, OK, WARN
 from .loopnode import LoopNode, common_specs
-from .params import BIG, ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
+from .params import ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
+from .supervisor import supervisor_specs
 from .trust import guard_command_input
 
 BENIGN = ('not enabled yet', 'disabled on request')
@@ -72,12 +81,7 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('command_mode', cfg.command_mode, 'string', 'torque: CST, the command is '
                   'tau_m; velocity: CSV, the drive closes the motion loop on w_ref',
                   choices=COMMAND_MODES, **ro),
-        ParamSpec('limits.torque', 100.0, 'double', 'saturation of tau_m (output side)',
-                  'Nm', 0.0, BIG, **ro),
-        ParamSpec('limits.velocity', 100.0, 'double', 'saturation of w_ref (output side)',
-                  'rad/s', 0.0, BIG, **ro),
-        ParamSpec('limits.deflection', 0.5, 'double', '|th_e - th_m| above this -> safe '
-                  'state', 'rad', 0.0, BIG, **ro),
+    ] + supervisor_specs(watchdog_timeout=d.watchdog_timeout, max_deflection=0.5) + [
         # no default: EtherCAT frames are layer-2 broadcasts, and a guessed port (eth0)
         # is the office LAN on most PCs
         ParamSpec('ethercat.interface', '', 'string', 'network interface of the EtherCAT '
@@ -89,8 +93,6 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
                   'slave config YAML (ICube ethercat_driver_ros2 conventions)', **ro),
         ParamSpec('ethercat.slave_position', 0, 'int', 'position of the drive on the bus',
                   lo=0, hi=65535, **ro),
-        ParamSpec('ethercat.command_timeout', d.command_timeout_s, 'double', 'a command '
-                  'older than this is stale -> safe state', 's', 1e-4, 10.0, **ro),
         ParamSpec('ethercat.wkc_miss_limit', d.wkc_miss_limit, 'int', 'consecutive '
                   'working-counter misses -> safe state and recovery', lo=1, hi=1000, **ro),
         ParamSpec('ethercat.al_check_period', d.al_check_period_s, 'double', 'AL status '
@@ -98,7 +100,8 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
         ParamSpec('ethercat.enable_timeout', d.enable_timeout_s, 'double', 'enable request '
                   '-> OPERATION ENABLED within this, else safe state', 's', 1e-3, 10.0, **ro),
         ParamSpec('ethercat.enable_ramp', d.enable_ramp_s, 'double', 'after enable the '
-                  'command limit ramps from 0 to limits.* over this time (no jolt at the '
+                  'command limit ramps from 0 to safety.max_torque (max_velocity) over this '
+                  'time (no jolt at the '
                   'pedal); 0 = off', 's', 0.0, 10.0, **ro),
         ParamSpec('ethercat.recovery_min_interval', d.recovery_min_interval_s, 'double',
                   'minimum time between two recovery attempts', 's', 0.0, 60.0, **ro),
@@ -144,40 +147,58 @@ def bring_up_failure(exc: BaseException, ifname: str, slave_config: str
     return None
 
 
+def bridge_params(v) -> BridgeParams:
+    """The bridge's parameters from the node's flat parameter values."""
+    cfg = SystemConfig.from_flat(v)
+    rate = float(v['loop.rate_hz'])
+    return BridgeParams(
+        rate_hz=rate, command_mode=v['command_mode'], stiffness=cfg.plant.stiffness,
+        transmission_ratio=cfg.plant.transmission_ratio,
+        slave_position=int(v['ethercat.slave_position']),
+        watchdog_timeout=v['watchdog.timeout'], max_torque=v['safety.max_torque'],
+        max_velocity=v['safety.max_velocity'], max_deflection=v['safety.max_deflection'],
+        max_torque_rate=v['safety.max_torque_rate'],
+        wkc_miss_limit=int(v['ethercat.wkc_miss_limit']),
+        al_check_period_s=v['ethercat.al_check_period'],
+        enable_timeout_s=v['ethercat.enable_timeout'],
+        recovery_min_interval_s=v['ethercat.recovery_min_interval'],
+        recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
+        reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
+        bring_up_attempts=int(v['ethercat.bring_up_attempts']),
+        enable_ramp_s=v['ethercat.enable_ramp'],
+        exchange_timeout_s=min(0.8 / rate, 0.002))
+
+
+def open_transport(v, log):
+    """The real port, checked before the master opens it."""
+    ifname = v['ethercat.interface']
+    warning = check_port(ifname, bool(v['ethercat.allow_addressed_interface']))
+    if warning:
+        log.warning(warning)
+    check_raw_socket(ifname)
+    from ..ethercat.transport import PysoemTransport
+    return PysoemTransport(ifname)
+
+
 class EthercatBridgeNode(LoopNode):
-    def __init__(self, *, transport=None, **kwargs):
+    """``composed=True``: hosted by the composed loop (``nodes.composed``, plant
+    ``ethercat``), which runs the bus in its cycle; the node keeps its parameters,
+    services, publisher and diagnostics, but has no command subscription and no cycle
+    thread of its own."""
+
+    def __init__(self, *, transport=None, composed: bool = False, **kwargs):
         super().__init__('ethercat_bridge', **kwargs)
+        self.composed = composed
         self._setup_parameters(specs(), self._validate)
         v = self.params.values
-        cfg = SystemConfig.from_flat(v)
         self.mode = v['command_mode']
         rate = float(v['loop.rate_hz'])
         self.slave_cfg = load_slave_config(resolve_config_path(v['ethercat.slave_config']))
-        bp = BridgeParams(
-            rate_hz=rate, command_mode=self.mode, stiffness=cfg.plant.stiffness,
-            transmission_ratio=cfg.plant.transmission_ratio,
-            slave_position=int(v['ethercat.slave_position']),
-            command_timeout_s=v['ethercat.command_timeout'],
-            wkc_miss_limit=int(v['ethercat.wkc_miss_limit']),
-            al_check_period_s=v['ethercat.al_check_period'],
-            enable_timeout_s=v['ethercat.enable_timeout'],
-            torque_limit=v['limits.torque'], velocity_limit=v['limits.velocity'],
-            deflection_limit=v['limits.deflection'],
-            recovery_min_interval_s=v['ethercat.recovery_min_interval'],
-            recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
-            reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
-            bring_up_attempts=int(v['ethercat.bring_up_attempts']),
-            enable_ramp_s=v['ethercat.enable_ramp'],
-            exchange_timeout_s=min(0.8 / rate, 0.002))
+        bp = bridge_params(v)
         log = self.get_logger()
-        if transport is None:      # the real port: checked before the master opens it
-            ifname = v['ethercat.interface']
-            warning = check_port(ifname, bool(v['ethercat.allow_addressed_interface']))
-            if warning:
-                log.warning(warning)
-            check_raw_socket(ifname)
-            from ..ethercat.transport import PysoemTransport
-            transport = PysoemTransport(ifname)
+        if transport is None:
+            transport = open_transport(v, log)
+        self.transport = transport
         try:
             self.bridge = EthercatBridge(transport, self.slave_cfg, bp,
                                          log=lambda m: log.info(m))
@@ -193,16 +214,21 @@ class EthercatBridgeNode(LoopNode):
         # watchdog alone would apply as fresh. The bridge also refuses answers to states
         # older than the timeout (the simulator's pipeline, under host CPU steal, saw
         # commands answering states up to 1.2 s old)
-        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
-                                 c.input_qos('realtime'),
-                                 raw=True)   # serialized CDR: contract.parse_command_cdr
-        self._cmd_gate = guard_command_input(self, c.period_ns(rate), None, ordered=False)
+        self.pub = self.state_pub
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)
         # the cycle thread releases the GIL in SOEM calls; a short switch interval lets
         # it get the GIL back quickly from the executor thread
         sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
         self.unpublished = 0
+        if composed:
+            self.cycle = None           # the composed loop brings the bus up and cycles
+            self._watch_connection(lambda: None)
+            return
+        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
+                                 c.input_qos('realtime'),
+                                 raw=True)   # serialized CDR: contract.parse_command_cdr
+        self._cmd_gate = guard_command_input(self, c.period_ns(rate), None, ordered=False)
         self._watch_connection(lambda: None if self.count_publishers(c.COMMAND_TOPIC)
                                else f'a publisher of {c.COMMAND_TOPIC}')
         # bring-up runs in the cycle thread (at its priority): from OP on, the slave's
@@ -215,13 +241,22 @@ class EthercatBridgeNode(LoopNode):
             raise StartupError('EtherCAT bring-up did not finish within 60 s',
                                'check the bus (cable, drive power) and retry')
         if self.cycle.bring_up_error is not None:
-            exc = self.cycle.bring_up_error
             self.cycle.join(timeout=1.0)
-            transport.close()
-            raise bring_up_failure(exc, v['ethercat.interface'],
-                                   v['ethercat.slave_config']) or exc
-        log.info(f'ethercat_bridge running at {rate:g} Hz on {v["ethercat.interface"]} '
-                 f'({self.mode} mode); drive disabled until {c.ENABLE_SERVICE}')
+            self.raise_bring_up_failure(self.cycle.bring_up_error)
+        self.log_running()
+
+    def raise_bring_up_failure(self, exc: BaseException):
+        self.transport.close()
+        v = self.params.values
+        raise bring_up_failure(exc, v['ethercat.interface'], v['ethercat.slave_config']) or exc
+
+    def log_running(self):
+        v = self.params.values
+        rate = float(v['loop.rate_hz'])
+        self.get_logger().info(f'ethercat_bridge running at {rate:g} Hz on '
+                               f'{v["ethercat.interface"]} ({self.mode} mode)'
+                               + (' (composed)' if self.composed else '')
+                               + f'; drive disabled until {c.ENABLE_SERVICE}')
 
     def _validate(self, flat, changed):
         if flat.get('loop.mode') != 'realtime':
@@ -267,23 +302,30 @@ class EthercatBridgeNode(LoopNode):
 
     def report(self):
         snap = self.bridge.snapshot()
-        snap['cycle_overruns'] = self.cycle.overruns
-        snap['cycle_exceptions'] = self.cycle.errors
-        snap['cycle_scheduling'] = self.cycle.rt_status
+        loop = self.cycle if self.cycle is not None else getattr(self, 'loop_driver', None)
+        if loop is not None:
+            snap['cycle_overruns'] = loop.missed
+            snap['cycle_exceptions'] = loop.errors
+            snap['cycle_scheduling'] = loop.rt_status
+        extra = getattr(self, 'report_extra', None)     # the composed loop's own counts
+        if extra is not None:
+            snap.update(extra())
         if snap['phase'] == 'failed':
             return ERROR, f'bus recovery gave up: {snap["last_recovery_error"]}', snap
         if snap['phase'] != 'operational':
             return ERROR, f'bus {snap["phase"]}: {self.bridge.recovery_reason}', snap
-        if snap['latched'] and snap['trip_reason'] not in BENIGN:
+        if snap['drive_held_disabled'] and snap['trip_reason'] not in BENIGN:
             return WARN, f'safe state: {snap["trip_reason"]}', snap
-        if snap['latched']:
+        if snap['drive_held_disabled']:
             return OK, f'drive disabled ({snap["trip_reason"]})', snap
         return OK, f'drive {snap["drive_state"]}', snap
 
     def shutdown(self):
         self.bridge.trip('node shutdown')
-        self.cycle.stop()
-        self.cycle.join(timeout=1.0)
+        loop = self.cycle if self.cycle is not None else getattr(self, 'loop_driver', None)
+        if loop is not None:
+            loop.stop()
+            loop.join(timeout=1.0)
         try:
             for _ in range(5):   # send "disable voltage" before leaving
                 self.bridge.step()

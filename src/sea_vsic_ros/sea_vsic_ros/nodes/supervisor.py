@@ -1,7 +1,11 @@
 """The plant-side supervisor: what stands between a command and the pedal (ROS-free).
 
 One implementation for every plant host: the ``plant_sim`` node (three-process suite),
-the composed loop (``sea_suite``) and, through them, the experiments. It owns the safety
+the composed loop (``sea_suite``), the EtherCAT bridge (``ethercat.bridge.EthercatBridge``,
+standalone or composed) and, through them, the experiments. The parameter names are the
+same for every host: ``watchdog.timeout``, ``safety.max_torque``, ``safety.max_velocity``,
+``safety.max_deflection``, ``safety.max_torque_rate``; so are the diagnostics words
+(``latched`` true/false, ``latch_reason``). It owns the safety
 state machine of ARCHITECTURE.md section 5 and issue #11:
 
 * **enable / disable / latch.** ``enabled`` False or a latched reason -> every command is
@@ -14,7 +18,8 @@ state machine of ARCHITECTURE.md section 5 and issue #11:
 * **deflection limit.** ``|th_e - th_m| > max_deflection`` -> latch.
 * **torque limit and rate clamp** (torque command mode): ``|tau_m| <= max_torque`` (the
   pedal's rated torque, output side) and ``|tau_m(k) - tau_m(k-1)| <= max_torque_rate*Ts``;
-  each clamp is counted. The safe command (0) is never rate limited: the safe state
+  each clamp is counted. **Velocity limit** (velocity command mode): ``|w_ref| <=
+  max_velocity`` (output side), counted. The safe command (0) is never rate limited: the safe state
   holds at once.
 * **non-finite input.** A NaN/inf command is refused (counted) and the safe command is
   applied for that cycle; it never reaches the simulator's state.
@@ -24,7 +29,8 @@ state machine of ARCHITECTURE.md section 5 and issue #11:
 
 The plant object needs ``safe_state()`` and ``enable()``; ``reset()`` and ``state`` /
 ``measure()`` are used when present (the simulator). Thread-safe: the services and the
-cycle share ``lock`` (re-entrant).
+cycle share ``lock`` (re-entrant). ``clock_ns`` is the host's monotonic clock (the
+bridge's, injectable in its tests); ``on_latch(reason)`` is called when it latches.
 """
 
 from __future__ import annotations
@@ -37,19 +43,70 @@ from typing import Callable
 #: the safe command: zero torque (torque mode) / zero velocity (velocity mode)
 SAFE_COMMAND = 0.0
 
+#: plant-side names that were renamed (old -> new): a params file that still uses an
+#: old name is refused at start-up with the new one in the message
+RENAMED = {'ethercat.command_timeout': 'watchdog.timeout',
+           'limits.torque': 'safety.max_torque',
+           'limits.velocity': 'safety.max_velocity',
+           'limits.deflection': 'safety.max_deflection'}
+
+
+def supervisor_specs(*, watchdog_timeout: float, max_deflection: float,
+                     max_torque: float = 100.0, max_velocity: float = 100.0,
+                     max_torque_rate: float = 5.0e4, watchdog_tunable: bool = False) -> list:
+    """The supervisor's parameters (one declaration for every plant host; the defaults
+    are the host's). ``watchdog.timeout`` is tunable where the host re-configures the
+    supervisor at a cycle boundary (the simulator), read-only elsewhere."""
+    from .params import BIG, ParamSpec      # (this module stays importable without ROS)
+    ro = dict(read_only=True)
+    return [
+        ParamSpec('watchdog.timeout', watchdog_timeout, 'double', 'real time: no fresh '
+                  'command for this long, or a command answering a state older than this '
+                  '-> safe state, latched until plant/enable', 's', 1e-4, 10.0,
+                  read_only=not watchdog_tunable),
+        ParamSpec('safety.max_deflection', max_deflection, 'double', 'spring deflection '
+                  '|th_e - th_m| that latches the safe state', 'rad', 1e-6, BIG, **ro),
+        # issue #11: a torque limit by default. 100 Nm is the pedal's rated torque at the
+        # output side (the controller's limits.torque of config/brake_pedal.yaml); a
+        # params file sets the plant's own rating here.
+        ParamSpec('safety.max_torque', max_torque, 'double', 'torque mode: |tau_m| applied '
+                  'is clamped to this (counted): the pedal\'s rated torque, output side',
+                  'Nm', 1e-6, BIG, **ro),
+        ParamSpec('safety.max_velocity', max_velocity, 'double', 'velocity mode: |w_ref| '
+                  'applied is clamped to this (counted), output side', 'rad/s', 1e-6, BIG,
+                  **ro),
+        ParamSpec('safety.max_torque_rate', max_torque_rate, 'double', 'torque mode: a '
+                  'tau_m that moves faster than this from the last applied one is clamped '
+                  '(counted)', 'Nm/s', 1e-6, BIG, **ro),
+    ]
+
+
+def supervisor_limits(flat) -> dict:
+    """The ``configure()`` keywords from flat parameters."""
+    return dict(watchdog_timeout=flat['watchdog.timeout'],
+                max_deflection=flat['safety.max_deflection'],
+                max_torque=flat['safety.max_torque'],
+                max_torque_rate=flat['safety.max_torque_rate'],
+                max_velocity=flat['safety.max_velocity'])
+
 
 class PlantSupervisor:
     def __init__(self, plant, *, command_mode: str = 'torque', period_s: float = 1e-3,
                  watchdog_timeout: float = 0.02, max_deflection: float = 1.0,
                  max_torque: float = math.inf, max_torque_rate: float = math.inf,
-                 enabled: bool = True, lock=None,
-                 log_error: Callable[[str], None] | None = None):
+                 max_velocity: float = math.inf, enabled: bool = True, lock=None,
+                 log_error: Callable[[str], None] | None = None,
+                 clock_ns: Callable[[], int] = time.monotonic_ns,
+                 on_latch: Callable[[str], None] | None = None):
         self.plant = plant
         self.command_mode = command_mode
         self.period_s = float(period_s)
         self.lock = lock if lock is not None else threading.RLock()
         self._log_error = log_error
-        self.configure(watchdog_timeout, max_deflection, max_torque, max_torque_rate)
+        self._clock_ns = clock_ns
+        self._on_latch = on_latch
+        self.configure(watchdog_timeout, max_deflection, max_torque, max_torque_rate,
+                       max_velocity)
         self.enabled = bool(enabled)
         self.latched = ''             # reason of the latched safe state ('' = none)
         self.latched_at = None        # monotonic ns
@@ -60,17 +117,22 @@ class PlantSupervisor:
         self.ignored_commands = 0     # commands received while disabled / latched
         self.nonfinite_commands = 0   # refused: NaN / inf
         self.torque_limited = 0       # clamped to max_torque
+        self.velocity_limited = 0     # clamped to max_velocity
         self.rate_limited = 0         # clamped to max_torque_rate
         self.resets = 0               # plant model reset by enable()
 
     def configure(self, watchdog_timeout: float, max_deflection: float,
-                  max_torque: float = math.inf, max_torque_rate: float = math.inf):
-        """Limits (0 or inf = none for the torque limit and the rate clamp)."""
+                  max_torque: float = math.inf, max_torque_rate: float = math.inf,
+                  max_velocity: float = math.inf):
+        """Limits (0 or inf = none for the torque and velocity limits and the rate
+        clamp)."""
+        def limit(v):
+            return float(v) if v and v > 0 else math.inf
         self.watchdog_timeout = float(watchdog_timeout)
         self.max_deflection = float(max_deflection)
-        self.max_torque = float(max_torque) if max_torque and max_torque > 0 else math.inf
-        self.max_torque_rate = float(max_torque_rate) \
-            if max_torque_rate and max_torque_rate > 0 else math.inf
+        self.max_torque = limit(max_torque)
+        self.max_torque_rate = limit(max_torque_rate)
+        self.max_velocity = limit(max_velocity)
 
     @property
     def safe(self) -> bool:
@@ -82,7 +144,7 @@ class PlantSupervisor:
         with self.lock:
             if self.latched:
                 return False
-            now = time.monotonic_ns()
+            now = self._clock_ns()
             self.latched = reason
             self.latched_at = now
             self.latched_at_unix_ns = time.time_ns()
@@ -91,6 +153,8 @@ class PlantSupervisor:
                 self.trip_delay = (now - last_cmd_rx_ns) * 1e-9
             self.plant.safe_state()
             self.last_applied = SAFE_COMMAND
+        if self._on_latch is not None:
+            self._on_latch(reason)
         if self._log_error is not None:
             self._log_error(f'SAFE STATE (latched until plant/enable true): {reason}')
         return True
@@ -135,7 +199,8 @@ class PlantSupervisor:
         """Latch on excessive or non-finite deflection; True if within the limit."""
         d = abs(th_e - th_m)
         if d > self.max_deflection or d != d:
-            self.latch(f'deflection {d:.4g} rad > safety.max_deflection')
+            self.latch(f'deflection: {d:.4g} rad > safety.max_deflection '
+                       f'{self.max_deflection:g}')
             return False
         return True
 
@@ -176,6 +241,10 @@ class PlantSupervisor:
                     value, self.rate_limited = prev + step, self.rate_limited + 1
                 elif value < prev - step:
                     value, self.rate_limited = prev - step, self.rate_limited + 1
+            elif value > self.max_velocity:
+                value, self.velocity_limited = self.max_velocity, self.velocity_limited + 1
+            elif value < -self.max_velocity:
+                value, self.velocity_limited = -self.max_velocity, self.velocity_limited + 1
             self.last_applied = value
             return value
 
@@ -185,11 +254,13 @@ class PlantSupervisor:
 
     def report(self) -> dict:
         values = {'enabled': self.enabled, 'safe_state': self.safe,
-                  'latched': self.latched or 'no', 'watchdog_trips': self.trips,
+                  'latched': bool(self.latched), 'latch_reason': self.latched,
+                  'watchdog_trips': self.trips,
                   'ignored_commands': self.ignored_commands,
                   'nonfinite_commands': self.nonfinite_commands,
                   'torque_limited_commands': self.torque_limited,
                   'rate_limited_commands': self.rate_limited,
+                  'velocity_limited_commands': self.velocity_limited,
                   'plant_resets': self.resets,
                   'last_applied_command': self.last_applied}
         if self.trip_delay is not None:

@@ -1,5 +1,11 @@
-"""Timing helpers: a dedicated real-time loop thread with absolute deadlines, and the
-node entry point (executor choice, clean shutdown on SIGINT/SIGTERM).
+"""Timing helpers: THE periodic real-time loop of the suite (absolute deadlines, optional
+SCHED_FIFO, overrun accounting), and the node entry point (executor choice, clean
+shutdown on SIGINT/SIGTERM).
+
+``RealtimeLoop`` drives every periodic loop: the simulator's real-time cycle, the
+composed loop's cycle (simulator or EtherCAT bridge), the standalone EtherCAT bridge's
+cycle thread (``ethercat.bridge.CycleThread``) and the synthetic traffic generator of
+the recorder tests (``sea_experiments.traffic``).
 
 Why a thread with absolute deadlines rather than an rclpy timer: on a loaded 2-core
 machine rclpy timers at 1 kHz skip ticks and drift (ARCHITECTURE.md section 5); a loop
@@ -25,15 +31,25 @@ class RealtimeLoop:
 
     Deadlines are absolute (``t0 + k*period``, monotonic clock). A late cycle runs at
     once (catch-up); if the loop falls more than ``max_backlog`` periods behind it drops
-    the backlog, counts the dropped cycles in ``missed`` and re-anchors.
+    the backlog, counts the dropped cycles in ``missed`` (overruns) and re-anchors
+    (``max_backlog`` 0: never catch up, skip every deadline already past).
     Sleep is coarse ``time.sleep`` to ``spin_margin_ns`` before the deadline and then a
     short yield-spin, which gives sub-100 us wake-up error without burning a core.
+
+    ``priority`` > 0: SCHED_FIFO for the loop thread (``rt_status`` says what it got).
+    ``setup()`` runs in the loop thread (at its priority) before the first cycle;
+    ``ready`` is set after it, ``setup_error`` holds what it raised (the loop then does
+    not run). An exception in ``step`` ends the loop and goes to ``on_error``, unless
+    ``on_step_error`` is given: then it is counted (``errors``, ``last_error``), handed
+    to ``on_step_error`` and the loop goes on.
     """
 
     def __init__(self, period_ns: int, step: Callable[[int, int], None], *,
                  name: str = 'rt-loop', max_backlog: int = 20,
                  spin_margin_ns: int = 150_000, on_error: Callable[[BaseException], None]
-                 | None = None, priority: int = 0):
+                 | None = None, priority: int = 0,
+                 setup: Callable[[], None] | None = None,
+                 on_step_error: Callable[[BaseException], None] | None = None):
         self.period_ns = int(period_ns)
         self.priority = int(priority)
         self._step = step
@@ -43,6 +59,13 @@ class RealtimeLoop:
         self.missed = 0
         self.k = 0
         self._on_error = on_error
+        self._on_step_error = on_step_error
+        self._setup = setup
+        self.ready = threading.Event()
+        self.setup_error: BaseException | None = None
+        self.rt_status = 'off'   # off | SCHED_FIFO n | failed: why
+        self.errors = 0
+        self.last_error = ''
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
 
     def start(self):
@@ -53,13 +76,44 @@ class RealtimeLoop:
         if self._thread.is_alive() and threading.current_thread() is not self._thread:
             self._thread.join(timeout)
 
+    def join(self, timeout: float | None = None):
+        self._thread.join(timeout)
+
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def _set_priority(self):
+        if self.priority <= 0:
+            return
+        import os
+        try:   # pid 0 = the calling thread on Linux
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            self.rt_status = f'SCHED_FIFO {self.priority}'
+        except (OSError, AttributeError) as exc:
+            self.rt_status = f'failed: {exc}'
+
+    def _call_step(self, k: int, deadline: int):
+        if self._on_step_error is None:
+            self._step(k, deadline)
+            return
+        try:
+            self._step(k, deadline)
+        except Exception as exc:  # noqa: BLE001 - the loop must survive and say so
+            import traceback
+            self.errors += 1
+            self.last_error = ''.join(traceback.format_exception(exc))[-800:]
+            self._on_step_error(exc)
+
     def _run(self):
-        if self.priority:
-            import os
+        self._set_priority()
+        if self._setup is not None:
             try:
-                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
-            except OSError:
-                pass
+                self._setup()
+            except BaseException as exc:  # noqa: BLE001 - handed to the starter
+                self.setup_error = exc
+                self.ready.set()
+                return
+        self.ready.set()
         t0 = time.monotonic_ns()
         k = 0
         try:
@@ -78,7 +132,7 @@ class RealtimeLoop:
                     k += int(behind)
                     deadline = t0 + k * self.period_ns
                 self.k = k
-                self._step(k, deadline)
+                self._call_step(k, deadline)
                 k += 1
         except BaseException as exc:  # surface it; the node decides what safe means
             if self._on_error is not None:

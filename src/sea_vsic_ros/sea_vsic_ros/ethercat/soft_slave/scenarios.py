@@ -316,8 +316,7 @@ def scenario_bench(args) -> dict:
         th = CycleThread(b, feeder, rt_priority=args.rt_priority)
         th.start()
         _enable_and_wait(b)
-        b.stats.periods.clear()
-        b.stats.late = 0
+        b.stats.reset()
         b.exchange_times.clear()
         misses0, cycles0 = b.wkc_misses, b.cycles
         t0 = time.monotonic()
