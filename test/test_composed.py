@@ -60,7 +60,7 @@ def test_guard_burst_adds_no_late_period_and_sigkill_leaves_nothing(ros_env, tmp
                      layout='composed') as b:
             b.wait_connected(timeout=60)
             d = diag(probe, 'plant_sim', lambda d: int(d.get('cycles', 0)) > 3000, 60)
-            assert d['latched'] == 'no', d
+            assert d['latched'] == 'false', d
             # baseline window of the same kind: late periods without any change
             c0 = diag(probe, 'plant_sim', lambda x: int(x['cycles']) > int(d['cycles']))
             time.sleep(3.0)
@@ -95,7 +95,7 @@ def test_guard_burst_adds_no_late_period_and_sigkill_leaves_nothing(ros_env, tmp
             # per change (50), so this bound still tells the two apart
             allowed = 5 + 3 * base_late * cycles / max(1, base_cycles)
             assert late <= allowed, (late, allowed, base_late, base_cycles)
-            assert c2['latched'] == 'no', c2
+            assert c2['latched'] == 'false', c2
 
             # SIGKILL of the composed process: nothing stays behind
             b.kill('plant_sim', signal.SIGKILL)

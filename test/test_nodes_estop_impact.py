@@ -72,7 +72,7 @@ def test_impact_then_estop_latches_until_enable(ros_env, tmp_path, layout):
 
             res = probe.trigger(c.ESTOP_SERVICE)
             assert res.success
-            d = probe.wait_diagnostics('plant_sim', lambda d: 'estop' in d.get('latched', ''),
+            d = probe.wait_diagnostics('plant_sim', lambda d: 'estop' in d.get('latch_reason', ''),
                                        10.0)
             latched = states_after(probe, res, 0.2, skip=2 * PERIOD_NS)
             # the pedal still moves (it was kicked) but the motor torque is zero throughout
@@ -80,11 +80,11 @@ def test_impact_then_estop_latches_until_enable(ros_env, tmp_path, layout):
             assert max(abs(m.velocity[1]) for m in latched) > 0.0
 
             assert probe.enable(True).success
-            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'no', 10.0)
+            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'false', 10.0)
             after = impact_response(probe, 0.2)          # the controller must answer it
             assert any(abs(m.effort[0]) > 1e-3 for m in after), 'no command after enable'
             stamps = [stamp(m) for m in probe.snapshot(c.STATE_TOPIC)]
             assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
-            assert d['latched'].startswith('estop')
+            assert d['latch_reason'].startswith('estop')
     finally:
         probe.close()

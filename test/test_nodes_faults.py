@@ -49,18 +49,18 @@ def running_unlatched(probe, extra=lambda d: True):
     """
     base = 0
     for n in range(START_ENABLES + 1):
-        d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no' or (
+        d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'true' or (
             int(d.get('commands', 0)) > base + 300 and extra(d)), 20)
-        if d.get('latched', 'no') == 'no':
+        if d.get('latched') == 'false':
             return d
         if n == START_ENABLES:
             break
-        print(f"\nstart-up latch {n + 1} ({d['latched']}): plant/enable")
+        print(f"\nstart-up latch {n + 1} ({d['latch_reason']}): plant/enable")
         assert probe.enable(True).success
         base = int(d.get('commands', 0))
-        probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') == 'no', 5)
+        probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'false', 5)
     raise AssertionError(f'plant latched {START_ENABLES + 1} times at start-up: '
-                         f'{d["latched"]}')
+                         f'{d["latch_reason"]}')
 
 
 @pytest.mark.ros
@@ -75,13 +75,13 @@ def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
             running_unlatched(probe, lambda d: float(d['last_applied_command']) != 0.0)
             t_kill = now()
             b.kill('vsic_controller', signal.SIGKILL)
-            d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no',
+            d = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'true',
                                        10.0)
             delay = float(d['latched_at_unix_s']) - t_kill
             print(f'\nSIGKILL -> safe state after {delay * 1e3:.1f} ms; plant: last command '
                   f'-> trip {d.get("watchdog_trip_delay_ms")} ms (watchdog.timeout '
                   f'{WATCHDOG * 1e3:g} ms)')
-            assert 'watchdog' in d['latched']
+            assert 'watchdog' in d['latch_reason']
             assert float(d['watchdog_trip_delay_ms']) <= WATCHDOG * 1e3 + 30.0
             # from the kill: the watchdog time plus whatever stall preceded the kill
             assert 0.0 < delay <= WATCHDOG + 0.1
@@ -113,16 +113,16 @@ def test_sigkill_controller_gives_latched_safe_state(ros_env, tmp_path):
                 time.sleep(1.5)
                 d = probe.wait_diagnostics('plant_sim', lambda d: int(
                     d['ignored_commands']) > ign + 100, 5.0)
-                assert d['latched'] != 'no' and float(d['last_applied_command']) == 0.0
+                assert d['latched'] == 'true' and float(d['last_applied_command']) == 0.0
                 # ... until plant/enable true
                 assert probe.enable(True).success
-                d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] == 'no' and
+                d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] == 'false' and
                                            float(d['last_applied_command']) == 0.25, 10.0)
             finally:
                 stop.set()
                 th.join(1.0)
             # and the watchdog trips again when the stand-in controller stops
-            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no', 5.0)
+            probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'true', 5.0)
     finally:
         probe.close()
 
@@ -168,10 +168,10 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
                 probe.wait_diagnostics(node, lambda d, node=node: int(
                     d.get('rejected_messages', 0)) > before[node], 5.0)
             d = probe.last_diagnostics('plant_sim')
-            assert d['latched'] == 'no'
+            assert d['latched'] == 'false'
             time.sleep(1.2)
             d = probe.last_diagnostics('plant_sim')
-            assert d['latched'] == 'no' and math.isfinite(float(d['last_applied_command']))
+            assert d['latched'] == 'false' and math.isfinite(float(d['last_applied_command']))
 
             # run-time parameter changes (guard checks take 10-150 ms) run on the parameter
             # thread, not the loop thread: no stale input, no watchdog trip
@@ -181,7 +181,7 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
             assert r[0].successful, r[0].reason
             time.sleep(1.2)
             d = probe.last_diagnostics('plant_sim')
-            assert d['latched'] == 'no' and int(d['watchdog_trips']) == trips
+            assert d['latched'] == 'false' and int(d['watchdog_trips']) == trips
             assert int(probe.last_diagnostics('vsic_controller')['stale_inputs']) == stale
 
             # late / lost reference: freeze the reference generator for 0.4 s
@@ -194,9 +194,9 @@ def test_malformed_messages_and_late_lost_reference(ros_env, tmp_path):
             assert int(d['late_references']) > 0 and int(d['refused_outputs']) > 0
             assert 'reference stale' in d.get('last_refusal', '')
             # no commands while stale -> the plant's watchdog took the safe state
-            p = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched', 'no') != 'no',
+            p = probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'true',
                                        5.0)
-            assert 'watchdog' in p['latched']
+            assert 'watchdog' in p['latch_reason']
     finally:
         probe.close()
 
@@ -218,8 +218,8 @@ def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path, layou
             for node in ('vsic_controller', 'reference_generator'):
                 d = probe.wait_diagnostics(node, lambda d: 'non-passive' in d['_message'], 10)
                 assert d['_level'] == b'\x02' and d['passive'] == 'false'
-            d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] != 'no', 10)
-            assert 'lockstep: no command for state 0' in d['latched']
+            d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] == 'true', 10)
+            assert 'lockstep: no command for state 0' in d['latch_reason']
             assert d['step'] == '0' and d['_level'] == b'\x02'
             assert 'SAFE STATE' in b.log('plant_sim')
             assert int(probe.last_diagnostics('vsic_controller')['commands']) == 0

@@ -206,7 +206,7 @@ def test_monitor_in_the_real_time_suite(ros_env, tmp_path):
     assert int(diag['monitor_oscillation_alarms']) == 0
     assert int(diag['monitor_generation_events']) == 0
     assert float(diag['monitor_pc_energy']) == 0.0
-    assert plant.get('latched', 'no') == 'no', plant
+    assert plant.get('latched') == 'false', plant
     print(f"\nreal time {RT}: {len(msgs)} monitor messages in {wall:.2f} s "
           f"({len(msgs) / wall:.1f} Hz), median stamp step {median * 1e3:.1f} ms, "
           f"{steps.count(DECIMATION)}/{len(steps)} steps of {DECIMATION} samples, energy "

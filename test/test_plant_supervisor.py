@@ -86,7 +86,7 @@ def test_absurd_commands_are_limited_and_never_corrupt_the_simulator(ros_env, tm
             k0 = ctl.answered
             ctl.run(lambda k: 1e300, k0 + 200)
             d = probe.wait_diagnostics('plant_sim', lambda d: int(d['step']) > k0 + 150, 20)
-            assert 'deflection' in d['latched'], d
+            assert 'deflection' in d['latch_reason'], d
             assert int(d['torque_limited_commands']) > 0 and \
                 int(d['rate_limited_commands']) > 0, d
             for m in probe.snapshot(c.STATE_TOPIC):
@@ -99,14 +99,14 @@ def test_absurd_commands_are_limited_and_never_corrupt_the_simulator(ros_env, tm
             k1 = ctl.answered
             ctl.run(lambda k: 0.0, k1 + 100)
             d = probe.wait_diagnostics('plant_sim', lambda d: int(d['step']) > k1 + 90, 20)
-            assert d['latched'] == 'no', d
+            assert d['latched'] == 'false', d
             last = ctl.state(k1 + 100)
             assert abs(last.position[1] - last.position[0]) < 0.3
 
             # lockstep safe state in plant/state: a non-zero command, then silence
             ctl.run(lambda k: 5.0, k1 + 110)
             k2 = ctl.answered
-            probe.wait_diagnostics('plant_sim', lambda d: 'lockstep' in d['latched'], 20)
+            probe.wait_diagnostics('plant_sim', lambda d: 'lockstep' in d['latch_reason'], 20)
             n_latched = probe.count(c.STATE_TOPIC)
             probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > n_latched + 3, 10,
                            're-sent states after the latch')

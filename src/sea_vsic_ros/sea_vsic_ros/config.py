@@ -402,6 +402,14 @@ def _section_regex(key: str):
     return re.compile(''.join(parts) + '$')
 
 
+#: renamed parameters (old -> new), named in the refusal of a params file that still
+#: uses the old name: the plant side's (nodes/supervisor.RENAMED)
+RENAMED = {'ethercat.command_timeout': 'watchdog.timeout',
+           'limits.torque': 'safety.max_torque',
+           'limits.velocity': 'safety.max_velocity',
+           'limits.deflection': 'safety.max_deflection'}
+
+
 def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]):
     """What the params files say to the node ``node_fqn`` that it cannot take.
 
@@ -449,6 +457,8 @@ def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]
                     continue
                 close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
                 hint = f'; did you mean {close[0]!r}?' if close else ''
+                if RENAMED.get(name) in known:
+                    hint = f'; it was renamed: write {RENAMED[name]!r} instead'
                 errors.append(f'{path}: section {key!r}: {name!r} is not a parameter of '
                               f'{node_fqn}{hint}')
     return errors, warnings

@@ -43,14 +43,6 @@ from typing import Callable
 #: the safe command: zero torque (torque mode) / zero velocity (velocity mode)
 SAFE_COMMAND = 0.0
 
-#: plant-side names that were renamed (old -> new): a params file that still uses an
-#: old name is refused at start-up with the new one in the message
-RENAMED = {'ethercat.command_timeout': 'watchdog.timeout',
-           'limits.torque': 'safety.max_torque',
-           'limits.velocity': 'safety.max_velocity',
-           'limits.deflection': 'safety.max_deflection'}
-
-
 def supervisor_specs(*, watchdog_timeout: float, max_deflection: float,
                      max_torque: float = 100.0, max_velocity: float = 100.0,
                      max_torque_rate: float = 5.0e4, watchdog_tunable: bool = False) -> list:

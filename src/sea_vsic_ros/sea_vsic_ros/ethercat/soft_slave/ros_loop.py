@@ -30,7 +30,8 @@ def main(argv=None) -> int:
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--rt-priority', type=int, default=30)
     ap.add_argument('--rate', type=float, default=1000.0, help='loop.rate_hz of all nodes')
-    ap.add_argument('--command-timeout', type=float, default=0.05)
+    ap.add_argument('--command-timeout', type=float, default=0.05,
+                    help='watchdog.timeout of the bridge [s]')
     ap.add_argument('--node-rt-priority', type=int, default=0,
                     help='rt_priority parameter of all three nodes: SCHED_FIFO for all their '
                     'threads (DDS included); the bridge cycle thread keeps --rt-priority')
@@ -55,11 +56,11 @@ def main(argv=None) -> int:
     rt_priority: {args.node_rt_priority}
 /**/ethercat_bridge:
   ros__parameters:
+    watchdog: {{timeout: {args.command_timeout}}}
     ethercat:
       interface: {MASTER_IF}
       slave_config: {CFG}
       rt_priority: {args.rt_priority}
-      command_timeout: {args.command_timeout}
       wkc_miss_limit: {args.wkc_miss_limit}
 """)
     override.close()
