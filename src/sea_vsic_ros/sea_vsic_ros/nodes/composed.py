@@ -380,6 +380,29 @@ class ComposedSuite:
         self.outbox.stop()
 
 
+PLANTS = ('sim', 'ethercat')
+
+
+def plant_choice(args) -> str:
+    """``--plant sim|ethercat`` (before ``--ros-args``; default sim): the simulator
+    (plant_sim) or the EtherCAT bridge (ethercat_bridge, ``nodes.composed_ethercat``)."""
+    from ..startup import StartupError
+    own = list(args[1:])
+    if '--ros-args' in own:
+        own = own[:own.index('--ros-args')]
+    plant = 'sim'
+    for i, a in enumerate(own):
+        if a == '--plant':
+            plant = own[i + 1] if i + 1 < len(own) else ''
+        elif a.startswith('--plant='):
+            plant = a.split('=', 1)[1]
+    if plant not in PLANTS:
+        raise StartupError(f'sea_suite --plant: expected one of {list(PLANTS)}, got '
+                           f'{plant!r}', 'sea_suite --plant ethercat --ros-args ... for '
+                           'the pedal, --plant sim (default) for the simulator')
+    return plant
+
+
 def main(args=None):
     """Entry point: as ``run_node`` for the three nodes of one process."""
     if args is None:
@@ -388,6 +411,7 @@ def main(args=None):
     from .cli_help import exit_if_help             # --help answers before anything starts
     exit_if_help(__name__, args)
     with exit_on_startup_error():
+        plant = plant_choice(args)
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # GIL hand-over 0.1 ms (default 5 ms): the executor thread's Python (parameter
     # services) must yield to the 1 ms cycle well inside its period, not after 5 ms
@@ -410,7 +434,11 @@ def main(args=None):
     signal.signal(signal.SIGTERM, _handler)
     try:
         with exit_on_startup_error():
-            suite = ComposedSuite()
+            if plant == 'ethercat':
+                from .composed_ethercat import EthercatSuite
+                suite = EthercatSuite()
+            else:
+                suite = ComposedSuite()
         if stop.is_set():
             return 0
         kind = suite.plant.get_parameter('executor').value

@@ -191,7 +191,7 @@ class EthercatBridgeNode(LoopNode):
         self.composed = composed
         self._setup_parameters(specs(), self._validate)
         v = self.params.values
-        self.mode = v['command_mode']
+        self.command_mode = v['command_mode']
         rate = float(v['loop.rate_hz'])
         self.slave_cfg = load_slave_config(resolve_config_path(v['ethercat.slave_config']))
         bp = bridge_params(v)
@@ -221,8 +221,10 @@ class EthercatBridgeNode(LoopNode):
         # it get the GIL back quickly from the executor thread
         sys.setswitchinterval(min(sys.getswitchinterval(), 2e-4))
         self.unpublished = 0
-        if composed:
-            self.cycle = None           # the composed loop brings the bus up and cycles
+        self.cycle = None               # composed: the composed loop's nodes.cycle.Cycle
+        self.cycle_thread = None
+        if composed:                    # the composed loop brings the bus up and cycles
+            self._as_composed_plant(rate)
             self._watch_connection(lambda: None)
             return
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
@@ -233,17 +235,34 @@ class EthercatBridgeNode(LoopNode):
                                else f'a publisher of {c.COMMAND_TOPIC}')
         # bring-up runs in the cycle thread (at its priority): from OP on, the slave's
         # process-data watchdog wants the cycle to follow without a gap
-        self.cycle = CycleThread(self.bridge, self._on_sample,
-                                 rt_priority=int(v['ethercat.rt_priority']), bring_up=True)
-        self.cycle.start()
-        if not self.cycle.ready.wait(60.0):
-            self.cycle.stop()
+        self.cycle_thread = CycleThread(self.bridge, self._on_sample,
+                                        rt_priority=int(v['ethercat.rt_priority']),
+                                        bring_up=True)
+        self.cycle_thread.start()
+        if not self.cycle_thread.ready.wait(60.0):
+            self.cycle_thread.stop()
             raise StartupError('EtherCAT bring-up did not finish within 60 s',
                                'check the bus (cable, drive power) and retry')
-        if self.cycle.bring_up_error is not None:
-            self.cycle.join(timeout=1.0)
-            self.raise_bring_up_failure(self.cycle.bring_up_error)
+        if self.cycle_thread.bring_up_error is not None:
+            self.cycle_thread.join(timeout=1.0)
+            self.raise_bring_up_failure(self.cycle_thread.bring_up_error)
         self.log_running()
+
+    def _as_composed_plant(self, rate: float):
+        """What ``composed.ComposedSuite`` needs of its plant node (as plant_sim's)."""
+        self.mode = 'realtime'          # loop.mode: the bridge owns the clock
+        self.period_ns = c.period_ns(rate)
+        self.sim = self.bridge          # the cycle's plant object
+        self.supervisor = self.bridge.supervisor
+        self.step_plant = self.bridge.write_cycle
+        self._lock = self.bridge._lock
+        self.clock_pub = None
+        self.max_steps = 0
+        self.commands = 0
+        self.k = 0
+
+    def configure_supervisor(self):
+        """(Every supervisor parameter of the bridge is read-only.)"""
 
     def raise_bring_up_failure(self, exc: BaseException):
         self.transport.close()
@@ -254,7 +273,7 @@ class EthercatBridgeNode(LoopNode):
         v = self.params.values
         rate = float(v['loop.rate_hz'])
         self.get_logger().info(f'ethercat_bridge running at {rate:g} Hz on '
-                               f'{v["ethercat.interface"]} ({self.mode} mode)'
+                               f'{v["ethercat.interface"]} ({self.command_mode} mode)'
                                + (' (composed)' if self.composed else '')
                                + f'; drive disabled until {c.ENABLE_SERVICE}')
 
@@ -280,7 +299,7 @@ class EthercatBridgeNode(LoopNode):
 
     # -- executor callbacks ---------------------------------------------------------
     def _on_command(self, data: bytes):
-        cmd, reason = c.parse_command_cdr(data, self.mode)
+        cmd, reason = c.parse_command_cdr(data, self.command_mode)
         if cmd is None:
             self.rejected_msgs(c.COMMAND_TOPIC, reason)
             return
@@ -291,6 +310,8 @@ class EthercatBridgeNode(LoopNode):
 
     def _on_enable(self, request, response):
         response.success, response.message = self.bridge.set_enabled(bool(request.data))
+        if response.success and request.data and self.cycle is not None:
+            self.cycle.enabled()        # composed: the watchdog re-arms on a new command
         self.get_logger().info(f'{c.ENABLE_SERVICE}({request.data}): {response.message}')
         return response
 
@@ -302,7 +323,7 @@ class EthercatBridgeNode(LoopNode):
 
     def report(self):
         snap = self.bridge.snapshot()
-        loop = self.cycle if self.cycle is not None else getattr(self, 'loop_driver', None)
+        loop = self.cycle_thread or getattr(self, 'loop_driver', None)
         if loop is not None:
             snap['cycle_overruns'] = loop.missed
             snap['cycle_exceptions'] = loop.errors
@@ -322,7 +343,7 @@ class EthercatBridgeNode(LoopNode):
 
     def shutdown(self):
         self.bridge.trip('node shutdown')
-        loop = self.cycle if self.cycle is not None else getattr(self, 'loop_driver', None)
+        loop = self.cycle_thread or getattr(self, 'loop_driver', None)
         if loop is not None:
             loop.stop()
             loop.join(timeout=1.0)
