@@ -29,6 +29,8 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 MODES = ('lockstep', 'realtime')
+#: the plant side's executable -> ``sea_suite --plant`` (composed:=true)
+PLANTS = {('sea_plant_sim', 'plant_sim'): 'sim', ('sea_vsic_ros', 'ethercat_bridge'): 'ethercat'}
 #: the controllers of the loop; the plant side is plant_sim or ethercat_bridge
 CONTROLLERS = (('sea_vsic_ros', 'reference_generator'), ('sea_vsic_ros', 'vsic_controller'))
 
@@ -42,9 +44,10 @@ def arguments(default_params: str, default_mode: str = '', composed: bool = Fals
     """The launch arguments; ``composed``: offer the one-process suite (``sea_suite``)."""
     return ([DeclareLaunchArgument(
         'composed', default_value='false',
-        description='true: plant_sim, reference_generator and vsic_controller in ONE process '
-                    '(sea_suite: one cycle thread, direct calls; same node names, '
-                    'parameters, services and topics)')] if composed else []) + [
+        description='true: the plant side (plant_sim or ethercat_bridge), '
+                    'reference_generator and vsic_controller in ONE process (sea_suite: '
+                    'one cycle thread, direct calls; same node names, parameters, '
+                    'services and topics)')] if composed else []) + [
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='ROS 2 params file(s), comma-separated; later wins'),
         DeclareLaunchArgument('namespace', default_value='/sea',
@@ -109,13 +112,13 @@ def suite(plant: tuple[str, str]):
         namespace = get('namespace')
         ros_args = ['--log-level', get('log_level')]
         actions = []
-        composed = plant == ('sea_plant_sim', 'plant_sim') and \
-            _bool('composed', LaunchConfiguration('composed', default='false')
-                  .perform(context))
+        composed = _bool('composed', LaunchConfiguration('composed', default='false')
+                         .perform(context))
         if composed:
             # no name=: a node-name remap would rename all three nodes of the process
             actions.append(Node(package='sea_vsic_ros', executable='sea_suite',
                                 namespace=namespace, output='screen',
+                                arguments=['--plant', PLANTS[plant]],
                                 parameters=files + [overrides], ros_arguments=ros_args))
         for package, exe in () if composed else (plant,) + CONTROLLERS:
             actions.append(Node(package=package, executable=exe, name=exe,

@@ -20,9 +20,11 @@ Other members: ``start()``, ``stop(timeout=5)`` (returns each node's exit code),
 ``ros2_run_lines()`` (the equivalent ``ros2 run`` lines for a Jazzy install).
 
 Layouts (``layout=``): ``separate`` (default) starts one process per node, as below;
-``composed`` starts the simulated pedal's three nodes in ONE process, the ``sea_suite``
+``composed`` starts the pedal's three nodes in ONE process, the ``sea_suite``
 executable (``sea_vsic_ros.nodes.composed``: one cycle thread, direct calls, the same
-node names, parameters, services and topics). Every member takes node names in both
+node names, parameters, services and topics): the simulated pedal (``SIMULATED_PEDAL``),
+or with ``nodes=ETHERCAT_PEDAL`` the real one (``sea_suite --plant ethercat``: the
+EtherCAT bridge, ``nodes.composed_ethercat``). Every member takes node names in both
 layouts: ``pid``, ``kill``, ``running`` and ``wait_exit`` of a hosted node act on the
 composed process, and ``log(node)`` gives that node's lines of its log.
 
@@ -60,6 +62,8 @@ NODES = {
 }
 #: What ``Bringup`` starts unless told otherwise: the simulated pedal and its controllers.
 SIMULATED_PEDAL = ('plant_sim', 'reference_generator', 'vsic_controller')
+#: The real pedal: the EtherCAT bridge in place of the simulator.
+ETHERCAT_PEDAL = ('ethercat_bridge', 'reference_generator', 'vsic_controller')
 READY_MARK = 'connected:'
 #: the composed layout: one process hosting these nodes
 COMPOSED = ('sea_vsic_ros', 'sea_suite')
@@ -113,8 +117,10 @@ class Bringup:
             raise ValueError(f'unknown node(s) {unknown}; known: {list(NODES)}')
         if layout not in LAYOUTS:
             raise ValueError(f'layout: expected one of {LAYOUTS}, got {layout!r}')
-        if layout == 'composed' and sorted(self.nodes) != sorted(SIMULATED_PEDAL):
-            raise ValueError(f'the composed layout hosts exactly {SIMULATED_PEDAL}')
+        if layout == 'composed' and sorted(self.nodes) not in (sorted(SIMULATED_PEDAL),
+                                                               sorted(ETHERCAT_PEDAL)):
+            raise ValueError(f'the composed layout hosts exactly {SIMULATED_PEDAL} or '
+                             f'{ETHERCAT_PEDAL}')
         self.layout = layout
         self.namespace = namespace
         self.overrides = {k: dict(v) for k, v in (overrides or {}).items()}
@@ -160,7 +166,8 @@ class Bringup:
     def _ros_args_of(self, proc: str) -> list[str]:
         if proc != COMPOSED_PROCESS:
             return self.ros_args(proc)
-        args = ['--ros-args', '-r', f'__ns:={self.namespace}']
+        plant = ['--plant', 'ethercat'] if 'ethercat_bridge' in self.nodes else []
+        args = plant + ['--ros-args', '-r', f'__ns:={self.namespace}']
         for p in self.params_files:
             args += ['--params-file', p]
         if any(self.overrides.get(n) for n in self.nodes):
@@ -288,8 +295,9 @@ def main(argv=None):
                     help=f'comma-separated node names, of {", ".join(NODES)}')
     ap.add_argument('--namespace', default='/sea')
     ap.add_argument('--layout', choices=LAYOUTS, default='separate',
-                    help='separate: one process per node; composed: the simulated '
-                         'pedal\'s three nodes in one process (sea_suite)')
+                    help='separate: one process per node; composed: the pedal\'s three '
+                         'nodes in one process (sea_suite; with ethercat_bridge in '
+                         '--nodes: sea_suite --plant ethercat)')
     ap.add_argument('--set', action='append', default=[], metavar='NODE:NAME=VALUE',
                     help='parameter override, e.g. plant_sim:loop.mode=realtime')
     ap.add_argument('--duration', type=float, default=0.0, help='seconds (0 = until Ctrl-C)')
