@@ -220,6 +220,14 @@ class SeaDrive:
         self.state = S_FAULT  # fault reaction (coast) is instantaneous here
         self.od.set(0x6041, 0, _STATUS[self.state] | SW_REMOTE)
 
+    def operation_enabled(self) -> bool:
+        return self.state == S_OE
+
+    def state_name(self) -> str:
+        return ('not_ready', 'switch_on_disabled', 'ready_to_switch_on', 'switched_on',
+                'operation_enabled', 'quick_stop_active', 'fault_reaction_active',
+                'fault')[self.state]
+
     def communication_lost(self, code: int) -> None:
         """AL state left OP (watchdog, master request): outputs invalid."""
         if self.state in (S_OE, S_QSA):

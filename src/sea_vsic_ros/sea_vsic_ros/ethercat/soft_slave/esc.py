@@ -182,8 +182,16 @@ class SoftEsc:
             if wd > 0 and self._sm(2)[2] & 0x40 and now - self.last_output_write > wd:
                 self.watchdog_trips += 1
                 self.mem[0x0440] &= ~0x01
-                self.log(f'process-data watchdog expired ({wd * 1e3:.0f} ms without outputs)')
+                was_enabled = self.drive.operation_enabled()
+                last = self.last_output_write
                 self._leave_op(ERR_WATCHDOG)
+                # the times are CLOCK_MONOTONIC, which every process of the machine
+                # shares: a test compares them with when it killed the master
+                drive = 'disabled (was operation enabled)' if was_enabled else \
+                    'was not enabled'
+                self.log(f'process-data watchdog expired ({wd * 1e3:.0f} ms without outputs)'
+                         f' at monotonic {now:.6f} s, last output write {last:.6f} s; '
+                         f'drive {drive}, now {self.drive.state_name()}')
                 self._set_al(SAFEOP, True, AL_SM_WATCHDOG)
         if self.last_step is None:
             self.last_step = now

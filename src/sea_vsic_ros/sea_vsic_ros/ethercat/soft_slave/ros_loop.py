@@ -4,11 +4,16 @@ Run INSIDE a namespace made by ``netns.virtual_segment`` (root; DDS stays on the
 namespace's own loopback)::
 
     ip netns exec NS python -m sea_vsic_ros.ethercat.soft_slave.ros_loop [--seconds S]
+        [--composed] [--sigkill]
 
 Starts the soft slave (operator moving the pedal 0.05 rad at 0.5 Hz), the three nodes
 in real-time mode with config/brake_pedal.yaml (spring Kref = 100 Nm/rad) plus
 config/ethercat/brake_pedal_ethercat.yaml, enables the drive through ``plant/enable``,
 records ``plant/state``, then presses ``plant/estop``. Prints ``RESULT {json}``.
+``--composed``: the three nodes in ONE process (``sea_suite --plant ethercat``).
+``--sigkill``: instead of the estop, SIGKILL the process that hosts the bridge with the
+drive enabled, and report when the slave's SM watchdog disabled the drive (the slave
+logs it with its CLOCK_MONOTONIC time: ``sigkill_to_watchdog_ms``).
 """
 
 from __future__ import annotations
@@ -16,6 +21,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import signal
 import sys
 import tempfile
 import threading
@@ -23,6 +30,30 @@ import time
 
 from .netns import MASTER_IF
 from .scenarios import CFG, Slave, _config_dir, cpu_times, steal_fraction
+
+
+WATCHDOG_EVENT = re.compile(r'watchdog expired \((?P<ms>[0-9.]+) ms without outputs\) at '
+                            r'monotonic (?P<at>[0-9.]+) s, last output write '
+                            r'(?P<last>[0-9.]+) s; drive (?P<drive>[^,]+), now (?P<now>\w+)')
+
+
+def _watchdog_after(slave, t_kill: float, timeout: float) -> dict:
+    """The slave's first SM-watchdog event after ``t_kill`` (CLOCK_MONOTONIC)."""
+    t_end = time.monotonic() + timeout
+    while True:
+        for line in slave.events():
+            m = WATCHDOG_EVENT.search(line)
+            if m and float(m['at']) > t_kill:
+                return {'sm_watchdog_ms': float(m['ms']),
+                        'sigkill_to_watchdog_ms': 1e3 * (float(m['at']) - t_kill),
+                        'last_write_to_watchdog_ms': 1e3 * (float(m['at']) - float(m['last'])),
+                        'last_write_before_kill_ms': 1e3 * (t_kill - float(m['last'])),
+                        'watchdog_drive': m['drive'], 'drive_state_after': m['now'],
+                        'watchdog_event': line}
+        if time.monotonic() > t_end:
+            return {'sigkill_to_watchdog_ms': None,
+                    'slave_events_tail': slave.events()[-10:]}
+        time.sleep(0.02)
 
 
 def main(argv=None) -> int:
@@ -37,6 +68,10 @@ def main(argv=None) -> int:
                     'threads (DDS included); the bridge cycle thread keeps --rt-priority')
     ap.add_argument('--wkc-miss-limit', type=int, default=3,
                     help='ethercat.wkc_miss_limit of the bridge')
+    ap.add_argument('--composed', action='store_true',
+                    help='the three nodes in one process (sea_suite --plant ethercat)')
+    ap.add_argument('--sigkill', action='store_true',
+                    help='end with SIGKILL of the bridge process (drive enabled), not estop')
     args = ap.parse_args(argv)
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
@@ -70,8 +105,8 @@ def main(argv=None) -> int:
         with bu.Bringup([root / 'config' / 'brake_pedal.yaml',
                          root / 'config' / 'ethercat' / 'brake_pedal_ethercat.yaml',
                          override.name],
-                        nodes=['ethercat_bridge', 'reference_generator', 'vsic_controller'],
-                        env=os.environ) as b:
+                        nodes=bu.ETHERCAT_PEDAL, env=os.environ,
+                        layout='composed' if args.composed else 'separate') as b:
             b.wait_connected(timeout=60)
             ctx = rclpy.Context()
             rclpy.init(context=ctx)
@@ -104,19 +139,32 @@ def main(argv=None) -> int:
             cpu0 = cpu_times()
             result['enable'] = [r.success, r.message]
             time.sleep(args.seconds)
-            t_estop_request = time.time()
-            r = call(Trigger, c.ESTOP_SERVICE, Trigger.Request())
-            result['estop'] = [r.success, r.message]
-            t_estop = time.time()          # answered: the latch is set from here on
-            n_diag = len(diags)
-            t_end = time.monotonic() + 6.0    # enough samples after the estop arrived
-            while time.monotonic() < t_end:
+            if args.sigkill:
                 with lock:
-                    n_after = sum(1 for x in states if x[0] > t_estop + 0.1)
-                    diag_after = len(diags) > n_diag + 1   # one full 1 Hz period later
-                if n_after >= 100 and diag_after:
-                    break
-                time.sleep(0.05)
+                    enabled = bool(diags) and 'operation_enabled' in diags[-1][0]
+                    result['diag_before_kill'] = diags[-1] if diags else None
+                result['enabled_at_kill'] = enabled
+                t_estop_request = time.time()
+                t_kill = time.monotonic()
+                b.kill('ethercat_bridge', signal.SIGKILL)
+                b.wait_exit('ethercat_bridge', 10)
+                t_estop = time.time()
+                result['killed_at_monotonic'] = t_kill
+                result.update(_watchdog_after(slave, t_kill, timeout=3.0))
+            else:
+                t_estop_request = time.time()
+                r = call(Trigger, c.ESTOP_SERVICE, Trigger.Request())
+                result['estop'] = [r.success, r.message]
+                t_estop = time.time()          # answered: the latch is set from here on
+                n_diag = len(diags)
+                t_end = time.monotonic() + 6.0    # enough samples after the estop arrived
+                while time.monotonic() < t_end:
+                    with lock:
+                        n_after = sum(1 for x in states if x[0] > t_estop + 0.1)
+                        diag_after = len(diags) > n_diag + 1   # one full 1 Hz period later
+                    if n_after >= 100 and diag_after:
+                        break
+                    time.sleep(0.05)
             spin.stop()
             with lock:
                 rows = list(states)
@@ -127,6 +175,7 @@ def main(argv=None) -> int:
             den = sum(th * th for _, th, _, _ in on)
             cpu1 = cpu_times()
             result.update({
+                'composed': args.composed, 'rate_hz': args.rate,
                 'host_steal_fraction': steal_fraction(cpu0, cpu1),
                 'states': len(rows), 'states_enabled': len(on),
                 'state_rate_hz': len(on) / max(1e-9, (on[-1][0] - on[0][0])) if on else 0,
@@ -143,6 +192,7 @@ def main(argv=None) -> int:
             codes = b.stop()
             result['exit_codes'] = codes
             result['bridge_log_tail'] = b.log('ethercat_bridge')[-1500:]
+            result['slave_events_tail'] = slave.events()[-6:]
     finally:
         slave.stop()
         os.unlink(override.name)
