@@ -2,7 +2,8 @@
 
 Publishes plant/state, reference/torque and controller/command (sensor_msgs/JointState,
 reliable, depth 1000) at ``rate`` Hz for ``count`` cycles with header stamps k/rate,
-on an absolute-deadline loop; it first waits until ``wait_subscribers`` subscribers
+on the suite's one periodic loop (``sea_vsic_ros.nodes.timing.RealtimeLoop``: absolute
+deadlines; a late cycle is caught up, never dropped, so every k is sent); it first waits until ``wait_subscribers`` subscribers
 match each topic. Prints ``traffic published: {json}`` at the end.
 
     python -m sea_experiments.traffic --rate 1000 --count 3000 [--namespace /sea]
@@ -14,6 +15,7 @@ import argparse
 import json
 import math
 import sys
+import threading
 import time
 
 import rclpy
@@ -43,16 +45,21 @@ def main(argv=None):
         time.sleep(0.05)
     time.sleep(0.2)
     print('traffic: publishing', flush=True)
+    from sea_vsic_ros.nodes.timing import RealtimeLoop
     period = 1.0 / args.rate
-    t0 = time.monotonic()
-    late = 0
-    for k in range(args.count):
-        deadline = t0 + k * period
-        delay = deadline - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        elif delay < -period:
-            late += 1
+    period_ns = int(round(1e9 * period))
+    done = threading.Event()
+    late = [0]
+
+    def step(k: int, deadline_ns: int):
+        if k >= args.count:
+            done.set()
+            return
+        if time.monotonic_ns() - deadline_ns > period_ns:
+            late[0] += 1
+        publish(k)
+
+    def publish(k: int):
         sec = int(k * period)
         nsec = int(round((k * period - sec) * 1e9))
         state = JointState(name=['motor', 'end_effector'], position=[0.0, math.sin(k * period)],
@@ -64,7 +71,19 @@ def main(argv=None):
         cmd.header.stamp = state.header.stamp
         for p, m in zip(pubs, (state, ref, cmd)):
             p.publish(m)
+
+    failed = []
+    loop = RealtimeLoop(period_ns, step, name='traffic', max_backlog=args.count + 1,
+                        spin_margin_ns=0, on_error=lambda exc: (failed.append(exc),
+                                                                done.set()))
+    t0 = time.monotonic()
+    loop.start()
+    done.wait()
+    loop.stop()
+    if failed:
+        raise failed[0]
     elapsed = time.monotonic() - t0
+    late = late[0]
     time.sleep(0.5)   # let reliable delivery finish before the writers go away
     print('traffic published: ' + json.dumps({'count': args.count, 'topics': 3,
                                               'elapsed_s': elapsed, 'late_cycles': late}),

@@ -1,0 +1,107 @@
+"""The composed EtherCAT loop over the veth soft slave (root; issue #10).
+
+``sea_suite --plant ethercat`` (bridge + reference generator + VSIC controller in ONE
+process, one cycle thread) closes the VSIC loop through the real pysoem master and the
+soft slave inside a network namespace the test creates (DDS on its loopback; no frame
+leaves it), run by ``sea_vsic_ros.ethercat.soft_slave.ros_loop --composed``:
+
+* at 1 kHz -- the rate the three-process ROS loop cannot hold here (it runs at 250 Hz,
+  test_ethercat_ros_loop.py) -- with the pedal's 20 ms watchdog.timeout of
+  config/ethercat/brake_pedal_ethercat.yaml, it renders the spring of
+  config/brake_pedal.yaml with no working-counter miss beyond a small margin;
+* SIGKILL of the composed process with the drive enabled: nothing writes the outputs
+  any more, and the slave's SM watchdog (sm_watchdog_ms of the slave config, 100 ms)
+  takes the drive out of OPERATION ENABLED. The slave logs when (CLOCK_MONOTONIC, shared
+  with this test's clock): SIGKILL -> disable must stay within the timeout plus a margin
+  for a loaded 2-core box.
+
+Like the other root tests, a run whose only fault is the box stalling (host CPU steal:
+a safety trip other than the estop) is run again, loudly, up to ATTEMPTS times.
+"""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sea_vsic_ros.ethercat.soft_slave.netns import in_netns, virtual_segment, why_unavailable
+
+pytestmark = [pytest.mark.root, pytest.mark.ros, pytest.mark.slow]
+REASON = why_unavailable()
+RATE = 1000
+ATTEMPTS = 3
+#: the pedal's loop: SCHED_FIFO 30 for the cycle thread and the slave, 10 for the rest
+#: and the pedal's 20 ms command watchdog (no DDS hop in the composed loop)
+COMMON = ['--rate', str(RATE), '--rt-priority', '30', '--node-rt-priority', '10',
+          '--command-timeout', '0.02', '--composed']
+if REASON:
+    print(f'\n*** composed EtherCAT tests SKIPPED: {REASON} ***\n', file=sys.stderr)
+
+
+def _run(ros_env, *extra):
+    if REASON:
+        pytest.skip(f'composed EtherCAT tests need a private network namespace: {REASON}')
+    with virtual_segment('sv_comp') as ns:
+        argv = [sys.executable, '-m', 'sea_vsic_ros.ethercat.soft_slave.ros_loop',
+                *COMMON, *extra]
+        r = subprocess.run(in_netns(ns, argv), capture_output=True, text=True, timeout=150,
+                           env=ros_env)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith('RESULT ')]
+    assert r.returncode == 0 and lines, f'{r.stdout[-3000:]}\n{r.stderr[-3000:]}'
+    return json.loads(lines[-1][7:])
+
+
+def miss_bound(cycles, host_steal):
+    """Working-counter misses allowed: 0.5 % of the cycles, at least 5, plus the share of
+    the CPU the host took (a slave the host does not run cannot answer)."""
+    return max(5, (0.005 + host_steal) * cycles)
+
+
+def test_composed_ethercat_loop_holds_1khz_and_renders_the_spring(ros_env):
+    for attempt in range(ATTEMPTS):
+        res = _run(ros_env, '--seconds', '3', '--wkc-miss-limit', '20')
+        diag = res['diag_last'][1]
+        rate_ok = float(diag['period_rate_hz']) == pytest.approx(RATE, rel=0.05)
+        if diag['trips'] == "{'estop': 1}" and rate_ok:
+            break
+        print(f'\n*** composed EtherCAT attempt {attempt + 1}: trips {diag["trips"]}, '
+              f'rate {diag.get("period_rate_hz")} Hz of {RATE}, host CPU steal '
+              f'{res.get("host_steal_fraction")}; running again ***\n', file=sys.stderr)
+    assert res['composed'] and res['exit_codes'] == {'sea_suite': 0}, res['bridge_log_tail']
+    assert res['enable'][0], res['enable']
+    assert diag['trips'] == "{'estop': 1}", (diag, res['bridge_log_tail'])   # only estop
+    assert diag['cycle_scheduling'] == 'SCHED_FIFO 30', diag
+    # the bridge's own cycle at 1 kHz (its period statistics over the whole run)
+    assert float(diag['period_rate_hz']) == pytest.approx(RATE, rel=0.05), diag
+    cycles = int(diag['period_n'])
+    assert cycles > 3 * RATE, diag
+    assert int(diag['wkc_misses']) <= miss_bound(cycles, res['host_steal_fraction']), diag
+    # every cycle ran reference -> controller -> supervisor on a sample of its own
+    assert int(diag['published_records']) >= cycles - 5 and \
+        int(diag['cycles_without_sample']) <= int(diag['wkc_misses']), diag
+    # the spring Kref = 100 Nm/rad of config/brake_pedal.yaml rendered at the pedal
+    # (least squares tau_s / th_e over the enabled part, from plant/state)
+    assert 0.8 * res['kref'] < res['slope_enabled'] < 1.2 * res['kref'], res
+    assert res['tau_m_peak_enabled'] > 1.0                      # the motor did work
+    assert res['estop'][0] and res['tau_m_max_after_estop'] == 0.0
+
+
+def test_sigkill_of_the_composed_process_lets_the_slave_watchdog_disable_the_drive(ros_env):
+    res = _run(ros_env, '--seconds', '1.5', '--wkc-miss-limit', '20', '--sigkill')
+    assert res['exit_codes'] == {'sea_suite': -9}, res
+    assert res['enabled_at_kill'], res.get('diag_before_kill')  # the drive was enabled
+    assert res['sigkill_to_watchdog_ms'] is not None, res.get('slave_events_tail')
+    assert res['watchdog_drive'] == 'disabled (was operation enabled)', res
+    assert res['drive_state_after'] == 'fault', res
+    timeout_ms = res['sm_watchdog_ms']
+    assert timeout_ms == 100.0                    # sm_watchdog_ms of sea_pedal_drive.yaml
+    # the slave waited its timeout after the last frame of the killed master, and the
+    # last frame came right before the kill (the cycle ran until then) ...
+    assert res['last_write_to_watchdog_ms'] >= timeout_ms, res
+    assert res['last_write_before_kill_ms'] < 20.0, res
+    # ... so the drive was disabled within the timeout of the SIGKILL, plus a margin for
+    # the slave's 0.5 ms tick and a loaded box
+    print(f'\nSIGKILL -> SM watchdog disabled the drive after '
+          f'{res["sigkill_to_watchdog_ms"]:.1f} ms (timeout {timeout_ms:g} ms)')
+    assert 0.0 < res['sigkill_to_watchdog_ms'] <= timeout_ms + 50.0, res
