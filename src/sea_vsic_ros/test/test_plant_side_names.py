@@ -95,3 +95,15 @@ def test_bridge_reports_the_supervisor_words_and_latches_through_it():
     assert b.trips['watchdog'] == 1 and b.applied_command == 0.0
     assert math.isfinite(snap['watchdog_trip_delay_ms'])
     assert 20.0 <= snap['watchdog_trip_delay_ms'] <= 22.0          # timeout + one cycle
+
+
+def test_the_bridge_cycle_and_the_loop_driver_import_without_ros():
+    """The bridge's cycle stays ROS-free although its supervisor, loop driver and
+    period statistics now come from nodes/ (which the ROS nodes share)."""
+    import subprocess
+    code = ('import sys, sea_vsic_ros.ethercat.bridge, sea_vsic_ros.nodes.timing; '
+            'print([m for m in sys.modules if m.split(".")[0] in '
+            '("rclpy", "diagnostic_msgs", "rcl_interfaces", "std_srvs")])')
+    out = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                         check=True).stdout.strip()
+    assert out == '[]', out

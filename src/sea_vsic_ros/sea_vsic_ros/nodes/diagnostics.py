@@ -8,17 +8,17 @@ import time
 from typing import Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from .contract import DIAGNOSTICS_TOPIC
+# (ROS messages are imported where they are used: LoopStats, the period statistics of
+# the ROS-free EtherCAT bridge too, is importable without a ROS install)
 
 def status_node(name: str) -> str:
     """The node part of a status name ``/ns/node: task``."""
     return name.split(': ', 1)[0]
 
 
-OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
-                          DiagnosticStatus.STALE)
+#: diagnostic_msgs/DiagnosticStatus levels (its OK, WARN, ERROR, STALE constants)
+OK, WARN, ERROR, STALE = b'\x00', b'\x01', b'\x02', b'\x03'
 
 
 class LoopStats:
@@ -126,6 +126,9 @@ class DiagnosticsPublisher:
 
     def __init__(self, node, report: Callable[[], tuple[int, str, dict]],
                  hardware_id: str = 'sea_vsic', rate_hz: float = 1.0, task: str = 'loop'):
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        from .contract import DIAGNOSTICS_TOPIC
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
@@ -136,6 +139,7 @@ class DiagnosticsPublisher:
         self._timer = steady_timer(node, 1.0 / rate_hz, self.publish)
 
     def publish(self):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
         level, message, values = self._report()
         status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                                   name=self._name, message=message,

@@ -20,8 +20,8 @@ import threading
 import time
 from typing import Callable
 
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+# (rclpy is imported where it is used: RealtimeLoop also drives the ROS-free EtherCAT
+# bridge's cycle thread)
 
 EXECUTORS = ('events', 'single')
 
@@ -170,12 +170,15 @@ def make_executor(kind: str, context=None):
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)
     if kind == 'single':
+        from rclpy.executors import SingleThreadedExecutor
         return SingleThreadedExecutor(context=context)
     raise ValueError(f'executor: expected one of {EXECUTORS}, got {kind!r}')
 
 
 def spin_until_stopped(ex, stop: threading.Event) -> None:
     """Spin ``ex`` until ``stop`` is set or the context shuts down (SIGINT/SIGTERM)."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     try:
         # spin_once in a loop: EventsExecutor.spin() of these Jazzy wheels never fires
         # timers and ignores shutdown (spin_once works)
@@ -199,6 +202,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     ``executor`` parameter (or ``executor``), and on SIGINT/SIGTERM calls the node's
     ``shutdown()`` (which puts a plant into its safe state) before destroying it.
     """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
     from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
     from .cli_help import exit_if_help   # --help answers before anything starts
     exit_if_help(getattr(node_factory, '__module__', ''), args)
