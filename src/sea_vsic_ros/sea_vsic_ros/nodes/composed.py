@@ -27,6 +27,10 @@ probe work against this process as against the three. What changes:
 * the executor thread serves parameters, services and diagnostics; the guard's exact
   test runs in a worker process (``nodes.guard_worker``) and never holds the cycle's GIL.
 
+``sea_suite --plant ethercat --ros-args ...``: the EtherCAT bridge (``ethercat_bridge``)
+in place of the simulator, real time only (``nodes.composed_ethercat``); ``--plant sim``
+is the default.
+
 Which layout when: see the README ("Which suite to run").
 """
 
