@@ -250,7 +250,11 @@ class PysoemTransport(Transport):
         return AlStatus(status & 0x0F, bool(status & 0x10), code, True)
 
     def set_process_watchdog(self, position: int, ms: float) -> None:
-        self._slave(position).set_watchdog('processdata', float(ms))
+        try:   # (reads the divider, then writes: two frames a lossy bus can lose)
+            self._slave(position).set_watchdog('processdata', float(ms))
+        except self._pysoem.WkcError as exc:
+            # a recovery step, not a bug: the recovery counts it and tries again
+            raise TransportError(f'setting the SM watchdog failed: {exc!r}') from exc
 
     # -- process data ---------------------------------------------------------------
     def write_outputs(self, position: int, data: bytes) -> None:
