@@ -44,6 +44,11 @@ def classify(exc: BaseException) -> StartupError | None:
     from .nodes.params import RejectedChange
     if isinstance(exc, RejectedChange):
         return StartupError(f'parameters refused: {exc}', PARAM_FIX)
+    from .config import ConfigError
+    if isinstance(exc, ConfigError) and str(exc).startswith('params file refused: '):
+        # config.check_params_files: an unknown or renamed key, a key given twice
+        return StartupError(str(exc), 'correct the params file as the message says '
+                            '(<executable> --help lists every parameter)')
     from .ethercat.slave_config import SlaveConfigError
     if isinstance(exc, SlaveConfigError):
         return StartupError(f'bad EtherCAT slave config: {exc}',

@@ -152,3 +152,27 @@ def test_bag_recorder_start_up_errors(ros_env, tmp_path):
             (['--params-file', '/sv/none/params.yaml'], ('cannot read the params file',))):
         r = subprocess.run(rec + args, capture_output=True, text=True, timeout=60, env=ros_env)
         assert_one_line_error(r, 'bag_recorder', *needles)
+
+
+def test_old_plant_side_names_are_refused_naming_the_new_ones(ros_env, tmp_path):
+    # issue #10: one set of plant-side names (the supervisor's) for the simulator and
+    # the bridge; a params file written for the old bridge names says what to write
+    p = override(tmp_path, '    ethercat: {command_timeout: 0.02}\n'
+                           '    limits: {deflection: 0.3}\n')
+    r = run_exe('ethercat_bridge', bridge_args('--params-file', p), ros_env)
+    assert_one_line_error(r, 'ethercat_bridge', "'ethercat.command_timeout'",
+                          "renamed: write 'watchdog.timeout'", "'limits.deflection'",
+                          "renamed: write 'safety.max_deflection'")
+
+
+def test_composed_suite_plant_choice(ros_env):
+    exe = executable('vsic_controller').replace('vsic_controller', 'sea_suite')
+    r = subprocess.run([sys.executable, exe, '--plant', 'hardware', '--ros-args', '-r',
+                        '__ns:=/sea'], capture_output=True, text=True, timeout=60, env=ros_env)
+    assert_one_line_error(r, 'sea_suite', "--plant: expected one of ['sim', 'ethercat']",
+                          "got 'hardware'")
+    # the composed EtherCAT suite checks the port as the bridge executable does
+    r = subprocess.run([sys.executable, exe, '--plant', 'ethercat', '--ros-args', '-r',
+                        '__ns:=/sea', *bridge_args()], capture_output=True, text=True,
+                       timeout=60, env=ros_env)
+    assert_one_line_error(r, 'sea_suite', 'ethercat.interface is empty', 'ip link')
