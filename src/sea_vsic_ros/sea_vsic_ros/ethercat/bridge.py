@@ -353,8 +353,6 @@ class EthercatBridge:
             if not self.supervisor.latch(reason):
                 self.trips[reason.split(':')[0]] += 1
 
-    _trip_locked = trip
-
     # ---------------------------------------------------------------- the cycle
     def _command_for_cycle(self, now: float, drive_state) -> float:
         """Standalone: the latest ``set_command`` value through the supervisor (its
