@@ -161,7 +161,8 @@ def test_guard_integrity_on_the_suite(ros_env, tmp_path):
             # state (zero torque, latched)
             p = probe.wait_diagnostics('plant_sim',
                                        lambda d: d.get('latched') == 'true', 10)
-            assert 'no command' in p['latched'] or 'watchdog' in p['latch_reason'], p['latched']
+            reason = p['latch_reason']
+            assert 'no command' in reason or 'watchdog' in reason, reason
             d = probe.wait_diagnostics(ctrl, lambda d: int(d['refused_outputs']) >= 1, 5)
             time.sleep(1.5)
             assert probe.last_diagnostics(ctrl)['joint_fault'] != 'none'     # latched
