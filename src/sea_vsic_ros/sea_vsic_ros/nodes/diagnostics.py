@@ -126,9 +126,12 @@ class DiagnosticsPublisher:
 
     def __init__(self, node, report: Callable[[], tuple[int, str, dict]],
                  hardware_id: str = 'sea_vsic', rate_hz: float = 1.0, task: str = 'loop'):
-        from diagnostic_msgs.msg import DiagnosticArray
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
         from .contract import DIAGNOSTICS_TOPIC
+        # the classes once here: publish() also runs from a signal handler (final
+        # report), where an import would take the import lock
+        self._msgs = (DiagnosticArray, DiagnosticStatus, KeyValue)
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
@@ -139,7 +142,7 @@ class DiagnosticsPublisher:
         self._timer = steady_timer(node, 1.0 / rate_hz, self.publish)
 
     def publish(self):
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+        DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
         level, message, values = self._report()
         status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                                   name=self._name, message=message,
