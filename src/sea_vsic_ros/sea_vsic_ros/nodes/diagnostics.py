@@ -8,25 +8,28 @@ import time
 from typing import Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
-from .contract import DIAGNOSTICS_TOPIC
+# (ROS messages are imported where they are used: LoopStats, the period statistics of
+# the ROS-free EtherCAT bridge too, is importable without a ROS install)
 
 def status_node(name: str) -> str:
     """The node part of a status name ``/ns/node: task``."""
     return name.split(': ', 1)[0]
 
 
-OK, WARN, ERROR, STALE = (DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR,
-                          DiagnosticStatus.STALE)
+#: diagnostic_msgs/DiagnosticStatus levels (its OK, WARN, ERROR, STALE constants)
+OK, WARN, ERROR, STALE = b'\x00', b'\x01', b'\x02', b'\x03'
 
 
 class LoopStats:
     """What a loop measures about itself: period, jitter, late cycles, latency.
 
-    ``tick()`` at the start of each cycle (monotonic clock); ``latency(ns)`` for an
-    input-to-output time. Keeps the last ``window`` samples for percentiles and running
-    totals since start.
+    The one period-statistics class of the suite (the nodes, the composed loop and the
+    EtherCAT bridge's cycle). ``tick()`` at the start of each cycle (monotonic clock, or
+    the host's injected clock in ns); ``latency(s)`` for an input-to-output time;
+    ``restart()`` after a gap that is not a period (bus recovery); ``reset()`` starts
+    the window and the late count afresh (a benchmark after warm-up). Keeps the last
+    ``window`` samples for percentiles and running totals since start.
     """
 
     #: samples the 1 Hz report is computed from, however long ``window`` is: a report
@@ -63,6 +66,19 @@ class LoopStats:
         with self._lock:
             self.latencies.append(seconds)
             self._recent[1].append(seconds)
+
+    def restart(self):
+        """The next tick starts a new period (the time since the last one is no period)."""
+        with self._lock:
+            self._last = None
+
+    def reset(self):
+        with self._lock:
+            self.periods.clear()
+            self.latencies.clear()
+            for recent in self._recent:
+                recent.clear()
+            self.late = 0
 
     def summary(self, full: bool = False) -> dict[str, float]:
         """Counts since start; percentiles over the last ``RECENT`` samples (``full``:
@@ -127,6 +143,12 @@ class DiagnosticsPublisher:
 
     def __init__(self, node, report: Callable[[], tuple[int, str, dict]],
                  hardware_id: str = 'sea_vsic', rate_hz: float = 1.0, task: str = 'loop'):
+        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+        from .contract import DIAGNOSTICS_TOPIC
+        # the classes once here: publish() also runs from a signal handler (final
+        # report), where an import would take the import lock
+        self._msgs = (DiagnosticArray, DiagnosticStatus, KeyValue)
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
@@ -137,6 +159,7 @@ class DiagnosticsPublisher:
         self._timer = steady_timer(node, 1.0 / rate_hz, self.publish)
 
     def publish(self):
+        DiagnosticArray, DiagnosticStatus, KeyValue = self._msgs
         level, message, values = self._report()
         status = DiagnosticStatus(level=bytes([level]) if isinstance(level, int) else level,
                                   name=self._name, message=message,
