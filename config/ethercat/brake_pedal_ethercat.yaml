@@ -19,14 +19,15 @@
       # allow_addressed_interface is true (-p ethercat.allow_addressed_interface:=true).
       slave_config: config/ethercat/sea_pedal_drive.yaml
       slave_position: 0
-      command_timeout: 0.02        # 20 missed cycles -> safe state
       wkc_miss_limit: 3
       al_check_period: 0.1
       enable_timeout: 0.5
-      enable_ramp: 0.2             # command limit ramps 0 -> limits.* after enable
+      enable_ramp: 0.2             # command limit ramps 0 -> safety.* after enable
       recovery_min_interval: 0.5
       recovery_max_attempts: 6
       reconfigure_attempts: 2
       bring_up_attempts: 3         # bus error / short PDO mapping at start-up -> again
       rt_priority: 80              # SCHED_FIFO for the cycle thread (root / CAP_SYS_NICE)
-    limits: {torque: 30.0, velocity: 50.0, deflection: 0.3}
+    # the plant-side names are the simulator's (sea_vsic_ros/parameters.yaml)
+    watchdog: {timeout: 0.02}      # 20 missed cycles -> safe state
+    safety: {max_torque: 30.0, max_velocity: 50.0, max_deflection: 0.3}

@@ -32,16 +32,11 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from sea_vsic_ros import param_schema as schema
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.nodes.clients import RESEND_AFTER_S, SpinThread, call_service
 
-NODE_SECTIONS = {
-    'vsic_controller': ('torque_controller.', 'motion_controller.', 'velocity_filter.',
-                        'passivity_guard', 'passivity_model'),
-    'reference_generator': ('environment.', 'passivity_guard', 'passivity_model'),
-}
-SHARED = ('plant.', 'loop.', 'command_mode')
-SIM_SUITE = ('plant_sim', 'reference_generator', 'vsic_controller')
+SIM_SUITE = schema.SIM_SUITE
 
 
 class ExperimentSkipped(RuntimeError):
@@ -67,10 +62,11 @@ def _nest(flat: Mapping[str, Any]) -> dict:
 def node_parameters(cfg: SystemConfig) -> dict[str, dict[str, Any]]:
     """Flat parameters of ``cfg`` split into the sections each node declares."""
     flat = cfg.to_flat()
-    shared = {k: v for k, v in flat.items() if k.startswith(SHARED)}
-    per = {n: {k: v for k, v in flat.items() if k.startswith(p)}
-           for n, p in NODE_SECTIONS.items()}
-    return {'/**': shared, **per}
+    # the sections are parameters.yaml's ownership: /** for what the plant shares
+    sections = schema.sections()
+    per = {n: {k: v for k, v in flat.items() if k in sections[n]}
+           for n in ('vsic_controller', 'reference_generator')}
+    return {'/**': {k: v for k, v in flat.items() if k in sections['/**']}, **per}
 
 
 def write_params_file(path: str | Path, cfg: SystemConfig,

@@ -38,69 +38,26 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from sea_vsic_ros import param_schema as schema
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.nodes import contract as c
 from sea_vsic_ros.nodes.clocks import steady_timer
 from sea_vsic_ros.nodes.diagnostics import ERROR, OK, WARN
-from sea_vsic_ros.nodes.loopnode import LoopNode, common_specs
-from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_specs,
-                                       plant_specs)
+from sea_vsic_ros.nodes.loopnode import LoopNode
+from sea_vsic_ros.nodes.params import ParamSpec, RejectedChange, schema_specs
 from sea_vsic_ros.nodes.supervisor import PlantSupervisor
 from sea_vsic_ros.nodes.timing import RealtimeLoop
 from sea_vsic_ros.nodes.trust import guard_command_input
 
-from .sim_adapter import build_simulator, simulator_specs
+from .sim_adapter import build_simulator
 
-TUNABLE = ('watchdog.timeout', 'lockstep.timeout', 'lockstep.resend',
-           'impact.torque', 'impact.duration')
+#: what may change at run time (parameters.yaml: tunable)
+TUNABLE = schema.tunable(c.PLANT_NODE)
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    cfg = cfg or SystemConfig()
-    from sea_vsic_ros.config import COMMAND_MODES
-    return (plant_specs(cfg) + loop_specs(cfg) + [
-        ParamSpec('command_mode', cfg.command_mode, 'string', 'what controller/command '
-                  'carries: torque = tau_m (effort), velocity = w_ref (velocity; the '
-                  'simulated drive closes the motion loop)', choices=COMMAND_MODES,
-                  read_only=True),
-        ParamSpec('seed', 0, 'int', 'seed of the measurement-noise generator', lo=0,
-                  hi=2**31 - 1, read_only=True),
-        ParamSpec('watchdog.timeout', 0.02, 'double', 'realtime: no fresh command for this '
-                  'long -> safe state, latched until plant/enable', 's', 1e-4, 10.0),
-        ParamSpec('lockstep.timeout', 2.0, 'double', 'lockstep: no command for the '
-                  'current state within this time -> safe state + error', 's', 1e-3, 600.0),
-        ParamSpec('lockstep.start_timeout', 30.0, 'double', 'lockstep: the same for the '
-                  'first state (peers still starting)', 's', 1e-3, 600.0, read_only=True),
-        ParamSpec('lockstep.resend', 0.1, 'double', 'lockstep: re-send an unanswered state '
-                  'after this long', 's', 1e-3, 60.0),
-        ParamSpec('lockstep.wait_subscribers', 2, 'int', 'lockstep: start once plant/state '
-                  'has this many subscribers (controller + reference generator)', lo=0,
-                  hi=100, read_only=True),
-        ParamSpec('lockstep.start_delay', 0.0, 'double', 'lockstep: wait this long after '
-                  'connecting before the first state (lets recorders match every '
-                  'publisher)', 's', 0.0, 60.0, read_only=True),
-        ParamSpec('lockstep.autostart', True, 'bool', 'lockstep: send the first state by '
-                  'itself once connected (after start_delay); false: wait for plant/start, '
-                  'which an observer (recorder, test probe) calls once every one of its '
-                  'subscriptions has matched, so it misses no sample', read_only=True),
-        ParamSpec('max_steps', 0, 'int', 'stop after this many integration steps (0 = run '
-                  'until stopped)', lo=0, hi=2**62, read_only=True),
-        ParamSpec('exit_when_done', False, 'bool', 'exit the process after max_steps',
-                  read_only=True),
-        ParamSpec('start_enabled', True, 'bool', 'apply commands from the start (else wait '
-                  'for plant/enable true)', read_only=True),
-        ParamSpec('safety.max_deflection', 1.0, 'double', 'spring deflection that latches '
-                  'the safe state', 'rad', 1e-6, BIG, read_only=True),
-        # issue #11: a torque limit by default. 100 Nm is the pedal's rated torque at the
-        # output side (the controller's limits.torque of config/brake_pedal.yaml); a
-        # params file sets the plant's own rating here.
-        ParamSpec('safety.max_torque', 100.0, 'double', 'torque mode: |tau_m| applied is '
-                  'clamped to this (counted): the pedal\'s rated torque, output side', 'Nm',
-                  1e-6, BIG, read_only=True),
-        ParamSpec('safety.max_torque_rate', 5.0e4, 'double', 'torque mode: a tau_m that '
-                  'moves faster than this from the last applied one is clamped (counted)',
-                  'Nm/s', 1e-6, BIG, read_only=True),
-    ] + simulator_specs() + common_specs())
+    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
+    return schema_specs(c.PLANT_NODE, cfg.to_flat() if cfg else None)
 
 
 def build_supervisor(sim, flat, *, lock=None, log_error=None) -> PlantSupervisor:

@@ -11,6 +11,10 @@ parameter names. This module is the one place that knows them:
   (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm, Pt_eq = Pt / n) so the equations of
   ch. 2-7 (written for n = 1) apply unchanged.
 
+The names, defaults, choices, per-field rules and n-powers are those of the one
+parameter schema, ``parameters.yaml`` (``param_schema``); the dataclasses below take
+them from there and add only the rules that relate two fields.
+
 Thesis symbols: K = ``plant.stiffness``, J = ``plant.inertia``, B = ``plant.damping``,
 n = ``plant.transmission_ratio``, Pt/It/eta/wa|wc = ``torque_controller.*``,
 Pm/Im = ``motion_controller.*``, wc = ``velocity_filter.cutoff``,
@@ -25,14 +29,16 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping
 
-TORQUE_CONTROLLER_TYPES = ('p', 'ir', 'lead_lag', 'pi', 'i')
-MOTION_CONTROLLER_TYPES = ('p', 'pi')
-ENVIRONMENT_TYPES = ('null', 'spring', 'damper', 'mass', 'voigt', 'mass_damper',
-                     'mass_spring_damper')
-COMMAND_MODES = ('torque', 'velocity')
-LOOP_MODES = ('lockstep', 'realtime')
-GUARD_MODES = ('enforce', 'warn', 'off')
-PASSIVITY_MODELS = ('continuous', 'sampled')
+from . import param_schema as _schema
+
+TORQUE_CONTROLLER_TYPES = _schema.choices('torque_controller.type')
+MOTION_CONTROLLER_TYPES = _schema.choices('motion_controller.type')
+ENVIRONMENT_TYPES = _schema.choices('environment.type')
+COMMAND_MODES = _schema.choices('command_mode')
+LOOP_MODES = _schema.choices('loop.mode')
+GUARD_MODES = _schema.choices('passivity_guard')
+PASSIVITY_MODELS = _schema.choices('passivity_model')
+_D = _schema.default
 
 
 class ConfigError(ValueError):
@@ -68,20 +74,25 @@ def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
     return value
 
 
+def _check_fields(obj, group: str, skip: tuple[str, ...] = ()) -> None:
+    """The schema's per-field rules (type, finite, > 0 / >= 0, choices) of ``obj``'s
+    fields, named ``group.field``, in field order."""
+    for f in dataclasses.fields(obj):
+        if f.name not in skip:
+            _schema.check(f'{group}.{f.name}' if group else f.name, getattr(obj, f.name))
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """SEA plant. J, B motor side (as identified); K at the spring (output side)."""
 
-    stiffness: float = 252.0          # K [Nm/rad]
-    inertia: float = 0.00052          # J [kg m^2], motor side
-    damping: float = 0.0111           # B [Nms/rad], motor side
-    transmission_ratio: float = 38.1  # n [-]
+    stiffness: float = _D('plant.stiffness')                    # K [Nm/rad]
+    inertia: float = _D('plant.inertia')                        # J [kg m^2], motor side
+    damping: float = _D('plant.damping')                        # B [Nms/rad], motor side
+    transmission_ratio: float = _D('plant.transmission_ratio')  # n [-]
 
     def __post_init__(self):
-        _positive('plant.stiffness', self.stiffness)
-        _positive('plant.inertia', self.inertia)
-        _nonnegative('plant.damping', self.damping)
-        _positive('plant.transmission_ratio', self.transmission_ratio)
+        _check_fields(self, 'plant')
 
 
 @dataclass(frozen=True)
@@ -91,45 +102,40 @@ class TorqueControllerParams:
     p: Pt; ir: It wc/(s+wc); lead_lag: Pt (s + eta wa)/(s + wa); pi: Pt + It/s; i: It/s.
     """
 
-    type: str = 'p'
-    kp: float = 10.0      # Pt [rad/(s Nm)]
-    ki: float = 0.0       # It [rad/(s^2 Nm)] for pi/i; gain of ir [rad/(s Nm)]
-    eta: float = 1.0      # eta [-] lead_lag zero/pole ratio (eta<1 lead, eta>1 lag)
-    cutoff: float = 200.0  # wa (lead_lag pole) or wc (ir roll-off) [rad/s]
+    type: str = _D('torque_controller.type')
+    kp: float = _D('torque_controller.kp')    # Pt [rad/(s Nm)]
+    ki: float = _D('torque_controller.ki')    # It [rad/(s^2 Nm)] for pi/i; gain of ir [rad/(s Nm)]
+    eta: float = _D('torque_controller.eta')  # eta [-] lead_lag zero/pole ratio
+    cutoff: float = _D('torque_controller.cutoff')  # wa (lead_lag pole) or wc (ir) [rad/s]
 
     def __post_init__(self):
-        _choice('torque_controller.type', self.type, TORQUE_CONTROLLER_TYPES)
-        _finite('torque_controller.kp', self.kp)
-        _finite('torque_controller.ki', self.ki)
-        _nonnegative('torque_controller.eta', self.eta)
-        if self.type in ('ir', 'lead_lag'):
+        _check_fields(self, 'torque_controller', skip=('cutoff',))
+        if self.type in ('ir', 'lead_lag'):     # the pole/roll-off must exist
             _positive('torque_controller.cutoff', self.cutoff)
         else:
-            _nonnegative('torque_controller.cutoff', self.cutoff)
+            _schema.check('torque_controller.cutoff', self.cutoff)
 
 
 @dataclass(frozen=True)
 class MotionControllerParams:
     """Inner motion loop C_m(s): p: Pm; pi: Pm + Im/s."""
 
-    type: str = 'p'
-    kp: float = 0.0576   # Pm [Nms/rad], motor side
-    ki: float = 0.0      # Im [Nm/rad], motor side
+    type: str = _D('motion_controller.type')
+    kp: float = _D('motion_controller.kp')   # Pm [Nms/rad], motor side
+    ki: float = _D('motion_controller.ki')   # Im [Nm/rad], motor side
 
     def __post_init__(self):
-        _choice('motion_controller.type', self.type, MOTION_CONTROLLER_TYPES)
-        _finite('motion_controller.kp', self.kp)
-        _finite('motion_controller.ki', self.ki)
+        _check_fields(self, 'motion_controller')
 
 
 @dataclass(frozen=True)
 class VelocityFilterParams:
     """Velocity-feedback low-pass F(s) = wc/(s+wc); cutoff 0 means no filter (F = 1)."""
 
-    cutoff: float = 0.0  # wc [rad/s]
+    cutoff: float = _D('velocity_filter.cutoff')  # wc [rad/s]
 
     def __post_init__(self):
-        _nonnegative('velocity_filter.cutoff', self.cutoff)
+        _check_fields(self, 'velocity_filter')
 
 
 @dataclass(frozen=True)
@@ -140,21 +146,15 @@ class EnvironmentParams:
     Negative stiffness/damping are allowed (the thesis studies negative Bref).
     """
 
-    type: str = 'spring'
-    stiffness: float = 0.0     # Kref [Nm/rad]
-    damping: float = 0.0       # Bref [Nms/rad]
-    mass: float = 0.0          # Mref [kg m^2]
-    cutoff: float = 0.0        # wa [rad/s]
-    filter_stiffness: bool = False
+    type: str = _D('environment.type')
+    stiffness: float = _D('environment.stiffness')   # Kref [Nm/rad]
+    damping: float = _D('environment.damping')       # Bref [Nms/rad]
+    mass: float = _D('environment.mass')             # Mref [kg m^2]
+    cutoff: float = _D('environment.cutoff')         # wa [rad/s]
+    filter_stiffness: bool = _D('environment.filter_stiffness')
 
     def __post_init__(self):
-        _choice('environment.type', self.type, ENVIRONMENT_TYPES)
-        _finite('environment.stiffness', self.stiffness)
-        _finite('environment.damping', self.damping)
-        _finite('environment.mass', self.mass)
-        _nonnegative('environment.cutoff', self.cutoff)
-        if not isinstance(self.filter_stiffness, bool):
-            raise ConfigError('environment.filter_stiffness: expected a bool')
+        _check_fields(self, 'environment')
         if self.type in ('mass', 'mass_damper', 'mass_spring_damper') and self.mass != 0.0 \
                 and self.cutoff == 0.0:
             raise ConfigError('environment.cutoff: a virtual mass needs a roll-off '
@@ -174,12 +174,11 @@ class EnvironmentParams:
 
 @dataclass(frozen=True)
 class LoopParams:
-    rate_hz: float = 1000.0   # 1/Ts
-    mode: str = 'lockstep'
+    rate_hz: float = _D('loop.rate_hz')   # 1/Ts
+    mode: str = _D('loop.mode')
 
     def __post_init__(self):
-        _positive('loop.rate_hz', self.rate_hz)
-        _choice('loop.mode', self.mode, LOOP_MODES)
+        _check_fields(self, 'loop')
 
     @property
     def period(self) -> float:
@@ -196,14 +195,13 @@ class SystemConfig:
     velocity_filter: VelocityFilterParams = field(default_factory=VelocityFilterParams)
     environment: EnvironmentParams = field(default_factory=EnvironmentParams)
     loop: LoopParams = field(default_factory=LoopParams)
-    command_mode: str = 'torque'
-    passivity_guard: str = 'enforce'
-    passivity_model: str = 'continuous'
+    command_mode: str = _D('command_mode')
+    passivity_guard: str = _D('passivity_guard')
+    passivity_model: str = _D('passivity_model')
 
     def __post_init__(self):
-        _choice('command_mode', self.command_mode, COMMAND_MODES)
-        _choice('passivity_guard', self.passivity_guard, GUARD_MODES)
-        _choice('passivity_model', self.passivity_model, PASSIVITY_MODELS)
+        for name in self._SCALARS:
+            _schema.check(name, getattr(self, name))
 
     # -- flat parameter names ---------------------------------------------------------
     _GROUPS = ('plant', 'torque_controller', 'motion_controller', 'velocity_filter',
@@ -276,23 +274,15 @@ class SystemConfig:
 
     def output_side(self) -> 'SystemConfig':
         """Transmission mapping of ch. 8.1 (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
-        Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the result has n = 1."""
+        Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the result has n = 1. The powers
+        of n are the schema's ``n_power`` (``param_schema.to_output_side``)."""
         n = self.plant.transmission_ratio
         if n == 1.0:
             return self
-        n2 = n * n
-        return dataclasses.replace(
-            self,
-            plant=dataclasses.replace(self.plant, inertia=n2 * self.plant.inertia,
-                                      damping=n2 * self.plant.damping,
-                                      transmission_ratio=1.0),
-            motion_controller=dataclasses.replace(self.motion_controller,
-                                                  kp=n2 * self.motion_controller.kp,
-                                                  ki=n2 * self.motion_controller.ki),
-            torque_controller=dataclasses.replace(self.torque_controller,
-                                                  kp=self.torque_controller.kp / n,
-                                                  ki=self.torque_controller.ki / n),
-        )
+        scaled = {k: _schema.to_output_side(k, v, n) for k, v in self.to_flat().items()
+                  if _schema.entry(k).n_power}
+        scaled['plant.transmission_ratio'] = 1.0
+        return self.with_values(**scaled)
 
 
 # -- ROS 2 params YAML ------------------------------------------------------------------

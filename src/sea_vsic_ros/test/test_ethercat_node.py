@@ -43,7 +43,7 @@ def graph(ros_domain):
     fake = FakeTransport()
     node = EthercatBridgeNode(transport=fake, context=ctx, namespace='/sea',
                               parameter_overrides=[
-                                  Parameter('ethercat.command_timeout', value=0.1)])
+                                  Parameter('watchdog.timeout', value=0.1)])
     probe = rclpy.create_node('probe', namespace='/sea', context=ctx)
     states, diags = [], []
     probe.create_subscription(JointState, c.STATE_TOPIC, states.append, c.loop_qos(1000))

@@ -48,6 +48,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from .. import param_schema as _schema
 from ..config import ConfigError, SystemConfig
 from .blocks import DiscreteFilter
 from .discrete import controller_blocks
@@ -67,10 +68,8 @@ class ControllerLimits:
     check_stability: bool = True          # reject configs whose sampled loop is unstable
     #                                       (clamped pedal; velocity mode: ideal drive)
 
-    FLAT_NAMES = {'limits.torque': 'torque_limit', 'limits.velocity': 'velocity_limit',
-                  'limits.deflection': 'deflection_limit',
-                  'limits.bumpless_time_constant': 'bumpless_time_constant',
-                  'limits.check_stability': 'check_stability'}
+    #: flat name -> field (parameters.yaml ``fields: ControllerLimits``)
+    FLAT_NAMES = _schema.fields('ControllerLimits')
 
     def __post_init__(self):
         for name in ('torque_limit', 'velocity_limit', 'deflection_limit'):

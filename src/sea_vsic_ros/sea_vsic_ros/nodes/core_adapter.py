@@ -11,7 +11,6 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from ..config import SystemConfig
-from .params import BIG, ParamSpec
 
 #: Structural-change policy: controller type changes (torque_controller.type,
 #: motion_controller.type) are applied between two cycles when the core's reconfigure
@@ -19,24 +18,7 @@ from .params import BIG, ParamSpec
 STRUCTURAL_CHANGE_BETWEEN_CYCLES = True
 
 
-# -- controller limits ---------------------------------------------------------------------
-def controller_limit_specs() -> list[ParamSpec]:
-    """``limits.*`` of ``ControllerLimits`` (output/pedal side, as the core defines them);
-    read-only: a safety limit is not loosened at run time (restart with a new file)."""
-    return [
-        ParamSpec('limits.torque', 100.0, 'double', 'saturation of the motor torque command '
-                  'tau_m, output side (n * motor torque)', 'Nm', 1e-9, BIG, read_only=True),
-        ParamSpec('limits.velocity', 100.0, 'double', 'saturation of the velocity reference '
-                  'w_ref, output side (motor velocity / n)', 'rad/s', 1e-9, BIG, read_only=True),
-        ParamSpec('limits.deflection', 0.5, 'double', 'spring deflection |th_e - th_m| above '
-                  'which the controller latches a zero command and refuses to output',
-                  'rad', 1e-9, BIG, read_only=True),
-        ParamSpec('limits.bumpless_time_constant', 0.05, 'double', 'decay time of the output '
-                  'offset that makes a gain change bumpless (0 = off)', 's', 0.0, 10.0,
-                  read_only=True),
-    ]
-
-
+# -- controller limits (limits.*: parameters.yaml, fields of ControllerLimits) ----------
 def controller_limits(flat: Mapping[str, Any]):
     from ..core import ControllerLimits
     return ControllerLimits.from_flat(flat)
@@ -58,12 +40,6 @@ def prepare_reference(cfg: SystemConfig, bumpless_time_constant: float = 0.05):
     """Dry run of ``build_reference`` (module-level, for the guard worker)."""
     build_reference(cfg, bumpless_time_constant)
     return True
-
-
-def reference_specs() -> list[ParamSpec]:
-    return [ParamSpec('bumpless_time_constant', 0.05, 'double', 'decay time of the tau_d '
-                      'offset that makes a VE change bumpless (0 = off)', 's', 0.0, 10.0,
-                      read_only=True)]
 
 
 def build_reference(cfg: SystemConfig, bumpless_time_constant: float = 0.05):

@@ -7,9 +7,10 @@ the cycle measures. The cycle (EtherCAT exchange, safety) runs in its own thread
 ``loop.rate_hz`` with absolute-deadline sleeps; everything else is the ROS-free
 ``sea_vsic_ros.ethercat.bridge.EthercatBridge``.
 
-Parameters: ``plant.*``, ``loop.rate_hz``, ``loop.mode`` (must be realtime),
-``command_mode``, ``limits.torque|velocity|deflection`` (output side), and
-``ethercat.*`` (interface, slave config YAML, timeouts, recovery bounds); all
+Parameters (parameters.yaml): ``plant.*``, ``loop.rate_hz``, ``loop.mode`` (must be
+realtime), ``command_mode``, the plant-side names it shares with the simulator
+(``watchdog.timeout``, ``safety.max_torque|max_velocity|max_deflection``, output side),
+and ``ethercat.*`` (interface, slave config YAML, timeouts, recovery bounds); all
 read-only: a change needs a restart of the bridge.
 """
 
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from std_srvs.srv import SetBool, Trigger
 
+from .. import param_schema as schema
 from ..config import SystemConfig
 from ..ethercat.bridge import BridgeError, BridgeParams, CycleThread, EthercatBridge
 from ..ethercat.port_check import FIND_PORT, check_port, check_raw_socket
@@ -29,8 +31,8 @@ from ..ethercat.transport import TransportError
 from ..startup import StartupError
 from . import contract as c
 from .diagnostics import ERROR, OK, WARN
-from .loopnode import LoopNode, common_specs
-from .params import BIG, ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
+from .loopnode import LoopNode
+from .params import ParamSpec, RejectedChange, schema_specs
 from .trust import guard_command_input
 
 BENIGN = ('not enabled yet', 'disabled on request')
@@ -63,59 +65,10 @@ def resolve_config_path(name: str) -> Path:
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    cfg = cfg or SystemConfig()
-    from ..config import COMMAND_MODES
-    d = BridgeParams()
-    ro = dict(read_only=True)
-    loop = replace_spec(loop_specs(cfg), 'loop.mode', default='realtime')
-    return common_specs() + plant_specs(cfg) + loop + [
-        ParamSpec('command_mode', cfg.command_mode, 'string', 'torque: CST, the command is '
-                  'tau_m; velocity: CSV, the drive closes the motion loop on w_ref',
-                  choices=COMMAND_MODES, **ro),
-        ParamSpec('limits.torque', 100.0, 'double', 'saturation of tau_m (output side)',
-                  'Nm', 0.0, BIG, **ro),
-        ParamSpec('limits.velocity', 100.0, 'double', 'saturation of w_ref (output side)',
-                  'rad/s', 0.0, BIG, **ro),
-        ParamSpec('limits.deflection', 0.5, 'double', '|th_e - th_m| above this -> safe '
-                  'state', 'rad', 0.0, BIG, **ro),
-        # no default: EtherCAT frames are layer-2 broadcasts, and a guessed port (eth0)
-        # is the office LAN on most PCs
-        ParamSpec('ethercat.interface', '', 'string', 'network interface of the EtherCAT '
-                  "segment (required; 'ip link' lists them)", **ro),
-        ParamSpec('ethercat.allow_addressed_interface', False, 'bool', 'use an interface '
-                  'with a global IP address or the default route anyway (refused '
-                  'otherwise: that is a LAN port, not an EtherCAT segment)', **ro),
-        ParamSpec('ethercat.slave_config', _default_slave_config(), 'string',
-                  'slave config YAML (ICube ethercat_driver_ros2 conventions)', **ro),
-        ParamSpec('ethercat.slave_position', 0, 'int', 'position of the drive on the bus',
-                  lo=0, hi=65535, **ro),
-        ParamSpec('ethercat.command_timeout', d.command_timeout_s, 'double', 'a command '
-                  'older than this is stale -> safe state', 's', 1e-4, 10.0, **ro),
-        ParamSpec('ethercat.wkc_miss_limit', d.wkc_miss_limit, 'int', 'consecutive '
-                  'working-counter misses -> safe state and recovery', lo=1, hi=1000, **ro),
-        ParamSpec('ethercat.al_check_period', d.al_check_period_s, 'double', 'AL status '
-                  'probe period', 's', 1e-3, 10.0, **ro),
-        ParamSpec('ethercat.enable_timeout', d.enable_timeout_s, 'double', 'enable request '
-                  '-> OPERATION ENABLED within this, else safe state', 's', 1e-3, 10.0, **ro),
-        ParamSpec('ethercat.enable_ramp', d.enable_ramp_s, 'double', 'after enable the '
-                  'command limit ramps from 0 to limits.* over this time (no jolt at the '
-                  'pedal); 0 = off', 's', 0.0, 10.0, **ro),
-        ParamSpec('ethercat.recovery_min_interval', d.recovery_min_interval_s, 'double',
-                  'minimum time between two recovery attempts', 's', 0.0, 60.0, **ro),
-        ParamSpec('ethercat.recovery_max_attempts', d.recovery_max_attempts, 'int',
-                  'recovery attempts before giving up (until the next enable request)',
-                  lo=1, hi=1000, **ro),
-        ParamSpec('ethercat.rt_priority', 0, 'int', 'SCHED_FIFO priority of the cycle '
-                  'thread (0 = normal scheduling; needs root or CAP_SYS_NICE; on a loaded '
-                  'machine 1 kHz needs it)', lo=0, hi=99, **ro),
-        ParamSpec('ethercat.reconfigure_attempts', d.reconfigure_attempts, 'int',
-                  'attempts at reconfiguration before escalating to full re-initialisation',
-                  lo=0, hi=1000, **ro),
-        ParamSpec('ethercat.bring_up_attempts', d.bring_up_attempts, 'int',
-                  'start-up attempts on a bus error or a mapped size that differs from '
-                  'the slave config (a wrong slave identity is not retried)',
-                  lo=1, hi=100, **ro),
-    ]
+    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
+    defaults = cfg.to_flat() if cfg else {}
+    defaults['ethercat.slave_config'] = _default_slave_config()
+    return schema_specs('ethercat_bridge', defaults)
 
 
 def bring_up_failure(exc: BaseException, ifname: str, slave_config: str
@@ -153,22 +106,9 @@ class EthercatBridgeNode(LoopNode):
         self.mode = v['command_mode']
         rate = float(v['loop.rate_hz'])
         self.slave_cfg = load_slave_config(resolve_config_path(v['ethercat.slave_config']))
-        bp = BridgeParams(
-            rate_hz=rate, command_mode=self.mode, stiffness=cfg.plant.stiffness,
-            transmission_ratio=cfg.plant.transmission_ratio,
-            slave_position=int(v['ethercat.slave_position']),
-            command_timeout_s=v['ethercat.command_timeout'],
-            wkc_miss_limit=int(v['ethercat.wkc_miss_limit']),
-            al_check_period_s=v['ethercat.al_check_period'],
-            enable_timeout_s=v['ethercat.enable_timeout'],
-            torque_limit=v['limits.torque'], velocity_limit=v['limits.velocity'],
-            deflection_limit=v['limits.deflection'],
-            recovery_min_interval_s=v['ethercat.recovery_min_interval'],
-            recovery_max_attempts=int(v['ethercat.recovery_max_attempts']),
-            reconfigure_attempts=int(v['ethercat.reconfigure_attempts']),
-            bring_up_attempts=int(v['ethercat.bring_up_attempts']),
-            enable_ramp_s=v['ethercat.enable_ramp'],
-            exchange_timeout_s=min(0.8 / rate, 0.002))
+        # the flat names -> fields map is parameters.yaml's (``fields: BridgeParams``)
+        bp = BridgeParams(**schema.model_kwargs('BridgeParams', v, required=True),
+                          exchange_timeout_s=min(0.8 / rate, 0.002))
         log = self.get_logger()
         if transport is None:      # the real port: checked before the master opens it
             ifname = v['ethercat.interface']

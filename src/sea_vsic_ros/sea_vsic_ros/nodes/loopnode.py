@@ -2,7 +2,8 @@
 
 ``LoopNode`` is an rclpy Node with: the ParameterManager, message-rejection counters,
 LoopStats, the 1 Hz diagnostics publisher, and the common read-only parameters
-``executor`` and ``qos_depth``. Subclasses implement ``report()`` entries and the loop.
+``executor``, ``rt_priority``, ``stats_file`` and ``qos_depth`` (declared in
+parameters.yaml for every loop node). Subclasses implement ``report()`` entries and the loop.
 """
 
 from __future__ import annotations
@@ -15,28 +16,7 @@ from rclpy.node import Node
 from .clocks import steady_timer
 from .diagnostics import (DiagnosticsPublisher, LoopStats, OK, WARN, ERROR,
                           lockstep_summary)
-from .params import ParamSpec, ParameterManager
-from .timing import EXECUTORS
-
-
-def common_specs(executor: str = 'events') -> list[ParamSpec]:
-    return [
-        ParamSpec('executor', executor, 'string', 'rclpy executor: events = '
-                  'rclpy.experimental.EventsExecutor, single = SingleThreadedExecutor',
-                  choices=EXECUTORS, read_only=True),
-        ParamSpec('rt_priority', 0, 'int', 'SCHED_FIFO priority of all the process\'s '
-                  'threads (0 = normal scheduling; needs root/CAP_SYS_NICE)', lo=0, hi=99,
-                  read_only=True),
-        ParamSpec('stats_file', '', 'string', 'write every cycle\'s period and latency '
-                  'statistics (JSON) here at shutdown; empty = off (benchmarks)',
-                  read_only=True),
-        # 1000 = 1 s of slack at 1 kHz: a reliable keep-last writer drops its oldest
-        # unacknowledged sample when the history is full, so a recorder or probe that
-        # falls behind by more than the depth loses messages (100 lost some under load).
-        ParamSpec('qos_depth', 1000, 'int', 'history depth of the loop topics (reliable, '
-                  'keep-last): how far a slow subscriber may fall behind before it loses '
-                  'samples', lo=1, hi=100000, read_only=True),
-    ]
+from .params import ParameterManager
 
 
 #: diagnostics task of each node (status name ``<node>: <task>``)
@@ -237,4 +217,4 @@ class LoopNode(Node):
         self.write_stats()
 
 
-__all__ = ['LoopNode', 'loop_node_name', 'common_specs', 'RejectCounter', 'OK', 'WARN', 'ERROR']
+__all__ = ['LoopNode', 'loop_node_name', 'RejectCounter', 'OK', 'WARN', 'ERROR']

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from typing import Any, Mapping
 
-from .params import BIG, ParamSpec
+from .params import ParamSpec
 
 MONITOR_TOPIC = 'controller/monitor'
 RESET_SERVICE = 'controller/monitor/reset'     # std_srvs/Trigger: observer back to E0
@@ -32,52 +32,24 @@ MONITOR_FIELDS = ('samples', 'energy', 'energy_min', 'pc_conductance', 'pc_energ
                   'kvir_predicted', 'bvir_predicted', 'mvir_predicted')
 
 
+#: the monitor's parameter groups (parameters.yaml; the fields of ``MonitorParams`` plus
+#: the publish rate)
+MONITOR_PREFIXES = ('passivity_observer.', 'oscillation.', 'fidelity.')
+
+
 def monitor_specs() -> list[ParamSpec]:
-    """The declarations of ``MonitorParams`` (core.monitor) plus the publish rate."""
-    from ..core.monitor import MODES, REACTIONS, MonitorParams
-    d = MonitorParams()
-    return [
-        ParamSpec('passivity_observer.mode', d.mode, 'string', 'run-time monitor: off, '
-                  'monitor (energy observer, oscillation detector, rendered-impedance '
-                  'estimate; flags only) or control (plus the passivity controller)',
-                  choices=MODES),
-        ParamSpec('passivity_observer.initial_energy', d.initial_energy, 'double',
-                  'observer energy E0 at start and after a reset (energy the pedal may '
-                  'return before generation is flagged)', 'J', 0.0, BIG),
-        ParamSpec('passivity_observer.max_conductance', d.max_conductance, 'double',
-                  'bound of the passivity controller\'s conductance beta added to the '
-                  'velocity reference (w_ref += beta tau_s while E < 0)', 'rad/(s Nm)',
-                  0.0, BIG),
-        ParamSpec('passivity_observer.publish_decimation', 100, 'int', 'publish '
-                  'controller/monitor every this many cycles', 'cycles', 1, 10**6),
-        ParamSpec('oscillation.reaction', d.osc_reaction, 'string', 'on a sustained '
-                  'oscillation: warn (diagnostics) or safe_state (latched zero command; '
-                  'the controller refuses to output)', choices=REACTIONS),
-        ParamSpec('oscillation.cutoff', d.osc_cutoff, 'double', 'corner of the 2nd-order '
-                  'high-pass before the RMS (slower motion is the person\'s)', 'rad/s',
-                  1e-6, BIG),
-        ParamSpec('oscillation.window', d.osc_window, 'double', 'RMS averaging time', 's',
-                  1e-6, BIG),
-        ParamSpec('oscillation.sustain', d.osc_sustain, 'double', 'RMS above threshold '
-                  'for this long = oscillation alarm', 's', 0.0, BIG),
-        ParamSpec('oscillation.torque_threshold', d.osc_torque_threshold, 'double',
-                  'RMS of the band-passed tau_s that counts as oscillation', 'Nm', 1e-12, BIG),
-        ParamSpec('oscillation.angle_threshold', d.osc_angle_threshold, 'double',
-                  'RMS of the band-passed th_e that counts as oscillation', 'rad', 1e-12, BIG),
-        ParamSpec('fidelity.forgetting', d.rls_forgetting, 'double', 'RLS forgetting factor '
-                  'lambda of the rendered K/B/M estimate (window ~ Ts/(1 - lambda))', '-',
-                  0.5, 1.0),
-        ParamSpec('fidelity.cutoff', d.rls_cutoff, 'double', 'corner of the RLS regressor '
-                  'low-pass L(s)', 'rad/s', 1e-6, BIG),
-    ]
+    """The controller's declarations of the monitor (parameters.yaml)."""
+    from .params import schema_specs
+    return [s for s in schema_specs('vsic_controller') if s.name.startswith(MONITOR_PREFIXES)]
 
 
 MONITOR_NAMES = frozenset(s.name for s in monitor_specs())
 
 
 def monitor_params(flat: Mapping[str, Any]):
+    from .. import param_schema as schema
     from ..core.monitor import MonitorParams
-    return MonitorParams.from_flat(flat)
+    return MonitorParams(**schema.model_kwargs('MonitorParams', flat))
 
 
 def wrap_controller(core, flat: Mapping[str, Any]):

@@ -26,7 +26,7 @@ import contextlib
 import math
 import threading
 from dataclasses import dataclass
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 ParameterType, SetParametersResult)
@@ -40,6 +40,7 @@ _TYPES = {
     'double_array': ParameterType.PARAMETER_DOUBLE_ARRAY,
 }
 BIG = 1.0e9  # a bound at or beyond +-BIG means "unbounded": the descriptor says +-inf
+#            (parameters.yaml writes an open side as null)
 #: appended to the description of a parameter the passivity guard checks
 GUARDED_NOTE = ('; the passivity guard (passivity_guard: enforce) admits only the passive '
                 'part of this range, and a rejected change names the largest/smallest '
@@ -262,105 +263,26 @@ class ParameterManager:
         return SetParametersResult(successful=False, reason=reason)
 
 
-# -- the schema of the shared model (ARCHITECTURE.md section 4) --------------------------
-def _d(name, default, desc, unit, lo=None, hi=None, read_only=False, guarded=False):
-    return ParamSpec(name, float(default), 'double', desc + (GUARDED_NOTE if guarded else ''),
-                     unit, lo, hi, read_only=read_only)
-
-
-def _s(name, default, desc, choices, read_only=False):
-    return ParamSpec(name, default, 'string', desc, '-', choices=tuple(choices),
-                     read_only=read_only)
-
-
-def plant_specs(cfg) -> list[ParamSpec]:
-    """plant.* (shared through ``/**``): read-only, a different plant needs a restart."""
-    p = cfg.plant
-    return [
-        # K, J, n > 0 (config.PlantParams refuses 0: the loop model divides by them)
-        _d('plant.stiffness', p.stiffness, 'K, spring stiffness (> 0)', 'Nm/rad', 0.0,
-           None, True),
-        _d('plant.inertia', p.inertia, 'J, motor inertia, motor side (> 0)', 'kg m^2', 0.0,
-           None, True),
-        _d('plant.damping', p.damping, 'B, motor viscous damping, motor side', 'Nms/rad',
-           0.0, None, True),
-        _d('plant.transmission_ratio', p.transmission_ratio,
-           'n, transmission ratio (1 for the numerical tables, 38.1 for the pedal; > 0)', '-',
-           0.0, None, True),
-    ]
-
-
-def loop_specs(cfg) -> list[ParamSpec]:
-    from ..config import LOOP_MODES
-    return [
-        _d('loop.rate_hz', cfg.loop.rate_hz, '1/Ts, loop rate', 'Hz', 1.0, 1.0e6, True),
-        _s('loop.mode', cfg.loop.mode, 'timing mode (ARCHITECTURE.md section 5)',
-           LOOP_MODES, True),
-    ]
-
-
-def controller_specs(cfg) -> list[ParamSpec]:
-    from ..config import (COMMAND_MODES, MOTION_CONTROLLER_TYPES, TORQUE_CONTROLLER_TYPES)
-    t, m = cfg.torque_controller, cfg.motion_controller
-    return [
-        _s('torque_controller.type', t.type, 'C_t structure: P, IR (integral with '
-           'roll-off), lead/lag, PI, I', TORQUE_CONTROLLER_TYPES),
-        # gains >= 0: a negative gain turns the feedback into positive feedback
-        _d('torque_controller.kp', t.kp, 'Pt, torque-loop proportional gain, motor side',
-           'rad/(s Nm)', 0.0, None, guarded=True),
-        _d('torque_controller.ki', t.ki, 'It, torque-loop integral gain (pi/i: rad/(s^2 Nm)'
-           '; ir: gain of It wc/(s+wc), rad/(s Nm))', 'see description', 0.0, None,
-           guarded=True),
-        _d('torque_controller.eta', t.eta, 'eta, lead/lag zero-to-pole ratio (eta<1 lead, '
-           'eta>1 lag)', '-', 0.0, None, guarded=True),
-        _d('torque_controller.cutoff', t.cutoff, 'wa (lead/lag pole) or wc (IR roll-off); '
-           '> 0 for lead_lag and ir', 'rad/s', 0.0, None, guarded=True),
-        _s('motion_controller.type', m.type, 'C_m structure: P or PI', MOTION_CONTROLLER_TYPES),
-        _d('motion_controller.kp', m.kp, 'Pm, motion-loop proportional gain, motor side; '
-           'the sampled loop also needs (B+Pm)/J well below pi*loop.rate_hz', 'Nms/rad',
-           0.0, None, guarded=True),
-        _d('motion_controller.ki', m.ki, 'Im, motion-loop integral gain, motor side',
-           'Nm/rad', 0.0, None, guarded=True),
-        _d('velocity_filter.cutoff', cfg.velocity_filter.cutoff,
-           'wc of the velocity-feedback low-pass F = wc/(s+wc); 0 = no filter', 'rad/s',
-           0.0, None, guarded=True),
-        _s('command_mode', cfg.command_mode, 'torque: the controller closes the motion loop '
-           'and sends tau_m; velocity: the drive does and the controller sends w_ref',
-           COMMAND_MODES, True),
-    ]
-
-
-def environment_specs(cfg) -> list[ParamSpec]:
-    from ..config import ENVIRONMENT_TYPES
-    e = cfg.environment
-    return [
-        _s('environment.type', e.type, 'Z_d, the virtual environment', ENVIRONMENT_TYPES),
-        # a physical (passive) environment: no negative spring, damper or mass
-        _d('environment.stiffness', e.stiffness, 'Kref, virtual stiffness', 'Nm/rad', 0.0,
-           None, guarded=True),
-        _d('environment.damping', e.damping, 'Bref, virtual damping', 'Nms/rad', 0.0, None,
-           guarded=True),
-        _d('environment.mass', e.mass, 'Mref, virtual mass', 'kg m^2', 0.0, None,
-           guarded=True),
-        _d('environment.cutoff', e.cutoff, 'wa, roll-off G = wa/(s+wa) of damping and mass '
-           '(0 = none where causal)', 'rad/s', 0.0, None, guarded=True),
-        ParamSpec('environment.filter_stiffness', bool(e.filter_stiffness), 'bool',
-                  'G_k = G: roll the stiffness off too (Thm. 5.1)'),
-    ]
-
-
-def guard_specs(cfg) -> list[ParamSpec]:
-    from ..config import GUARD_MODES, PASSIVITY_MODELS
-    # read-only: a safety setting that could be loosened over the same parameter service
-    # as the gains would let one atomic request switch the guard off and apply a gain
-    return [
-        _s('passivity_guard', cfg.passivity_guard, 'enforce: reject changes that make the '
-           'closed loop non-passive; warn: accept and report; off', GUARD_MODES,
-           read_only=True),
-        _s('passivity_model', cfg.passivity_model, 'which exact test the guard uses: the '
-           'continuous loop or the sampled loop at loop.rate_hz', PASSIVITY_MODELS,
-           read_only=True),
-    ]
+# -- the declarations: parameters.yaml (sea_vsic_ros.param_schema) ----------------------
+def schema_specs(node: str, defaults: Mapping[str, Any] | None = None) -> list[ParamSpec]:
+    """The parameters ``node`` declares, as ``parameters.yaml`` gives them: type, range,
+    unit, choices, read-only, the symbol and the description (plus the guard's note on a
+    tunable value the passivity guard checks). ``defaults`` overrides the declared
+    default of a name (a ``SystemConfig`` or a computed path); a name it has that the
+    node does not declare is ignored."""
+    from .. import param_schema as schema
+    defaults = defaults or {}
+    out = []
+    for e in schema.node_entries(node):
+        value = defaults.get(e.name, e.default_for(node))
+        if e.type == 'double':
+            value = float(value)
+        elif e.type == 'double_array':
+            value = [float(x) for x in value]
+        out.append(ParamSpec(e.name, value, e.type,
+                             e.text + (GUARDED_NOTE if e.guarded and e.tunable else ''),
+                             e.unit, e.lo, e.hi, e.choices, e.read_only_for(node)))
+    return out
 
 
 def spec_defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:

@@ -18,37 +18,28 @@ import time
 
 from sensor_msgs.msg import JointState
 
+from .. import param_schema as schema
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import build_reference, prepare_reference, reference_specs
+from .core_adapter import build_reference, prepare_reference
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
-from .loopnode import LoopNode, common_specs
-from .params import (ParamSpec, environment_specs, guard_specs, loop_specs,
-                     plant_specs)
+from .loopnode import LoopNode
+from .params import ParamSpec, schema_specs
 
 #: the controller's parameters the guard needs
-PEER_NAMES = ('torque_controller.type', 'torque_controller.kp', 'torque_controller.ki',
-              'torque_controller.eta', 'torque_controller.cutoff', 'motion_controller.type',
-              'motion_controller.kp', 'motion_controller.ki', 'velocity_filter.cutoff',
-              'command_mode')
-TUNABLE = ('environment.stiffness', 'environment.damping', 'environment.mass',
-           'environment.cutoff')
+PEER_NAMES = schema.peer_names(c.REFERENCE_NODE, c.CONTROLLER_NODE)
+#: the VE values the passivity guard searches (parameters.yaml: tunable)
+TUNABLE = schema.tunable(c.REFERENCE_NODE)
 #: this node's parameters the controller's joint check needs (its PEER_NAMES)
-SHARED_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
-                'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
-GUARDED = TUNABLE + ('environment.type', 'environment.filter_stiffness', 'passivity_guard',
-                     'passivity_model')
+SHARED_NAMES = schema.peer_names(c.CONTROLLER_NODE, c.REFERENCE_NODE)
+#: the names whose change the guard checks (parameters.yaml: guarded)
+GUARDED = schema.guarded(c.REFERENCE_NODE)
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    cfg = cfg or SystemConfig()
-    return (plant_specs(cfg) + loop_specs(cfg) + environment_specs(cfg) + guard_specs(cfg)
-            + reference_specs() + common_specs() + [
-                ParamSpec('peer_node', c.CONTROLLER_NODE, 'string', 'the VSIC controller '
-                          'whose gains the passivity guard uses (relative names resolve in '
-                          'this node\'s namespace)', read_only=True),
-            ])
+    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
+    return schema_specs(c.REFERENCE_NODE, cfg.to_flat() if cfg else None)
 
 
 class ReferenceGeneratorNode(GuardedNode, LoopNode):

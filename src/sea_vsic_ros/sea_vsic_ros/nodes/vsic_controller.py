@@ -29,40 +29,31 @@ import time
 
 from sensor_msgs.msg import JointState
 
+from .. import param_schema as schema
 from ..config import SystemConfig
 from . import contract as c
-from .core_adapter import (build_controller, controller_limit_specs, controller_limits,
-                           prepare_controller)
+from .core_adapter import build_controller, controller_limits, prepare_controller
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
-from .loopnode import LoopNode, common_specs
+from .loopnode import LoopNode
 from . import monitor_adapter as mon
-from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, loop_specs,
-                     plant_specs)
-#: the reference generator's parameters the joint check needs, and its tunable ones
-from .reference_generator import SHARED_NAMES as PEER_NAMES
-from .reference_generator import TUNABLE as PEER_TUNABLE
+from .params import ParamSpec, RejectedChange, schema_specs
 from .trust import PublisherWatch, StampGate
 
-TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
-           'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
-           'velocity_filter.cutoff')
+#: the gains the passivity guard searches (parameters.yaml: tunable)
+TUNABLE = schema.tunable(c.CONTROLLER_NODE)
 #: names whose change is a structural change of the controller
 STRUCTURAL = ('torque_controller.type', 'motion_controller.type')
-GUARDED = TUNABLE + STRUCTURAL + ('passivity_guard', 'passivity_model')
+#: the names whose change the guard checks (parameters.yaml: guarded)
+GUARDED = schema.guarded(c.CONTROLLER_NODE)
+#: the reference generator's parameters the joint check needs, and its tunable ones
+PEER_NAMES = schema.peer_names(c.CONTROLLER_NODE, c.REFERENCE_NODE)
+PEER_TUNABLE = schema.tunable(c.REFERENCE_NODE)
 
 
 def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    cfg = cfg or SystemConfig()
-    return (plant_specs(cfg) + loop_specs(cfg) + controller_specs(cfg) + guard_specs(cfg)
-            + controller_limit_specs() + mon.monitor_specs() + common_specs() + [
-                ParamSpec('input_timeout', 0.005, 'double', 'realtime: a tau_d older than '
-                          'this (relative to the state it should answer) is stale and the '
-                          'controller refuses to output', 's', 0.0, 10.0),
-                ParamSpec('peer_node', c.REFERENCE_NODE, 'string', 'the reference generator '
-                          'whose VE parameters the passivity guard uses (relative names '
-                          'resolve in this node\'s namespace)', read_only=True),
-            ])
+    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
+    return schema_specs(c.CONTROLLER_NODE, cfg.to_flat() if cfg else None)
 
 
 class VSICControllerNode(GuardedNode, LoopNode):
