@@ -64,12 +64,8 @@ def build_supervisor(sim, flat, *, lock=None, log_error=None) -> PlantSupervisor
     """The plant-side supervisor of a plant with these flat parameters."""
     cfg = SystemConfig.from_flat(flat)
     return PlantSupervisor(sim, command_mode=cfg.command_mode, period_s=cfg.loop.period,
-                           watchdog_timeout=flat['watchdog.timeout'],
-                           max_deflection=flat['safety.max_deflection'],
-                           max_torque=flat['safety.max_torque'],
-                           max_torque_rate=flat['safety.max_torque_rate'],
-                           enabled=bool(flat['start_enabled']), lock=lock,
-                           log_error=log_error)
+                           **schema.model_kwargs('PlantSupervisor', flat, required=True),
+                           lock=lock, log_error=log_error)
 
 
 class PlantSimNode(LoopNode):

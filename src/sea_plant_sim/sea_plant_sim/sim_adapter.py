@@ -43,25 +43,21 @@ def plant_options(flat: Mapping[str, Any]):
     return PlantOptions(**kw)
 
 
+#: the model class of each excitation.type / coupling.type; parameters.yaml says which
+#: flat names fill which of its fields (``fields``)
+TRAJECTORIES = {'hold': 'Hold', 'sine': 'Sine', 'stepped_sine': 'SteppedSine',
+                'chirp': 'Chirp'}
+COUPLINGS = {'inertia': 'Inertia', 'spring': 'Spring',
+             'mass_spring_damper': 'MassSpringDamper'}
+
+
 def trajectory(flat: Mapping[str, Any]):
     from . import model as m
     t = flat['excitation.type']
-    if t == 'hold':
-        return m.Hold(flat['excitation.angle'])
-    if t == 'sine':
-        return m.Sine(amplitude=flat['excitation.amplitude'],
-                      frequency=flat['excitation.frequency'], phase=flat['excitation.phase'],
-                      offset=flat['excitation.offset'], ramp_time=flat['excitation.ramp_time'])
-    if t == 'stepped_sine':
-        return m.SteppedSine(frequencies=tuple(float(x) for x in flat['excitation.frequencies']),
-                             amplitude=flat['excitation.amplitude'],
-                             cycles=flat['excitation.cycles'],
-                             ramp_cycles=flat['excitation.ramp_cycles'])
-    if t == 'chirp':
-        return m.Chirp(amplitude=flat['excitation.amplitude'], f0=flat['excitation.f0'],
-                       f1=flat['excitation.f1'], duration=flat['excitation.duration'],
-                       method=flat['excitation.method'], ramp_time=flat['excitation.ramp_time'])
-    raise ValueError(f'excitation.type: unknown {t!r}')
+    if t not in TRAJECTORIES:
+        raise ValueError(f'excitation.type: unknown {t!r}')
+    name = TRAJECTORIES[t]
+    return getattr(m, name)(**schema.model_kwargs(name, flat, required=True))
 
 
 def environment(flat: Mapping[str, Any]):
@@ -71,14 +67,10 @@ def environment(flat: Mapping[str, Any]):
         return m.MotionSource(trajectory(flat))
     if t == 'free':
         return m.Free()
-    if t == 'inertia':
-        return m.Inertia(flat['coupling.mass'])
-    if t == 'spring':
-        return m.Spring(flat['coupling.stiffness'], flat['coupling.rest'])
-    if t == 'mass_spring_damper':
-        return m.MassSpringDamper(flat['coupling.mass'], flat['coupling.damping'],
-                                  flat['coupling.stiffness'], flat['coupling.rest'])
-    raise ValueError(f'coupling.type: unknown {t!r}')
+    if t not in COUPLINGS:
+        raise ValueError(f'coupling.type: unknown {t!r}')
+    name = COUPLINGS[t]
+    return getattr(m, name)(**schema.model_kwargs(name, flat, required=True))
 
 
 def build_simulator(flat: Mapping[str, Any]):

@@ -301,8 +301,7 @@ def flatten(tree: Mapping[str, Any], prefix: str = '') -> dict[str, Any]:
 
 @functools.lru_cache(maxsize=None)
 def _strict_loader():
-    """A SafeLoader subclass whose mappings refuse a key given twice (built once; yaml is
-    imported here so that the core stays importable without PyYAML)."""
+    """A SafeLoader subclass whose mappings refuse a key given twice (built once)."""
     import yaml
 
     class StrictLoader(yaml.SafeLoader):
@@ -348,7 +347,7 @@ def load_params_yaml(path, node_name: str | None = None) -> dict[str, Any]:
     node section in file order. Raises ConfigError for files that are not in the
     ROS 2 params format.
     """
-    import yaml  # local import: keeps the core importable without PyYAML
+    import yaml
 
     try:
         with open(path, encoding='utf-8') as fh:

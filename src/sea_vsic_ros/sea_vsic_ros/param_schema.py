@@ -86,13 +86,15 @@ class Entry:
 
     def model_value(self, value: Any) -> Any:
         """The ROS value as the model takes it: ``none`` -> inf, ints for doubles as
-        floats (a params file may say ``kp: 10``)."""
+        floats (a params file may say ``kp: 10``), an array as a tuple."""
         if self.none is not None and value == self.none:
             return math.inf
         if self.type == 'double' and isinstance(value, int) and not isinstance(value, bool):
             return float(value)
         if self.type == 'int' and isinstance(value, float) and value.is_integer():
             return int(value)
+        if self.type == 'double_array':           # frozen models keep a tuple
+            return tuple(float(x) for x in value)
         return value
 
 
@@ -154,9 +156,11 @@ def _entry(name: str, raw: Mapping[str, Any]) -> Entry:
 def load(path: str | None = None) -> dict[str, Entry]:
     """All entries, in file order (a name given twice is refused, as in a params file)."""
     import yaml   # config.safe_load_strict is not usable here: config imports this module
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)   # libyaml: parsed at import
     text = Path(path or SCHEMA_FILE).read_text(encoding='utf-8')
-    _no_duplicates(yaml.compose(text, Loader=yaml.SafeLoader))
-    doc = yaml.safe_load(text)
+    node = yaml.compose(text, Loader=loader)
+    _no_duplicates(node)
+    doc = loader(text).construct_document(node)
     return {str(k): _entry(str(k), v) for k, v in doc.items()}
 
 

@@ -1,8 +1,9 @@
 # The parameters of sea_vsic: one entry per ROS parameter name, the only place a parameter
 # is declared. Read by sea_vsic_ros.param_schema; everything else is derived from it:
 # the ROS descriptors each node declares (nodes.params.schema_specs), the validation and
-# the flat-name -> field maps of the typed dataclasses (config.py, ControllerLimits,
-# MonitorParams, PlantOptions, BridgeParams), which node owns a name and which names a
+# the flat-name -> field maps of the typed models (config.py, ControllerLimits,
+# MonitorParams, PlantOptions, PlantSupervisor, BridgeParams, the simulator's couplings
+# and trajectories), which node owns a name and which names a
 # node reads from its peer, the output-side mapping of thesis ch. 8.1, the sections of a
 # generated params file, and the tables of docs/parameters.md (a test fails when a doc
 # table and this file differ: scripts/gen_param_docs.py rewrites them).
@@ -28,7 +29,7 @@
 #   guarded      the passivity guard checks a change of it
 #   nodes        the nodes that declare it (empty: a model-only field no node declares)
 #   per_node     {node: {default | read_only: value}} where one node differs
-#   fields       {dataclass: attribute}: the typed field the flat name fills
+#   fields       {model: attribute}: the typed field (or keyword) the flat name fills
 #   description  what it does, for `ros2 param describe` and the docs
 #
 # "No limit": a limit of the model is inf (ControllerLimits, PlantOptions, BridgeParams).
@@ -522,7 +523,7 @@ watchdog.timeout:
   tunable: true
   nodes: [plant_sim, ethercat_bridge]
   per_node: {ethercat_bridge: {default: 0.05, read_only: true}}
-  fields: {BridgeParams: command_timeout_s}
+  fields: {BridgeParams: command_timeout_s, PlantSupervisor: watchdog_timeout}
   description:
     'no fresh command for this long, or a command stamped this long before the current sample
     -> safe state, latched until plant/enable (simulator: realtime mode)'
@@ -598,6 +599,7 @@ start_enabled:
   default: true
   read_only: true
   nodes: [plant_sim]
+  fields: {PlantSupervisor: enabled}
   description: apply commands from the start (else wait for plant/enable true)
 
 safety.max_deflection:
@@ -609,7 +611,7 @@ safety.max_deflection:
   symbol: '|th_e - th_m|'
   nodes: [plant_sim, ethercat_bridge]
   per_node: {ethercat_bridge: {default: 0.5}}
-  fields: {BridgeParams: deflection_limit}
+  fields: {BridgeParams: deflection_limit, PlantSupervisor: max_deflection}
   description: spring deflection that latches the safe state
 safety.max_torque:
   type: double
@@ -619,7 +621,7 @@ safety.max_torque:
   read_only: true
   side: output
   nodes: [plant_sim, ethercat_bridge]
-  fields: {BridgeParams: torque_limit}
+  fields: {BridgeParams: torque_limit, PlantSupervisor: max_torque}
   description:
     'torque mode: |tau_m| applied is clamped to this (counted): the pedal''s rated torque,
     output side'
@@ -631,6 +633,7 @@ safety.max_torque_rate:
   read_only: true
   side: output
   nodes: [plant_sim]
+  fields: {PlantSupervisor: max_torque_rate}
   description:
     'torque mode: a tau_m that moves faster than this from the last applied one is clamped
     (counted)'
@@ -778,6 +781,7 @@ coupling.mass:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Inertia: mass, MassSpringDamper: mass}
   description: attached inertia
 coupling.damping:
   type: double
@@ -786,6 +790,7 @@ coupling.damping:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {MassSpringDamper: damping}
   description: attached damping
 coupling.stiffness:
   type: double
@@ -794,6 +799,7 @@ coupling.stiffness:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Spring: stiffness, MassSpringDamper: stiffness}
   description: attached stiffness
 coupling.rest:
   type: double
@@ -801,6 +807,7 @@ coupling.rest:
   unit: rad
   read_only: true
   nodes: [plant_sim]
+  fields: {Spring: rest, MassSpringDamper: rest}
   description: rest angle of the attached spring
 
 excitation.type:
@@ -816,6 +823,7 @@ excitation.amplitude:
   unit: rad
   read_only: true
   nodes: [plant_sim]
+  fields: {Sine: amplitude, SteppedSine: amplitude, Chirp: amplitude}
   description: amplitude
 excitation.frequency:
   type: double
@@ -824,6 +832,7 @@ excitation.frequency:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Sine: frequency}
   description: sine frequency w
 excitation.phase:
   type: double
@@ -831,6 +840,7 @@ excitation.phase:
   unit: rad
   read_only: true
   nodes: [plant_sim]
+  fields: {Sine: phase}
   description: sine phase
 excitation.offset:
   type: double
@@ -838,6 +848,7 @@ excitation.offset:
   unit: rad
   read_only: true
   nodes: [plant_sim]
+  fields: {Sine: offset}
   description: sine offset
 excitation.ramp_time:
   type: double
@@ -846,6 +857,7 @@ excitation.ramp_time:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Sine: ramp_time, Chirp: ramp_time}
   description: 'raised-cosine ramp-in (and out, chirp)'
 excitation.frequencies:
   type: double_array
@@ -853,6 +865,7 @@ excitation.frequencies:
   unit: rad/s
   read_only: true
   nodes: [plant_sim]
+  fields: {SteppedSine: frequencies}
   description: stepped sine frequencies
 excitation.cycles:
   type: double
@@ -860,6 +873,7 @@ excitation.cycles:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {SteppedSine: cycles}
   description: 'stepped sine: periods per frequency'
 excitation.ramp_cycles:
   type: double
@@ -867,6 +881,7 @@ excitation.ramp_cycles:
   range: [0.0, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {SteppedSine: ramp_cycles}
   description: 'stepped sine: ramp-in periods per frequency'
 excitation.f0:
   type: double
@@ -875,6 +890,7 @@ excitation.f0:
   range: [1.0e-09, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Chirp: f0}
   description: chirp start frequency
 excitation.f1:
   type: double
@@ -883,6 +899,7 @@ excitation.f1:
   range: [1.0e-09, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Chirp: f1}
   description: chirp end frequency
 excitation.duration:
   type: double
@@ -891,6 +908,7 @@ excitation.duration:
   range: [1.0e-09, null]
   read_only: true
   nodes: [plant_sim]
+  fields: {Chirp: duration}
   description: chirp duration
 excitation.method:
   type: string
@@ -898,6 +916,7 @@ excitation.method:
   choices: [linear, exponential]
   read_only: true
   nodes: [plant_sim]
+  fields: {Chirp: method}
   description: chirp sweep law
 excitation.angle:
   type: double
@@ -905,6 +924,7 @@ excitation.angle:
   unit: rad
   read_only: true
   nodes: [plant_sim]
+  fields: {Hold: angle}
   description: hold angle
 
 impact.torque:

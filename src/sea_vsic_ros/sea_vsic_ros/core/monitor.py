@@ -67,6 +67,7 @@ import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from .. import param_schema as _schema
 from ..config import ConfigError
 from .controller import ControllerOutput
 
@@ -103,19 +104,8 @@ class MonitorParams:
     rls_forgetting: float = 0.995      # lambda (window Ts / (1 - lambda))
     rls_cutoff: float = 100.0          # L(s) corner [rad/s]
 
-    FLAT_NAMES = {
-        'passivity_observer.mode': 'mode',
-        'passivity_observer.initial_energy': 'initial_energy',
-        'passivity_observer.max_conductance': 'max_conductance',
-        'oscillation.reaction': 'osc_reaction',
-        'oscillation.cutoff': 'osc_cutoff',
-        'oscillation.window': 'osc_window',
-        'oscillation.sustain': 'osc_sustain',
-        'oscillation.torque_threshold': 'osc_torque_threshold',
-        'oscillation.angle_threshold': 'osc_angle_threshold',
-        'fidelity.forgetting': 'rls_forgetting',
-        'fidelity.cutoff': 'rls_cutoff',
-    }
+    #: flat name -> field (parameters.yaml ``fields: MonitorParams``)
+    FLAT_NAMES = _schema.fields('MonitorParams')
 
     def __post_init__(self):
         if self.mode not in MODES:

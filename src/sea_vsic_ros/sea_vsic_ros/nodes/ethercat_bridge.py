@@ -102,7 +102,7 @@ class EthercatBridgeNode(LoopNode):
         super().__init__('ethercat_bridge', **kwargs)
         self._setup_parameters(specs(), self._validate)
         v = self.params.values
-        cfg = SystemConfig.from_flat(v)
+        SystemConfig.from_flat(v)      # the model's rules of plant.* and loop.* (ConfigError)
         self.mode = v['command_mode']
         rate = float(v['loop.rate_hz'])
         self.slave_cfg = load_slave_config(resolve_config_path(v['ethercat.slave_config']))

@@ -88,11 +88,6 @@ class ParamSpec:
         return d
 
 
-def replace_spec(specs: Sequence[ParamSpec], name: str, **changes) -> list[ParamSpec]:
-    import dataclasses
-    return [dataclasses.replace(s, **changes) if s.name == name else s for s in specs]
-
-
 class RejectedChange(Exception):
     """Raised by a validate hook; its message is the rejection reason sent to the caller."""
 
