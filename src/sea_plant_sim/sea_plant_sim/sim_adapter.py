@@ -77,4 +77,5 @@ def build_simulator(flat: Mapping[str, Any]):
     """The PlantSimulator a plant_sim node with these flat parameters runs."""
     from .model import PlantSimulator
     cfg = SystemConfig.from_flat(flat)
-    return PlantSimulator(cfg, plant_options(flat), environment(flat), seed=int(flat['seed']))
+    return PlantSimulator(cfg, plant_options(flat), environment(flat),
+                          **schema.model_kwargs('PlantSimulator', flat, required=True))

@@ -288,29 +288,14 @@ def to_output_side(name: str, value: float, n: float) -> float:
 
 
 # -- documentation ------------------------------------------------------------------------
-_DOC_GROUPS = (
-    ('Shared by the loop nodes', ('plant.', 'loop.', 'command_mode', 'executor',
-                                  'rt_priority', 'stats_file', 'qos_depth')),
-    ('Controller (vsic_controller)', ('torque_controller.', 'motion_controller.',
-                                      'velocity_filter.', 'limits.', 'input_timeout')),
-    ('Passivity guard', ('passivity_guard', 'passivity_model', 'peer_node')),
-    ('Run-time monitor (vsic_controller)', ('passivity_observer.', 'oscillation.',
-                                            'fidelity.')),
-    ('Virtual environment (reference_generator)', ('environment.',
-                                                   'bumpless_time_constant')),
-    ('Plant side: the simulator and the EtherCAT bridge', ('watchdog.', 'safety.')),
-    ('Simulator (plant_sim)', ('seed', 'lockstep.', 'max_steps', 'exit_when_done',
-                               'start_enabled', 'sim.', 'coupling.', 'excitation.',
-                               'impact.')),
-    ('EtherCAT bridge (ethercat_bridge)', ('ethercat.',)),
-)
 _SHORT = {'vsic_controller': 'C', 'reference_generator': 'R', 'plant_sim': 'P',
           'ethercat_bridge': 'E'}
 DOC_BEGIN = '<!-- parameter tables: generated from parameters.yaml by scripts/gen_param_docs.py -->'
 DOC_END = '<!-- end of the generated parameter tables -->'
 
 
-def _fmt(v: Any) -> str:
+def format_value(v: Any) -> str:
+    """A value as the doc tables write it."""
     if v is None:
         return ''
     if isinstance(v, bool):
@@ -318,24 +303,26 @@ def _fmt(v: Any) -> str:
     if isinstance(v, float):
         return f'{v:g}'
     if isinstance(v, list):
-        return '[' + ', '.join(_fmt(x) for x in v) + ']'
+        return '[' + ', '.join(format_value(x) for x in v) + ']'
     return str(v) if v != '' else "''"
 
 
-def doc_group(name: str) -> str:
-    for title, prefixes in _DOC_GROUPS:
-        if any(name == p or (p.endswith('.') and name.startswith(p)) for p in prefixes):
-            return title
-    raise SchemaError(f'{name}: no docs group (add its prefix to param_schema._DOC_GROUPS)')
+def doc_group(e: Entry) -> str:
+    """The table of docs/parameters.md an entry is in: the nodes that declare it."""
+    if not e.nodes:
+        return 'Model only (no node declares these)'
+    if set(e.nodes) == set(NODES):
+        return 'Every loop node'
+    return ', '.join(e.nodes)
 
 
 def doc_row(e: Entry) -> list[str]:
     """The cells of ``e``'s row in docs/parameters.md (the doc test parses them back)."""
-    per = '; '.join(f'{_SHORT[n]}: {_fmt(v["default"])}' for n, v in e.per_node.items()
+    per = '; '.join(f'{_SHORT[n]}: {format_value(v["default"])}' for n, v in e.per_node.items()
                     if 'default' in v)
-    default = _fmt(e.default) + (f' ({per})' if per else '')
+    default = format_value(e.default) + (f' ({per})' if per else '')
     rng = '' if e.type not in ('double', 'int') or (e.lo is None and e.hi is None) else \
-        f'[{_fmt(e.lo) or "-inf"}, {_fmt(e.hi) or "inf"}]'
+        f'[{format_value(e.lo) or "-inf"}, {format_value(e.hi) or "inf"}]'
     if e.choices:
         rng = ' \\| '.join(e.choices)
     ro = 'ro' if e.read_only else ''
@@ -345,7 +332,7 @@ def doc_row(e: Entry) -> list[str]:
     flags = ' '.join(f for f, on in (('tunable', e.tunable), ('guarded', e.guarded)) if on)
     desc = e.description.replace('|', '\\|')
     if e.none is not None:
-        desc += f' ({_fmt(e.none)} = no limit)'
+        desc += f' ({format_value(e.none)} = no limit)'
     return [f'`{e.name}`', e.type, default, '' if e.unit == '-' else e.unit, rng, ro,
             e.symbol.replace('|', '\\|'), side, nodes, flags, desc]
 
@@ -356,9 +343,9 @@ DOC_HEADER = ['name', 'type', 'default', 'unit', 'range', 'ro', 'symbol', 'side'
 
 def markdown() -> str:
     """The generated part of docs/parameters.md."""
-    groups: dict[str, list[Entry]] = {t: [] for t, _ in _DOC_GROUPS}
+    groups: dict[str, list[Entry]] = {}
     for e in load().values():
-        groups[doc_group(e.name)].append(e)
+        groups.setdefault(doc_group(e), []).append(e)
     out = [DOC_BEGIN, '']
     for title, entries in groups.items():
         out += [f'### {title}', '', '| ' + ' | '.join(DOC_HEADER) + ' |',

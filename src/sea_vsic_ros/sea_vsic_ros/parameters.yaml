@@ -513,6 +513,7 @@ seed:
   range: [0, 2147483647]
   read_only: true
   nodes: [plant_sim]
+  fields: {PlantSimulator: seed}
   description: seed of the measurement-noise generator
 
 watchdog.timeout:
