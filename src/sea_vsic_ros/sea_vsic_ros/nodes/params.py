@@ -1,6 +1,8 @@
 """Declared parameters with descriptors, validated and staged for a cycle boundary.
 
-``ParamSpec`` describes one ROS parameter (type, default, range, unit, read-only).
+``ParamSpec`` describes one ROS parameter (type, default, range, unit, read-only);
+``schema_specs(node)`` builds a node's list from the one schema, ``parameters.yaml``
+(``sea_vsic_ros.param_schema``), the only place a parameter is declared.
 ``ParameterManager`` owns a node's parameters:
 
 1. it registers the on-set-parameters callback BEFORE declaring anything, so values
@@ -49,7 +51,8 @@ GUARDED_NOTE = ('; the passivity guard (passivity_guard: enforce) admits only th
 
 @dataclass(frozen=True)
 class ParamSpec:
-    """One declared parameter. ``unit`` and ``symbol`` go into the description."""
+    """One declared parameter. ``unit`` goes into the description (the schema puts the
+    thesis symbol in front of it)."""
 
     name: str
     default: Any

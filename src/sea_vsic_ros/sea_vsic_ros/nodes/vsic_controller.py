@@ -42,10 +42,12 @@ from .trust import PublisherWatch, StampGate
 
 #: the gains the passivity guard searches (parameters.yaml: tunable)
 TUNABLE = schema.tunable(c.CONTROLLER_NODE)
-#: names whose change is a structural change of the controller
-STRUCTURAL = ('torque_controller.type', 'motion_controller.type')
 #: the names whose change the guard checks (parameters.yaml: guarded)
 GUARDED = schema.guarded(c.CONTROLLER_NODE)
+#: names whose change is a structural change of the controller: the guarded choices it
+#: takes at run time (the controller types)
+STRUCTURAL = tuple(n for n in GUARDED if schema.entry(n).choices
+                   and not schema.entry(n).read_only_for(c.CONTROLLER_NODE))
 #: the reference generator's parameters the joint check needs, and its tunable ones
 PEER_NAMES = schema.peer_names(c.CONTROLLER_NODE, c.REFERENCE_NODE)
 PEER_TUNABLE = schema.tunable(c.REFERENCE_NODE)
