@@ -7,8 +7,8 @@ TREE is a checkout of this repository (default: the one this script is in); comp
 commits with ``git worktree add /tmp/old 39cff08`` and run it on both. Only the package
 sources count (``src/*/<package>/``, not tests). A "place" is one of:
 
-* declared:  a ``ParamSpec('name', ...)`` (or its ``_d``/``_s`` shorthands) call, or an
-  entry of ``parameters.yaml``;
+* declared:  a ``ParamSpec('name', ...)`` (or its ``_d``/``_s`` shorthands) or an
+  rclpy ``declare_parameter('name', ...)`` call, or an entry of ``parameters.yaml``;
 * mapped:    a hand-written flat-name -> field map: a key of a ``*FLAT_NAMES`` dict, or a
   keyword argument of a call whose value reads ``flat['name']`` (``v['name']``, with or
   without ``int()``/``float()``/``bool()``) -- ``PlantOptions(substeps=int(flat[...]))``;
@@ -32,7 +32,7 @@ import json
 import sys
 from pathlib import Path
 
-SPEC_CALLS = {'ParamSpec', '_d', '_s'}
+SPEC_CALLS = {'ParamSpec', '_d', '_s', 'declare_parameter'}
 CHECK_CALLS = {'_positive', '_nonnegative', '_finite', '_choice', '_num'}
 CASTS = {'int', 'float', 'bool', 'str'}
 CATEGORIES = ('declared', 'mapped', 'listed', 'validated')

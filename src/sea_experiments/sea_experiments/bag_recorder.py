@@ -47,6 +47,7 @@ from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.signals import SignalHandlerOptions
 
 from sea_vsic_ros.nodes.clocks import steady_timer
+from sea_vsic_ros.nodes.params import schema_specs
 
 from .bag import BagError, BagSink, qos_from_rclpy
 
@@ -133,11 +134,11 @@ class BagRecorder(Node):
                  namespace: str | None = None, topics: list[str] | None = None,
                  duration: float | None = None):
         super().__init__('bag_recorder')
-        self.declare_parameter('output', output or 'bag')
-        self.declare_parameter('storage', storage or 'mcap')
-        self.declare_parameter('namespace', namespace if namespace is not None else '/sea')
-        self.declare_parameter('duration', 0.0)
-        self.declare_parameter('depth', 1000)
+        # the declarations are parameters.yaml's (sea_vsic_ros.param_schema)
+        given = {'output': output or None, 'storage': storage or None, 'namespace': namespace}
+        for spec in schema_specs('bag_recorder',
+                                 {k: v for k, v in given.items() if v is not None}):
+            self.declare_parameter(spec.name, spec.default, spec.descriptor())
         # an explicit command-line flag wins over the parameter
         out = output or self.get_parameter('output').value
         self.sink = BagSink(out, storage or self.get_parameter('storage').value)

@@ -31,7 +31,9 @@ from pathlib import Path
 from typing import Any, Mapping
 
 SCHEMA_FILE = Path(__file__).with_name('parameters.yaml')
-NODES = ('vsic_controller', 'reference_generator', 'plant_sim', 'ethercat_bridge')
+#: the loop nodes (ParameterManager: validated, staged at a cycle boundary)
+LOOP_NODES = ('vsic_controller', 'reference_generator', 'plant_sim', 'ethercat_bridge')
+NODES = LOOP_NODES + ('bag_recorder',)
 #: the nodes of the simulated suite (a generated params file addresses them)
 SIM_SUITE = ('plant_sim', 'reference_generator', 'vsic_controller')
 TYPES = ('double', 'int', 'bool', 'string', 'double_array')
@@ -289,7 +291,7 @@ def to_output_side(name: str, value: float, n: float) -> float:
 
 # -- documentation ------------------------------------------------------------------------
 _SHORT = {'vsic_controller': 'C', 'reference_generator': 'R', 'plant_sim': 'P',
-          'ethercat_bridge': 'E'}
+          'ethercat_bridge': 'E', 'bag_recorder': 'B'}
 DOC_BEGIN = '<!-- parameter tables: generated from parameters.yaml by scripts/gen_param_docs.py -->'
 DOC_END = '<!-- end of the generated parameter tables -->'
 
@@ -311,7 +313,7 @@ def doc_group(e: Entry) -> str:
     """The table of docs/parameters.md an entry is in: the nodes that declare it."""
     if not e.nodes:
         return 'Model only (no node declares these)'
-    if set(e.nodes) == set(NODES):
+    if set(e.nodes) == set(LOOP_NODES):
         return 'Every loop node'
     return ', '.join(e.nodes)
 
@@ -356,7 +358,7 @@ def markdown() -> str:
     return '\n'.join(out) + '\n'
 
 
-__all__ = ['Entry', 'SchemaError', 'SCHEMA_FILE', 'NODES', 'SIM_SUITE', 'load', 'entry',
+__all__ = ['Entry', 'SchemaError', 'SCHEMA_FILE', 'LOOP_NODES', 'NODES', 'SIM_SUITE', 'load', 'entry',
            'default', 'choices', 'node_entries', 'node_names', 'tunable', 'guarded',
            'peer_names', 'sections', 'fields', 'model_kwargs', 'check', 'to_output_side',
            'markdown', 'doc_row', 'doc_group']

@@ -13,7 +13,9 @@
 #   default      the value a node declares (per_node may give a node its own)
 #   unit         SI unit, appended to the description as "[unit]"
 #   range        [min, max], inclusive, of the ROS parameter; null = open. rclpy refuses
-#                a value outside it before any node code runs
+#                a value outside it before any node code runs. The ROS-free model may
+#                take more (`check`): the analysis studies a negative Bref, a node
+#                refuses one
 #   choices      the values a string may take (the code's constants are derived from here)
 #   read_only    true: fixed at start-up (a params file or -p); a change needs a restart
 #   symbol       thesis symbol (K, J, Pt, Kref, ...); the description starts with it
@@ -677,7 +679,7 @@ sim.torque_limit:
   none: 0.0
   nodes: [plant_sim]
   fields: {PlantOptions: torque_limit}
-  description: 'actuator torque saturation, output side (0 = none)'
+  description: 'actuator torque saturation, output side'
 sim.end_effector_inertia:
   type: double
   default: 0.0
@@ -1079,3 +1081,38 @@ safety.max_velocity:
     'velocity mode: |w_ref| sent to the drive is clamped to this, output side (the
     simulator''s ideal drive takes w_ref as it comes: the controller''s limits.velocity bounds
     it)'
+
+output:
+  type: string
+  default: bag
+  read_only: true
+  nodes: [bag_recorder]
+  description: bag directory to create (the --output flag wins)
+storage:
+  type: string
+  default: mcap
+  choices: [mcap, sqlite3]
+  read_only: true
+  nodes: [bag_recorder]
+  description: rosbag2 storage plugin (the --storage flag wins)
+namespace:
+  type: string
+  default: /sea
+  read_only: true
+  nodes: [bag_recorder]
+  description: the suite's namespace; relative topic names are under it (the --namespace flag wins)
+duration:
+  type: double
+  default: 0.0
+  unit: s
+  range: [0.0, null]
+  read_only: true
+  nodes: [bag_recorder]
+  description: stop after this long; 0 = until SIGINT/SIGTERM (the --duration flag wins)
+depth:
+  type: int
+  default: 1000
+  range: [1, 100000]
+  read_only: true
+  nodes: [bag_recorder]
+  description: history depth of each recording subscription (keep-last)

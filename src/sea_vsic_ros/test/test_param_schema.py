@@ -17,6 +17,9 @@ ROOT = Path(__file__).resolve().parents[3]
 
 
 def _node_specs(node):
+    if node == 'bag_recorder':
+        from sea_vsic_ros.nodes.params import schema_specs
+        return schema_specs(node)
     if node == 'plant_sim':
         from sea_plant_sim.plant_sim_node import specs
     else:
@@ -28,7 +31,7 @@ def _node_specs(node):
 def test_every_declaration_of_a_node_is_its_schema_entries(node):
     specs = {s.name: s for s in _node_specs(node)}
     assert sorted(specs) == sorted(schema.node_names(node))
-    assert len(specs) > 15
+    assert len(specs) > (4 if node == 'bag_recorder' else 15)
     for name, s in specs.items():
         e = schema.entry(name)
         d = s.descriptor()
@@ -54,7 +57,7 @@ def test_one_name_one_meaning_across_nodes():
     """command_mode (3 nodes) and the plant-side names (simulator and bridge) have one
     type, range and description; only a listed per-node default may differ."""
     by_name = {}
-    for node in schema.NODES:
+    for node in schema.LOOP_NODES:
         for s in _node_specs(node):
             by_name.setdefault(s.name, []).append((node, s))
     assert {n for n, _ in by_name['command_mode']} == {'vsic_controller', 'plant_sim',

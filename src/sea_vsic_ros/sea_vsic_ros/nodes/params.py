@@ -277,9 +277,13 @@ def schema_specs(node: str, defaults: Mapping[str, Any] | None = None) -> list[P
             value = float(value)
         elif e.type == 'double_array':
             value = [float(x) for x in value]
-        out.append(ParamSpec(e.name, value, e.type,
-                             e.text + (GUARDED_NOTE if e.guarded and e.tunable else ''),
-                             e.unit, e.lo, e.hi, e.choices, e.read_only_for(node)))
+        text = e.text
+        if e.none is not None:
+            text += f' ({schema.format_value(e.none)} = no limit)'
+        if e.guarded and e.tunable:
+            text += GUARDED_NOTE
+        out.append(ParamSpec(e.name, value, e.type, text, e.unit, e.lo, e.hi, e.choices,
+                             e.read_only_for(node)))
     return out
 
 
