@@ -262,18 +262,32 @@ def model_kwargs(model: str, flat: Mapping[str, Any], *, required: bool = False
 def check(name: str, value: Any) -> Any:
     """The model's per-field rule of ``name`` (config.py dataclasses): choices, bool, a
     finite double, ``check`` (> 0, >= 0); returns the value. ConfigError names it."""
+    return _rule(name)(name, value)
+
+
+@functools.lru_cache(maxsize=None)
+def _rule(name: str):
+    """The check of ``name`` as one function (built once: dataclasses run it on every
+    construction, and the guard builds many configurations)."""
     from . import config as c
     e = entry(name)
     if e.choices:
-        return c._choice(name, value, e.choices)
+        return functools.partial(_choice_rule, c._choice, e.choices)
     if e.type == 'bool':
-        if not isinstance(value, bool):
-            raise c.ConfigError(f'{name}: expected a bool')
-        return value
+        return functools.partial(_bool_rule, c.ConfigError)
     if e.type != 'double':
-        return value
-    return {'positive': c._positive, 'nonnegative': c._nonnegative}.get(e.check, c._finite)(
-        name, value)
+        return lambda _name, value: value
+    return {'positive': c._positive, 'nonnegative': c._nonnegative}.get(e.check, c._finite)
+
+
+def _choice_rule(choice, choices, name, value):
+    return choice(name, value, choices)
+
+
+def _bool_rule(error, name, value):
+    if not isinstance(value, bool):
+        raise error(f'{name}: expected a bool')
+    return value
 
 
 def to_output_side(name: str, value: float, n: float) -> float:
