@@ -28,8 +28,8 @@
       reconfigure_attempts: 2
       bring_up_attempts: 3         # bus error / short PDO mapping at start-up -> again
       rt_priority: 80              # SCHED_FIFO for the cycle thread (root / CAP_SYS_NICE)
-    # the plant-side supervisor (the same names as plant_sim's; limits.* is the
-    # controller's own output saturation)
+    # the plant-side supervisor (the simulator's names, sea_vsic_ros/parameters.yaml;
+    # limits.* is the controller's own output saturation)
     watchdog: {timeout: 0.02}      # 20 missed cycles -> safe state
     safety: {max_torque: 30.0, max_velocity: 50.0, max_deflection: 0.3,
              max_torque_rate: 5.0e4}

@@ -1,7 +1,7 @@
 """One set of plant-side names for the simulator and the EtherCAT bridge (issue #10).
 
 ``watchdog.timeout`` and ``safety.max_torque|max_velocity|max_deflection|max_torque_rate``
-are declared once (``nodes.supervisor.supervisor_specs``) by both plant hosts; a params
+are declared once (parameters.yaml) by both plant hosts; a params
 file with an old bridge name is refused at start-up with the new name in the message;
 the supervisor's diagnostics say ``latched`` true/false and ``latch_reason``.
 """

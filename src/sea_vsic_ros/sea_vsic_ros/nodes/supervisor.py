@@ -43,43 +43,13 @@ from typing import Callable
 #: the safe command: zero torque (torque mode) / zero velocity (velocity mode)
 SAFE_COMMAND = 0.0
 
-def supervisor_specs(*, watchdog_timeout: float, max_deflection: float,
-                     max_torque: float = 100.0, max_velocity: float = 100.0,
-                     max_torque_rate: float = 5.0e4, watchdog_tunable: bool = False) -> list:
-    """The supervisor's parameters (one declaration for every plant host; the defaults
-    are the host's). ``watchdog.timeout`` is tunable where the host re-configures the
-    supervisor at a cycle boundary (the simulator), read-only elsewhere."""
-    from .params import BIG, ParamSpec      # (this module stays importable without ROS)
-    ro = dict(read_only=True)
-    return [
-        ParamSpec('watchdog.timeout', watchdog_timeout, 'double', 'real time: no fresh '
-                  'command for this long, or a command answering a state older than this '
-                  '-> safe state, latched until plant/enable', 's', 1e-4, 10.0,
-                  read_only=not watchdog_tunable),
-        ParamSpec('safety.max_deflection', max_deflection, 'double', 'spring deflection '
-                  '|th_e - th_m| that latches the safe state', 'rad', 1e-6, BIG, **ro),
-        # issue #11: a torque limit by default. 100 Nm is the pedal's rated torque at the
-        # output side (the controller's limits.torque of config/brake_pedal.yaml); a
-        # params file sets the plant's own rating here.
-        ParamSpec('safety.max_torque', max_torque, 'double', 'torque mode: |tau_m| applied '
-                  'is clamped to this (counted): the pedal\'s rated torque, output side',
-                  'Nm', 1e-6, BIG, **ro),
-        ParamSpec('safety.max_velocity', max_velocity, 'double', 'velocity mode: |w_ref| '
-                  'applied is clamped to this (counted), output side', 'rad/s', 1e-6, BIG,
-                  **ro),
-        ParamSpec('safety.max_torque_rate', max_torque_rate, 'double', 'torque mode: a '
-                  'tau_m that moves faster than this from the last applied one is clamped '
-                  '(counted)', 'Nm/s', 1e-6, BIG, **ro),
-    ]
-
-
 def supervisor_limits(flat) -> dict:
-    """The ``configure()`` keywords from flat parameters."""
-    return dict(watchdog_timeout=flat['watchdog.timeout'],
-                max_deflection=flat['safety.max_deflection'],
-                max_torque=flat['safety.max_torque'],
-                max_torque_rate=flat['safety.max_torque_rate'],
-                max_velocity=flat['safety.max_velocity'])
+    """The ``configure()`` keywords from flat parameters (parameters.yaml's
+    ``fields: PlantSupervisor``, without ``enabled``, which only the constructor takes)."""
+    from .. import param_schema as schema
+    kw = schema.model_kwargs('PlantSupervisor', flat, required=True)
+    kw.pop('enabled', None)
+    return kw
 
 
 class PlantSupervisor:
