@@ -402,7 +402,8 @@ def _section_regex(key: str):
     return re.compile(''.join(parts) + '$')
 
 
-def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]):
+def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str],
+                       suite_known: Iterable[str] | None = None):
     """What the params files say to the node ``node_fqn`` that it cannot take.
 
     Returns ``(errors, warnings)``: an error for a key given twice in a mapping (the
@@ -410,11 +411,15 @@ def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]
     (``/**/vsic_controller``, ``/sea/vsic_controller``; the close match suggested); a
     warning for a section named after this node that matches no node here (e.g. a bare
     ``vsic_controller:`` while the node runs in ``/sea``). ``/**`` sections are shared
-    by all nodes and not checked against one node's names.
+    by all nodes: with ``suite_known`` (the names any node of the suite declares,
+    ``nodes.offline.suite_parameter_names``) a key there that no node declares is an
+    error too (close match suggested); a key only some nodes declare is fine. Without
+    it, ``/**`` is not checked.
     """
     import difflib
 
     known = sorted(set(known))
+    shared = None if suite_known is None else sorted(set(suite_known) | set(known))
     short = node_fqn.rstrip('/').split('/')[-1]
     errors: list[str] = []
     warnings: list[str] = []
@@ -432,9 +437,18 @@ def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]
             continue
         for key, body in doc.items():
             key = str(key)
-            if key == '/**':
-                continue
             params = body.get('ros__parameters') if isinstance(body, Mapping) else None
+            if key == '/**':
+                if shared is not None and isinstance(params, Mapping):
+                    for name in flatten(params):
+                        # qos_overrides.*: rclpy's own (publisher QoS), any node
+                        if name not in shared and not name.startswith('qos_overrides.'):
+                            close = difflib.get_close_matches(name, shared, n=1,
+                                                              cutoff=0.6)
+                            hint = f'; did you mean {close[0]!r}?' if close else ''
+                            errors.append(f'{path}: section {key!r}: {name!r} is not a '
+                                          f'parameter of any node of the suite{hint}')
+                continue
             matches = bool(_section_regex(key).match(node_fqn))
             if not matches:
                 if key.rstrip('/').split('/')[-1] == short:

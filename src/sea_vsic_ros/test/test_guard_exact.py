@@ -139,10 +139,51 @@ def test_a_bare_section_is_warned_about_and_a_duplicate_key_refused(tmp_path):
     assert len(errors) == 1 and "duplicate key 'kp'" in errors[0], errors
 
 
+def test_wildcard_section_keys_no_node_declares_are_errors(tmp_path):
+    """``/**`` is shared: a key only the plant declares is fine for the controller, a key
+    no node declares is an error naming the close match (it used to be ignored)."""
+    from sea_vsic_ros.nodes.offline import suite_parameter_names
+    suite = suite_parameter_names()
+    p = _file(tmp_path, '/**:\n  ros__parameters:\n'
+                        '    loop: {rate_hz: 1000.0, mode: lockstep}\n'
+                        '    plant: {stifness: 100.0}\n'
+                        '    safety: {max_torque: 50.0}\n'
+                        '    passivity_gaurd: enforce\n'
+                        '    qos_overrides: {/parameter_events: {publisher: {depth: 10}}}\n')
+    errors, warnings = check_params_files([p], '/sea/vsic_controller', KNOWN, suite)
+    assert not warnings and len(errors) == 2, errors
+    for typo, right in (('plant.stifness', 'plant.stiffness'),
+                        ('passivity_gaurd', 'passivity_guard')):
+        assert any(f"'{typo}' is not a parameter of any node" in e
+                   and f"did you mean '{right}'" in e for e in errors), (typo, errors)
+    assert 'safety.max_torque' not in KNOWN and 'safety.max_torque' in suite   # plant-only
+
+
+def test_a_wildcard_typo_stops_a_node_at_start(tmp_path, ros_env):
+    """The node process itself refuses the file (not only the offline checker)."""
+    import subprocess
+    import sys
+    p = _file(tmp_path, '/**:\n  ros__parameters:\n    loop: {rate_hz: 1000.0}\n'
+                        '    pasivity_guard: enforce\n')
+    code = ('import sys, rclpy\n'
+            'from sea_vsic_ros.nodes.reference_generator import ReferenceGeneratorNode\n'
+            'rclpy.init(args=sys.argv)\n'
+            'try:\n    ReferenceGeneratorNode()\n'
+            'except Exception as e:\n    print("REFUSED", e); sys.exit(3)\n'
+            'print("STARTED")\n')
+    out = subprocess.run([sys.executable, '-c', code, '--ros-args', '--params-file', p],
+                         capture_output=True, text=True, timeout=60,
+                         env=ros_env)
+    assert out.returncode == 3, out.stdout + out.stderr
+    assert "'pasivity_guard' is not a parameter of any node" in out.stdout, out.stdout
+    assert "did you mean 'passivity_guard'" in out.stdout, out.stdout
+
+
 def test_the_shipped_params_files_are_clean():
-    from sea_vsic_ros.nodes.offline import _specs
+    from sea_vsic_ros.nodes.offline import _specs, suite_parameter_names
     for name in ('brake_pedal.yaml', 'table_3_1.yaml', 'table_7_1.yaml'):
         for node in ('vsic_controller', 'reference_generator', 'plant_sim'):
             known = [s.name for s in _specs(node)] + ['use_sim_time']
             path = os.path.join(ROOT, 'config', name)
-            assert check_params_files([path], f'/sea/{node}', known) == ([], []), (name, node)
+            assert check_params_files([path], f'/sea/{node}', known,
+                                      suite_parameter_names()) == ([], []), (name, node)

@@ -29,6 +29,17 @@ def _specs(node: str):
     return specs()
 
 
+def suite_parameter_names() -> frozenset[str]:
+    """Every parameter name some node of the suite declares (plus rclpy's own
+    ``use_sim_time``): what a ``/**`` params-file section may set."""
+    from .ethercat_bridge import specs as bridge_specs
+    names = {'use_sim_time'}
+    for node in ('vsic_controller', 'reference_generator', 'plant_sim'):
+        names.update(s.name for s in _specs(node))
+    names.update(s.name for s in bridge_specs())
+    return frozenset(names)
+
+
 def node_parameters(node: str, params_files: Iterable[str] = (),
                     overrides: Mapping[str, object] | None = None) -> dict:
     specs = {s.name: s for s in _specs(node)}

@@ -146,8 +146,8 @@ class ParameterManager:
 
     # -- start-up: the params files -------------------------------------------------------
     def _check_params_files(self, node, argv: Sequence[str] | None = None):
-        """Unknown keys in this node's own sections, duplicate keys: a ConfigError at start
-        (nothing silently ignored); a section named after the node that matches no node:
+        """Unknown keys in this node's own sections, keys in ``/**`` that no node of the
+        suite declares, duplicate keys: a ConfigError at start (nothing silently ignored); a section named after the node that matches no node:
         a warning. The files are the ``--params-file`` arguments of the process."""
         import sys
         from ..config import ConfigError, check_params_files
@@ -155,8 +155,9 @@ class ParameterManager:
         files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == '--params-file']
         if not files:
             return
+        from .offline import suite_parameter_names
         errors, warnings = check_params_files(files, node.get_fully_qualified_name(),
-                                              node._parameters)
+                                              node._parameters, suite_parameter_names())
         for w in warnings:
             node.get_logger().warning(w)
         if errors:
