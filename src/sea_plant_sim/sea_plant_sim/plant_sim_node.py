@@ -47,7 +47,7 @@ from sea_vsic_ros.nodes.params import (BIG, ParamSpec, RejectedChange, loop_spec
                                        plant_specs)
 from sea_vsic_ros.nodes.supervisor import PlantSupervisor
 from sea_vsic_ros.nodes.timing import RealtimeLoop
-from sea_vsic_ros.nodes.trust import guard_command_input
+from sea_vsic_ros.nodes.trust import guard_command_input, signed_output, verified_input
 
 from .sim_adapter import build_simulator, simulator_specs
 
@@ -150,10 +150,14 @@ class PlantSimNode(LoopNode):
         self._clock_checked_ns, self._clock_readers = -10**18, 0
         self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
-        # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path)
+        # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path); under
+        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
+        if not composed:
+            self.pub = signed_output(self, self.pub, c.STATE_TOPIC)
         self._cmd_sub = None if composed else self.loop.create_subscription(
-            JointState, c.COMMAND_TOPIC, self._on_command, c.input_qos(self.mode, depth),
-            raw=True)
+            JointState, c.COMMAND_TOPIC,
+            verified_input(self, c.COMMAND_TOPIC, self._on_command),
+            c.input_qos(self.mode, depth), raw=True)
         # (2 periods ahead: a real-time stamp is system time, a sender may stamp "now")
         self._cmd_gate = guard_command_input(self, 2 * self.period_ns,
                                              int(v['watchdog.timeout'] * 1e9))

@@ -36,6 +36,13 @@ lose against the node's own section of a params file).
 "Connected" means every node logged its ``connected:`` line, which it does once its
 publishers and subscriptions have matched those of its peers on DDS.
 
+Message authentication (``authenticate=True``, console ``--authenticate``): the bring-up
+writes a new random session key to a 0600 file in ``log_dir`` (``key_file``) and gives
+every node ``trust.authenticate: enforce`` and ``trust.key_file`` through one more params
+file (``<log_dir>/trust.yaml``, before the overrides); the loop messages and the joint
+guard's requests are then signed and checked (``nodes/trust.py``). ``stop()`` deletes
+the key.
+
 Console script: ``bringup config/table_7_1.yaml [--set node:name=value ...]
 [--nodes plant_sim,vsic_controller] [--duration S]`` runs until Ctrl-C (or S seconds)
 and prints the ``ros2 run`` lines it stands for.
@@ -100,7 +107,8 @@ class Bringup:
                  nodes: Iterable[str] = SIMULATED_PEDAL, namespace: str = '/sea',
                  overrides: Mapping[str, Mapping[str, object]] | None = None,
                  env: Mapping[str, str] | None = None, log_dir: str | None = None,
-                 extra_ros_args: Iterable[str] = (), layout: str = 'separate'):
+                 extra_ros_args: Iterable[str] = (), layout: str = 'separate',
+                 authenticate: bool = False):
         if isinstance(params_files, (str, os.PathLike)):
             params_files = [params_files]
         self.params_files = [os.path.abspath(p) for p in params_files]
@@ -124,14 +132,34 @@ class Bringup:
         self.log_dir = log_dir or tempfile.mkdtemp(prefix='sea_bringup_')
         os.makedirs(self.log_dir, exist_ok=True)
         self.extra_ros_args = list(extra_ros_args)
+        self.key_file = self._trust_file = None
+        if authenticate:
+            self.key_file, self._trust_file = self._session_key()
         self.procs: dict[str, subprocess.Popen] = {}
         self._logs: dict[str, object] = {}
+
+    def _session_key(self) -> tuple[str, str]:
+        """A new session key (0600 file) and the params file that gives it to every
+        node."""
+        import yaml
+        from .nodes.trust import create_key_file
+        fd, key = tempfile.mkstemp(prefix='session-', suffix='.key', dir=self.log_dir)
+        os.close(fd)
+        os.unlink(key)                        # create_key_file: O_EXCL, mode 0600
+        create_key_file(key)
+        path = os.path.join(self.log_dir, 'trust.yaml')
+        with open(path, 'w', encoding='utf-8') as fh:
+            yaml.safe_dump({'/**': {'ros__parameters': {'trust': {
+                'authenticate': 'enforce', 'key_file': key}}}}, fh)
+        return key, path
 
     # -- command lines ------------------------------------------------------------------
     def ros_args(self, node: str) -> list[str]:
         args = ['--ros-args', '-r', f'__ns:={self.namespace}']
         for p in self.params_files:
             args += ['--params-file', p]
+        if self._trust_file:
+            args += ['--params-file', self._trust_file]
         if self.overrides.get(node):
             # not `-p name:=value`: rcl applies -p like a `/**` section, which a node's own
             # section in a params file beats; a last params file with the node's own section
@@ -163,6 +191,8 @@ class Bringup:
         args = ['--ros-args', '-r', f'__ns:={self.namespace}']
         for p in self.params_files:
             args += ['--params-file', p]
+        if self._trust_file:
+            args += ['--params-file', self._trust_file]
         if any(self.overrides.get(n) for n in self.nodes):
             args += ['--params-file', self._override_file(COMPOSED_PROCESS)]
         return args + self.extra_ros_args
@@ -272,6 +302,11 @@ class Bringup:
             codes[n] = p.poll()
         for fh in self._logs.values():
             fh.close()
+        if self.key_file and not any(p.poll() is None for p in self.procs.values()):
+            try:
+                os.unlink(self.key_file)      # the session is over: its key too
+            except FileNotFoundError:
+                pass
         return codes
 
     def __enter__(self) -> 'Bringup':
@@ -294,6 +329,9 @@ def main(argv=None):
                     help='parameter override, e.g. plant_sim:loop.mode=realtime')
     ap.add_argument('--duration', type=float, default=0.0, help='seconds (0 = until Ctrl-C)')
     ap.add_argument('--log-dir', default=None)
+    ap.add_argument('--authenticate', action='store_true',
+                    help='sign and check the loop messages with a new session key '
+                         '(trust.authenticate: enforce; see nodes/trust.py)')
     a = ap.parse_args(argv)
     overrides: dict[str, dict] = {}
     for item in a.set:
@@ -304,7 +342,8 @@ def main(argv=None):
         import yaml
         overrides.setdefault(node, {})[name] = yaml.safe_load(value)
     b = Bringup(a.params_files, nodes=a.nodes.split(','), namespace=a.namespace,
-                overrides=overrides, log_dir=a.log_dir, layout=a.layout)
+                overrides=overrides, log_dir=a.log_dir, layout=a.layout,
+                authenticate=a.authenticate)
     print('equivalent on a Jazzy install:')
     for line in b.ros2_run_lines():
         print('  ' + line)

@@ -31,7 +31,7 @@ from . import contract as c
 from .diagnostics import ERROR, OK, WARN
 from .loopnode import LoopNode, common_specs
 from .params import BIG, ParamSpec, RejectedChange, loop_specs, plant_specs, replace_spec
-from .trust import guard_command_input
+from .trust import guard_command_input, signed_output, verified_input
 
 BENIGN = ('not enabled yet', 'disabled on request')
 
@@ -186,14 +186,16 @@ class EthercatBridgeNode(LoopNode):
                                'map the needed channel in ethercat.slave_config, or change '
                                'command_mode / loop.rate_hz') from None
         self._setup_diagnostics(1.0 / rate)
-        self.state_pub = self.create_publisher(c.JointState, c.STATE_TOPIC,
-                                               c.loop_qos(int(v['qos_depth'])))
+        self.state_pub = signed_output(     # trust.authenticate (nodes/trust.py)
+            self, self.create_publisher(c.JointState, c.STATE_TOPIC,
+                                        c.loop_qos(int(v['qos_depth']))), c.STATE_TOPIC)
         # keep-last 1 best-effort, as the real-time simulator: a reliable deep queue lets
         # a slow executor build a backlog of old commands, which the arrival-time
         # watchdog alone would apply as fresh. The bridge also refuses answers to states
         # older than the timeout (the simulator's pipeline, under host CPU steal, saw
         # commands answering states up to 1.2 s old)
-        self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
+        self.create_subscription(c.JointState, c.COMMAND_TOPIC,
+                                 verified_input(self, c.COMMAND_TOPIC, self._on_command),
                                  c.input_qos('realtime'),
                                  raw=True)   # serialized CDR: contract.parse_command_cdr
         self._cmd_gate = guard_command_input(self, c.period_ns(rate), None, ordered=False)

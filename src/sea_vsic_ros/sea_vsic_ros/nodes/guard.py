@@ -297,8 +297,9 @@ def combined_config(own: dict, peer: dict | None) -> SystemConfig:
 #: the joint-check services the controller offers its peer (SetParametersAtomically)
 RESERVE_SERVICE = 'passivity_guard/reserve'
 CONFIRM_SERVICE = 'passivity_guard/confirm'
-#: request entries that are not the peer's values: its sequence number and guard mode
-SEQ, MODE = 'joint.seq', 'passivity_guard'
+#: request entries that are not the peer's values: its sequence number and guard mode,
+#: and its MAC under trust.authenticate: enforce (``trust.MessageAuth.request_mac``)
+SEQ, MODE, MAC = 'joint.seq', 'passivity_guard', 'joint.mac'
 _STRICTNESS = {'off': 0, 'warn': 1, 'enforce': 2}
 
 
@@ -312,19 +313,28 @@ def _frozen(values: dict) -> tuple:
     return tuple(sorted(values.items()))
 
 
-def _request(values: dict, seq: int, mode: str):
+def _request(values: dict, seq: int, mode: str, auth=None, service: str = ''):
     from rclpy.parameter import Parameter
     params = [Parameter(n, value=v).to_parameter_msg() for n, v in sorted(values.items())]
     params.append(Parameter(SEQ, value=int(seq)).to_parameter_msg())
     params.append(Parameter(MODE, value=str(mode)).to_parameter_msg())
+    if auth is not None:
+        mac = auth.request_mac(service, values, int(seq), str(mode))
+        params.append(Parameter(MAC, value=mac).to_parameter_msg())
     return SetParametersAtomically.Request(parameters=params)
 
 
-def _unpack(request) -> tuple[dict, int, str | None]:
+def _unpack(request, auth=None, service: str = '') -> tuple[dict, int, str | None]:
+    """(values, seq, mode) of a request; under message authentication (``auth``) a
+    request without this session's MAC gives values None (to drop, counted)."""
     values = {p.name: parameter_value(p.value) for p in request.parameters}
     seq = values.pop(SEQ, None)
     mode = values.pop(MODE, None)
-    return values, (int(seq) if isinstance(seq, int) else None), mode
+    mac = values.pop(MAC, None)
+    seq = int(seq) if isinstance(seq, int) else None
+    if auth is not None and not auth.request_ok(service, values, seq, mode, mac):
+        return None, seq, mode
+    return values, seq, mode
 
 
 class JointGuard:
@@ -373,6 +383,9 @@ class JointGuard:
         self.refused_reservations = 0
         self.confirmations = 0
         self._verdicts: dict[tuple, tuple[bool, Any]] = {}
+        from .trust import MessageAuth
+        self._auth = MessageAuth.of(node)             # trust.authenticate (None: off)
+        self.unauthenticated = 0
         self._srv = [node.create_service(SPA, f'~/{RESERVE_SERVICE}', self._on_reserve),
                      node.create_service(SPA, f'~/{CONFIRM_SERVICE}', self._on_confirm)]
 
@@ -482,7 +495,13 @@ class JointGuard:
         return sorted(n for n in values if ref.get(n) != values[n]) or sorted(values)
 
     def _on_reserve(self, request, response):
-        values, seq, peer_mode = _unpack(request)
+        values, seq, peer_mode = _unpack(request, self._auth, RESERVE_SERVICE)
+        if values is None:
+            self.unauthenticated += 1
+            response.result = SetParametersResult(
+                successful=False, reason='unauthenticated reservation refused (no valid '
+                'MAC of this session; trust.authenticate: enforce)')
+            return response
         if peer_mode is not None:
             self.peer_mode = peer_mode
         mode = self.mode()
@@ -504,7 +523,13 @@ class JointGuard:
         return response
 
     def _on_confirm(self, request, response):
-        values, seq, peer_mode = _unpack(request)
+        values, seq, peer_mode = _unpack(request, self._auth, CONFIRM_SERVICE)
+        if values is None:      # not the peer's: dropped, counted (it trips nothing)
+            self.unauthenticated += 1
+            response.result = SetParametersResult(
+                successful=False, reason='unauthenticated confirmation dropped (no valid '
+                'MAC of this session; trust.authenticate: enforce)')
+            return response
         response.result = SetParametersResult(successful=True)
         if seq is not None and self.confirmed_seq is not None and seq < self.confirmed_seq:
             return response          # a late duplicate of an older confirmation
@@ -558,6 +583,7 @@ class JointGuard:
                 'peer_reservations': self.reservations,
                 'peer_reservations_refused': self.refused_reservations,
                 'peer_confirmations': self.confirmations,
+                'unauthenticated_guard_requests': self.unauthenticated,
                 'joint_fault': self.fault or 'none'}
 
 
@@ -579,6 +605,8 @@ class JointGuardClient:
                                                  f'{owner_fqn}/{RESERVE_SERVICE}')
         self._confirm = self._node.create_client(SetParametersAtomically,
                                                  f'{owner_fqn}/{CONFIRM_SERVICE}')
+        from .trust import MessageAuth
+        self._auth = MessageAuth.of(node)            # signs the requests (None: off)
         self.seq = time.time_ns() // 1000            # a restarted peer's numbers are larger
         self.start_seq = self.seq
         self._pending = None                         # (seq, values, mode) to confirm
@@ -612,7 +640,8 @@ class JointGuardClient:
             self.seq += 1
             seq = self.seq
         try:
-            res = call_service(self._reserve, _request(values, seq, mode), timeout,
+            res = call_service(self._reserve, _request(values, seq, mode, self._auth,
+                                                       RESERVE_SERVICE), timeout,
                                resend_after=0.5)
         except RuntimeError as exc:
             return None, str(exc), None
@@ -637,7 +666,8 @@ class JointGuardClient:
         if pending is None or not self._confirm.service_is_ready():
             return
         seq, values, mode = pending
-        fut = self._confirm.call_async(_request(values, seq, mode))
+        fut = self._confirm.call_async(_request(values, seq, mode, self._auth,
+                                                CONFIRM_SERVICE))
         self._inflight = (fut, time.monotonic())
 
         def done(f, pending=pending):

@@ -20,6 +20,7 @@ from .timing import EXECUTORS
 
 
 def common_specs(executor: str = 'events') -> list[ParamSpec]:
+    from .trust import trust_specs      # (trust imports this module)
     return [
         ParamSpec('executor', executor, 'string', 'rclpy executor: events = '
                   'rclpy.experimental.EventsExecutor, single = SingleThreadedExecutor',
@@ -36,7 +37,7 @@ def common_specs(executor: str = 'events') -> list[ParamSpec]:
         ParamSpec('qos_depth', 1000, 'int', 'history depth of the loop topics (reliable, '
                   'keep-last): how far a slow subscriber may fall behind before it loses '
                   'samples', lo=1, hi=100000, read_only=True),
-    ]
+    ] + trust_specs()
 
 
 #: diagnostics task of each node (status name ``<node>: <task>``)
@@ -163,6 +164,8 @@ class LoopNode(Node):
         out.update(values)
         if getattr(self, '_final', False):
             out['final'] = True     # the node is stopping: these counts are the last
+        if getattr(self, 'trust_auth', None) is not None:       # nodes/trust.py
+            out.update(self.trust_auth.report())
         for watch in getattr(self, 'publisher_watches', ()):    # nodes/trust.py
             out.update(watch.report())
             if watch.unexpected and level == OK:

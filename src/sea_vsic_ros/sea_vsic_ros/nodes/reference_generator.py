@@ -24,6 +24,7 @@ from .core_adapter import build_reference, prepare_reference, reference_specs
 from .diagnostics import ERROR, OK, WARN
 from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode, common_specs
+from .trust import signed_output, verified_input
 from .params import (ParamSpec, environment_specs, guard_specs, loop_specs,
                      plant_specs)
 
@@ -72,10 +73,13 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
         if not composed:
             self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
-        # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path)
+        # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path); under
+        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
+        if not composed:
+            self.pub = signed_output(self, self.pub, c.REFERENCE_TOPIC)
         self._state_sub = None if composed else self.loop.create_subscription(
-            JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
-            raw=True)
+            JointState, c.STATE_TOPIC, verified_input(self, c.STATE_TOPIC, self._on_state),
+            c.input_qos(self.mode, depth), raw=True)
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0

@@ -19,14 +19,37 @@ it never displaces the valid stream.
 ``get_publishers_info_by_topic``) against the configured peer and warns, once per
 intruder, when another node publishes there; diagnostics list them. It cannot tell the
 messages apart: the rclpy wheels' ``MessageInfo`` has no publisher GID, and the events
-executor does not deliver ``MessageInfo`` at all. The stamp rules above are what keeps a
-foreign publisher from taking the loop over; a forged message at the genuine stamp that
-arrives first still counts once (the watch then reports the intruder).
+executor does not deliver ``MessageInfo`` at all.
+
+``MessageAuth`` (``trust.authenticate: enforce``) tells them apart by content: the loop
+peers share a per-session secret, and every loop message carries a MAC (keyed BLAKE2b,
+128 bits, 32 hex digits in ``header.frame_id``) of its topic and its whole serialized
+content (stamp, names, values). A consumer drops and counts a message without
+a valid MAC, and one older than the newest authenticated message of its topic (a replay),
+before the stamp rules see it; so a forged message, whatever its stamp, never enters the
+loop. The secret lives in a file readable only by its owner (``trust.key_file``, mode
+0600, created by the bring-up: ``create_key_file``), never in a parameter or a topic:
+anything on the DDS graph can be read by any process on the domain, a 0600 file cannot
+be read by another user's process. (A process of the same user can read it, and could
+equally ptrace the nodes: the defence is against other users and other hosts on the
+domain.) The same key signs the joint guard's reserve/confirm requests (``nodes/guard.py``)
+so a forged confirmation is dropped instead of tripping the joint fault. Bags and
+observers still read the topics (the MAC is an ordinary frame_id string). With
+``trust.authenticate: off`` (the default) nothing is signed or checked, and the stamp
+rules above are the whole defence: a forged message at the genuine stamp that arrives
+first still counts once (the watch then reports the intruder).
 """
 
 from __future__ import annotations
 
 import collections
+import hmac
+from hashlib import blake2b as _blake2b
+import json
+import os
+import secrets
+import stat
+import struct
 from typing import Callable, Iterable
 
 from .loopnode import loop_node_name
@@ -75,6 +98,222 @@ class StampGate:
                 for k, n in sorted(self.refused.items())}
 
 
+#: ``trust.authenticate`` values
+AUTH_MODES = ('off', 'enforce')
+MAC_HEX = 32                              # 128-bit keyed BLAKE2b, in hex digits
+KEY_BYTES = 32                            # what ``create_key_file`` writes (256 bits)
+MIN_KEY_BYTES = 16
+#: CDR (little endian) of ``header.frame_id``: the unsigned loop messages carry ''; the
+#: signed ones a string of MAC_HEX digits. Both strings end 5 bytes past an 8-byte
+#: boundary (4 + 1 and 4 + 33), so swapping one for the other shifts every later field
+#: by 32 bytes and keeps its CDR alignment: the unsigned bytes are exactly the CDR that
+#: ``contract.parse_*_cdr`` reads on its fast path.
+_EMPTY_FRAME = struct.pack('<I', 1) + b'\x00'
+_MAC_FRAME_LEN = struct.pack('<I', MAC_HEX + 1)
+_FRAME_AT = 12                            # encapsulation (4) + header.stamp (8)
+_SIGNED_TAIL = _FRAME_AT + 4 + MAC_HEX + 1
+
+
+def trust_specs() -> list:
+    """The ``trust.*`` parameters of every loop node (declared once, in
+    ``loopnode.common_specs``)."""
+    from .params import ParamSpec
+    return [
+        ParamSpec('trust.authenticate', 'off', 'string', 'message authentication of the '
+                  'loop topics and of the joint guard\'s requests: enforce = every loop '
+                  'message and reserve/confirm request carries a MAC (keyed BLAKE2b) with '
+                  'the session key (trust.key_file), and one without a valid MAC is counted '
+                  'and dropped; off = nothing signed or checked (stamp rules and the '
+                  'publisher watch only)', choices=AUTH_MODES, read_only=True),
+        ParamSpec('trust.key_file', '', 'string', 'the session key of '
+                  'trust.authenticate: a file of hex digits (>= 32) that only its owner '
+                  'may read (mode 0600, owned by this user); the bring-up creates one per '
+                  'session. The key itself is never a parameter: every process on the '
+                  'DDS domain can read parameters', read_only=True),
+    ]
+
+
+def create_key_file(path: str) -> str:
+    """Write a new random session key to ``path`` (created 0600; an existing file is an
+    error, so a key is never silently reused or widened). Returns ``path``."""
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, 'w', encoding='ascii') as fh:
+        fh.write(secrets.token_hex(KEY_BYTES) + '\n')
+    return path
+
+
+def load_key(path: str) -> bytes:
+    """The key in ``path``; ConfigError (naming the path) if the file is missing, not a
+    regular file, readable or writable by anyone but its owner, owned by another user,
+    or not at least MIN_KEY_BYTES of hex."""
+    from ..config import ConfigError
+    if not path:
+        raise ConfigError('trust.authenticate is enforce but trust.key_file is empty')
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, 'O_NOFOLLOW', 0))
+    except OSError as exc:
+        raise ConfigError(f'trust.key_file {path}: {exc.strerror}') from exc
+    with os.fdopen(fd, 'r', encoding='ascii', errors='replace') as fh:
+        st = os.fstat(fh.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(f'trust.key_file {path}: not a regular file')
+        if st.st_mode & 0o077:
+            raise ConfigError(f'trust.key_file {path}: mode {stat.S_IMODE(st.st_mode):04o} '
+                              'lets other users read or change the key; it must be 0600 '
+                              f'(chmod 600 {path})')
+        if st.st_uid != os.getuid():
+            raise ConfigError(f'trust.key_file {path}: owned by uid {st.st_uid}, not by '
+                              f'this user ({os.getuid()})')
+        text = fh.read().strip()
+    try:
+        key = bytes.fromhex(text)
+    except ValueError:
+        key = b''
+    if len(key) < MIN_KEY_BYTES:
+        raise ConfigError(f'trust.key_file {path}: expected at least {2 * MIN_KEY_BYTES} '
+                          'hex digits')
+    return key
+
+
+class MessageAuth:
+    """MAC of the loop messages and of the joint guard's requests (module docstring).
+
+    ``MessageAuth.of(node)`` is the node's instance (None with ``trust.authenticate:
+    off``). ``signed(pub, topic)`` wraps a publisher so that each serialized message it
+    sends carries the MAC; ``verified(topic, callback)`` wraps a raw subscription's
+    callback so that it sees only authenticated messages, as the unsigned CDR. Refused
+    messages go to the node's ``rejected_msgs`` (by reason) and ``refused``."""
+
+    def __init__(self, key: bytes, namespace: str = '/', reject=None):
+        self._key = bytes(key)
+        self._ns = namespace.rstrip('/')
+        self._reject = reject or (lambda topic, why: None)
+        self.refused: collections.Counter = collections.Counter()
+        self.signed_messages = 0
+
+    @classmethod
+    def of(cls, node) -> 'MessageAuth | None':
+        if hasattr(node, 'trust_auth'):
+            return node.trust_auth
+        v = node.params.values
+        auth = None
+        if v.get('trust.authenticate', 'off') == 'enforce':
+            auth = cls(load_key(v.get('trust.key_file', '')), node.get_namespace(),
+                       node.rejected_msgs)
+        node.trust_auth = auth
+        return auth
+
+    def full(self, topic: str) -> str:
+        return topic if topic.startswith('/') else f'{self._ns}/{topic}'
+
+    def mac(self, name: bytes, payload: bytes) -> bytes:
+        # keyed BLAKE2b (RFC 7693's MAC mode): one C call, about half the cost of
+        # HMAC-SHA256's two hash passes, and as a keyed PRF it needs no HMAC construction
+        return _blake2b(name + b'\x00' + payload, key=self._key,
+                        digest_size=MAC_HEX // 2).hexdigest().encode()
+
+    # -- loop messages ---------------------------------------------------------------
+    def sign(self, name: bytes, cdr: bytes) -> bytes:
+        """The signed CDR of an unsigned loop message (frame_id '') of topic ``name``."""
+        if cdr[_FRAME_AT:_FRAME_AT + 5] != _EMPTY_FRAME:
+            raise ValueError('only messages with an empty frame_id can be signed')
+        self.signed_messages += 1
+        return b''.join((cdr[:_FRAME_AT], _MAC_FRAME_LEN, self.mac(name, cdr), b'\x00',
+                         cdr[_FRAME_AT + 5:]))
+
+    def unsigned(self, name: bytes, data: bytes) -> tuple[bytes | None, str]:
+        """(the unsigned CDR, '') of an authenticated message, else (None, why)."""
+        if (len(data) < _SIGNED_TAIL or data[_FRAME_AT:_FRAME_AT + 4] != _MAC_FRAME_LEN
+                or data[_SIGNED_TAIL - 1] != 0 or data[:2] != b'\x00\x01'):
+            return None, 'unauthenticated (no MAC in header.frame_id)'
+        cdr = b''.join((data[:_FRAME_AT], _EMPTY_FRAME, data[_SIGNED_TAIL:]))
+        if not hmac.compare_digest(data[_FRAME_AT + 4:_SIGNED_TAIL - 1], self.mac(name, cdr)):
+            return None, 'unauthenticated (wrong MAC)'
+        return cdr, ''
+
+    def signed(self, pub, topic: str):
+        return SignedPublisher(pub, self, self.full(topic).encode())
+
+    def verified(self, topic: str, callback: Callable[[bytes], None]):
+        """``callback`` of the authenticated messages of ``topic`` (unsigned CDR), in
+        stamp order: a message older than the newest authenticated one (a recorded
+        genuine message sent again) is refused as replayed; the same stamp again (a
+        lockstep re-send) passes."""
+        name = self.full(topic).encode()
+        newest = [None]
+        unpack_stamp = struct.Struct('<iI').unpack_from
+
+        def on_message(data: bytes):
+            cdr, why = self.unsigned(name, data)
+            if cdr is None:
+                kind = 'no_mac' if 'no MAC' in why else 'bad_mac'
+            else:
+                sec, nsec = unpack_stamp(cdr, 4)
+                stamp = sec * 1_000_000_000 + nsec
+                if newest[0] is not None and stamp < newest[0]:
+                    cdr, kind, why = None, 'replayed', ('authenticated but older than the '
+                                                        'newest one (replayed)')
+                else:
+                    newest[0] = stamp
+            if cdr is None:
+                self.refused[f'{topic}: {kind}'] += 1
+                self._reject(topic, why)
+                return
+            callback(cdr)
+        return on_message
+
+    # -- joint guard requests --------------------------------------------------------
+    def request_mac(self, service: str, values: dict, seq, mode) -> str:
+        """MAC of a reserve/confirm request: the service, the values (sorted; floats by
+        repr, exact), the sequence number and the guard mode."""
+        body = json.dumps([service, sorted(values.items()), seq, mode],
+                          separators=(',', ':')).encode()
+        return self.mac(b'srv', body).decode()
+
+    def request_ok(self, service: str, values: dict, seq, mode, mac) -> bool:
+        ok = isinstance(mac, str) and hmac.compare_digest(
+            mac.encode(), self.request_mac(service, values, seq, mode).encode())
+        if not ok:
+            self.refused[f'{service}: unauthenticated'] += 1
+        return ok
+
+    def report(self) -> dict:
+        out = {'trust_authenticate': 'enforce',
+               'authenticated_messages_signed': self.signed_messages}
+        out.update({f'unauthenticated_{k}': n for k, n in sorted(self.refused.items())})
+        return out
+
+
+class SignedPublisher:
+    """A loop publisher whose serialized messages leave with their MAC (``MessageAuth``)."""
+
+    __slots__ = ('_pub', '_auth', '_name')
+
+    def __init__(self, pub, auth: MessageAuth, name: bytes):
+        self._pub, self._auth, self._name = pub, auth, name
+
+    def publish(self, msg):
+        self._pub.publish(self._auth.sign(self._name, msg) if isinstance(msg, bytes)
+                          else msg)
+
+    def __getattr__(self, name):
+        return getattr(self._pub, name)
+
+
+def signed_output(node, pub, topic: str):
+    """``pub`` as the node publishes its loop output: signed under
+    ``trust.authenticate: enforce``, else unchanged."""
+    auth = MessageAuth.of(node)
+    return pub if auth is None else auth.signed(pub, topic)
+
+
+def verified_input(node, topic: str, callback: Callable[[bytes], None]):
+    """``callback`` as a raw loop subscription's: only authenticated messages under
+    ``trust.authenticate: enforce``, else unchanged."""
+    auth = MessageAuth.of(node)
+    return callback if auth is None else auth.verified(topic, callback)
+
+
 class PublisherWatch:
     """Warns when a loop topic has a publisher other than the configured peer.
 
@@ -114,10 +353,14 @@ class PublisherWatch:
                 for who in bad:
                     if (topic, who) not in self._warned:
                         self._warned.add((topic, who))
+                        authenticated = getattr(self._node, 'trust_auth', None)
                         self._node.get_logger().warning(
                             f'{full} has an unexpected publisher {who} (only '
-                            f'{", ".join(allowed)} may drive it); its messages pass only '
-                            'the stamp checks')
+                            f'{", ".join(allowed)} may drive it); ' + (
+                                'its messages are dropped unless they carry the session '
+                                'MAC' if authenticated else
+                                'its messages pass only the stamp checks '
+                                '(trust.authenticate is off)'))
             else:
                 self.unexpected.pop(topic, None)
 
@@ -136,5 +379,6 @@ def guard_command_input(node, ahead_ns: int, max_age_ns: int | None,
     old commands to the receiver's own check (the bridge counts them as
     ``old_commands`` and its stale-command watchdog trips)."""
     from . import contract as c
+    MessageAuth.of(node)                   # a bad trust.key_file stops the start here
     PublisherWatch(node, {c.COMMAND_TOPIC: (c.CONTROLLER_NODE,)})
     return StampGate(c.COMMAND_TOPIC, ahead_ns, max_age_ns, node.rejected_msgs, ordered)

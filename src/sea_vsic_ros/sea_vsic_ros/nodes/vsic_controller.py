@@ -42,7 +42,7 @@ from .params import (ParamSpec, RejectedChange, controller_specs, guard_specs, l
 #: the reference generator's parameters the joint check needs, and its tunable ones
 from .reference_generator import SHARED_NAMES as PEER_NAMES
 from .reference_generator import TUNABLE as PEER_TUNABLE
-from .trust import PublisherWatch, StampGate
+from .trust import PublisherWatch, StampGate, signed_output, verified_input
 
 TUNABLE = ('torque_controller.kp', 'torque_controller.ki', 'torque_controller.eta',
            'torque_controller.cutoff', 'motion_controller.kp', 'motion_controller.ki',
@@ -89,13 +89,16 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if not composed:
             self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
-        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path)
+        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path); under
+        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
         if not composed:
+            self.pub = signed_output(self, self.pub, c.COMMAND_TOPIC)
             self._state_sub = self.loop.create_subscription(
-                JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
-                raw=True)
+                JointState, c.STATE_TOPIC, verified_input(self, c.STATE_TOPIC, self._on_state),
+                c.input_qos(self.mode, depth), raw=True)
             self._ref_sub = self.loop.create_subscription(
-                JointState, c.REFERENCE_TOPIC, self._on_reference,
+                JointState, c.REFERENCE_TOPIC,
+                verified_input(self, c.REFERENCE_TOPIC, self._on_reference),
                 c.input_qos(self.mode, depth), raw=True)
         self._setup_monitor(depth)
         self._newest_state_ns: int | None = None

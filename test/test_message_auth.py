@@ -1,0 +1,269 @@
+"""Message authentication of the loop (issue #11, ``trust.authenticate: enforce``).
+
+Without it a foreign publisher on a loop topic can only be reported (the rclpy wheels'
+MessageInfo has no publisher GID), and a forged message at a stamp the stream admits
+still enters the loop once per stamp: a forger that answers every plant state first
+drives the controller or the plant. With it every loop message carries a MAC of the
+session key (``nodes/trust.py``), and the consumers drop and count the rest; the joint
+guard's reserve/confirm requests are signed with the same key, so a forged confirmation
+of a non-passive set is dropped instead of tripping the joint fault. The composed
+layout's hot path is direct calls: forged messages on its topics change nothing.
+"""
+
+import os
+import stat
+import sys
+import threading
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from nodes_support import Probe  # noqa: E402
+from test_nodes_faults import FILES, OVERRIDES, running_unlatched  # noqa: E402
+
+from sea_vsic_ros.bringup import Bringup  # noqa: E402
+from sea_vsic_ros.config import ConfigError  # noqa: E402
+from sea_vsic_ros.nodes import contract as c  # noqa: E402
+from sea_vsic_ros.nodes import trust  # noqa: E402
+
+
+def _auth(tmp_path, name='k'):
+    return trust.MessageAuth(trust.load_key(trust.create_key_file(str(tmp_path / name))),
+                             '/sea')
+
+
+# -- the MAC itself (no ROS graph) --------------------------------------------------------
+def test_signed_loop_messages_verify_and_everything_else_is_refused(tmp_path):
+    from rclpy.serialization import deserialize_message
+    a, other = _auth(tmp_path), _auth(tmp_path, 'other')
+    got = []
+    on_state = a.verified(c.STATE_TOPIC, got.append)
+    name = a.full(c.STATE_TOPIC).encode()
+    s = c.PlantState(12_345_678_901, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
+    cdr = c.serialize_state(s)
+    signed = a.sign(name, cdr)
+    # observers and bags read an ordinary JointState; the MAC is header.frame_id
+    msg = deserialize_message(signed, c.JointState)
+    assert len(msg.header.frame_id) == trust.MAC_HEX and list(msg.effort) == [0.5, 0.6]
+    on_state(signed)
+    assert got == [cdr] and c.parse_state_cdr(got[0]) == (s, '')   # the fast path reads it
+    on_state(signed)                                 # a lockstep re-send: same stamp passes
+    assert len(got) == 2
+    # unsigned, another key, another topic, one value changed, an older stamp (replay)
+    forged_value = c.serialize_state(c.PlantState(s.stamp_ns, 0.1, 0.2, 0.3, 0.4, 99.0, 0.6))
+    older = a.sign(name, c.serialize_state(c.PlantState(s.stamp_ns - 1, *[0.0] * 6)))
+    for bad in (cdr, other.sign(name, cdr),
+                a.sign(a.full(c.REFERENCE_TOPIC).encode(), cdr),
+                signed[:-16] + forged_value[-16:], older):
+        on_state(bad)
+    assert len(got) == 2, 'a refused message reached the callback'
+    assert a.refused == {'plant/state: no_mac': 1, 'plant/state: bad_mac': 3,
+                         'plant/state: replayed': 1}, a.refused
+    # the other loop messages sign the same way
+    for topic, raw in ((c.REFERENCE_TOPIC, c.serialize_reference(5, -1.5)),
+                       (c.COMMAND_TOPIC, c.serialize_command(c.Command(5, 'torque', 2.0))),
+                       (c.COMMAND_TOPIC, c.serialize_command(c.Command(5, 'velocity', 2.)))):
+        n = a.full(topic).encode()
+        assert a.unsigned(n, a.sign(n, raw)) == (raw, '')
+    # the joint guard's requests
+    svc, vals = 'passivity_guard/confirm', {'environment.stiffness': 260.0}
+    mac = a.request_mac(svc, vals, 7, 'enforce')
+    assert a.request_ok(svc, vals, 7, 'enforce', mac)
+    for args in (('passivity_guard/reserve', vals, 7, 'enforce', mac),
+                 (svc, {'environment.stiffness': 260.0001}, 7, 'enforce', mac),
+                 (svc, vals, 8, 'enforce', mac), (svc, vals, 7, 'off', mac),
+                 (svc, vals, 7, 'enforce', None),
+                 (svc, vals, 7, 'enforce', other.request_mac(svc, vals, 7, 'enforce'))):
+        assert not a.request_ok(*args), args
+
+
+def test_the_mac_costs_microseconds_per_message(tmp_path):
+    """Sign + verify of a plant state, per message (1 kHz leaves 1000 us a cycle; the
+    bound is 10x what this loaded 2-core box measures, the number is printed)."""
+    a = _auth(tmp_path)
+    name = a.full(c.STATE_TOPIC).encode()
+    cdr = c.serialize_state(c.PlantState(1, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6))
+    sink = []
+    verify = a.verified(c.STATE_TOPIC, sink.append)
+    n = 20000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        verify(a.sign(name, cdr))
+    us = (time.perf_counter() - t0) / n * 1e6
+    print(f'sign + verify: {us:.2f} us per message')
+    assert len(sink) == n and us < 100.0, us
+
+
+def test_the_key_file_must_be_private(tmp_path):
+    path = trust.create_key_file(str(tmp_path / 'session.key'))
+    assert stat.S_IMODE(os.stat(path).st_mode) == 0o600
+    assert len(trust.load_key(path)) == trust.KEY_BYTES
+    with pytest.raises(FileExistsError):            # a key is never silently replaced
+        trust.create_key_file(path)
+    os.chmod(path, 0o640)
+    with pytest.raises(ConfigError, match='chmod 600'):
+        trust.load_key(path)
+    os.chmod(path, 0o600)
+    with open(path, 'w') as fh:
+        fh.write('abcd\n')
+    with pytest.raises(ConfigError, match='at least 32 hex digits'):
+        trust.load_key(path)
+    with pytest.raises(ConfigError, match='key_file is empty'):
+        trust.load_key('')
+    with pytest.raises(ConfigError, match='No such file'):
+        trust.load_key(str(tmp_path / 'missing.key'))
+
+
+# -- the suite over DDS ---------------------------------------------------------------------
+class Forger:
+    """Answers every plant state the probe sees first: a reference one period ahead of
+    it and a command at its stamp, both far out of range (what the stamp rules alone
+    admit once per stamp)."""
+
+    def __init__(self, probe, tau_d=-1.0e4, tau_m=1.0e3, period_ns=1_000_000):
+        self.probe, self.tau_d, self.tau_m, self.period_ns = probe, tau_d, tau_m, period_ns
+        self.sent = 0
+        self.on = threading.Event()
+        self.probe.publish(c.REFERENCE_TOPIC, c.make_reference(0, 0.0))   # publishers
+        self.probe.publish(c.COMMAND_TOPIC, c.make_command(c.Command(0, 'torque', 0.0)))
+        self._sub = probe.node.create_subscription(c.JointState, c.STATE_TOPIC, self._cb,
+                                                   c.input_qos('realtime'))
+
+    def _cb(self, msg):
+        if not self.on.is_set():
+            return
+        k = c.stamp_to_ns(msg.header.stamp)
+        self.probe.pubs[c.REFERENCE_TOPIC].publish(c.make_reference(k + self.period_ns,
+                                                                    self.tau_d))
+        self.probe.pubs[c.COMMAND_TOPIC].publish(c.make_command(
+            c.Command(k, 'torque', self.tau_m)))
+        self.sent += 1
+
+    def run(self, seconds, readers=True):
+        for topic in (c.REFERENCE_TOPIC, c.COMMAND_TOPIC) if readers else ():
+            pub = self.probe.pubs[topic]
+            self.probe.wait_for(lambda: pub.get_subscription_count() >= 1, 20,
+                                f'a reader of {topic}')
+        time.sleep(0.3)
+        self.on.set()
+        time.sleep(seconds)
+        self.on.clear()
+        time.sleep(0.3)
+
+
+def _counts(probe):
+    ctrl = probe.last_diagnostics('vsic_controller')
+    plant = probe.last_diagnostics('plant_sim')
+    return (int(ctrl['commands']), int(ctrl['saturated_cycles']),
+            int(plant['torque_limited_commands']), int(ctrl.get('rejected_messages', 0)),
+            int(plant.get('rejected_messages', 0)))
+
+
+def _fresh(probe, before, timeout=10):
+    """Diagnostics published after ``before`` (monotonic s) for both nodes."""
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        with probe.lock:
+            seen = {s.name.split(': ')[0].rsplit('/', 1)[-1] for t, s in probe.diagnostics
+                    if t > before}
+        if {'vsic_controller', 'plant_sim'} <= seen:
+            return
+        time.sleep(0.1)
+    raise AssertionError('no fresh diagnostics')
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_authenticated_suite_drops_forged_messages_and_requests(ros_env, tmp_path):
+    """Real time, three processes, ``Bringup(authenticate=True)``: a forger that answers
+    every state first with a -1e4 Nm reference and a 1e3 Nm command never moves the loop
+    (no saturated controller cycle, no torque-limited plant command, the loop runs on);
+    its messages are counted as unauthenticated. A forged confirmation of a non-passive
+    VE set is dropped (no joint fault), while the generator's own signed requests still
+    get changes checked and applied."""
+    probe = Probe(record=())
+    try:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
+                     authenticate=True) as b:
+            assert stat.S_IMODE(os.stat(b.key_file).st_mode) == 0o600
+            b.wait_connected(timeout=60)
+            assert probe.enable(True).success
+            running_unlatched(probe)
+            forger = Forger(probe)
+            t0 = time.monotonic()
+            _fresh(probe, t0)
+            cmd0, sat0, lim0, rej_c0, rej_p0 = _counts(probe)
+            forger.run(2.0)
+            _fresh(probe, time.monotonic())
+            cmd1, sat1, lim1, rej_c1, rej_p1 = _counts(probe)
+            ctrl = probe.last_diagnostics('vsic_controller')
+            plant = probe.last_diagnostics('plant_sim')
+            assert forger.sent > 200, forger.sent
+            assert cmd1 - cmd0 > 1000, (cmd0, cmd1)           # the loop ran on
+            assert sat1 == sat0 and lim1 == lim0, (ctrl, plant)
+            assert rej_c1 - rej_c0 > 50 and rej_p1 - rej_p0 > 50, (ctrl, plant)
+            assert 'unauthenticated' in ctrl['last_rejected_message'], ctrl
+            assert 'unauthenticated' in plant['last_rejected_message'], plant
+            assert int(ctrl['unauthenticated_reference/torque: no_mac']) > 50, ctrl
+            assert plant['latched'] in ('no', 'false'), plant
+
+            # -- the joint guard's requests ------------------------------------------
+            from rcl_interfaces.srv import SetParametersAtomically
+            from sea_vsic_ros.nodes import guard
+            bad = guard._request({'environment.type': 'spring',
+                                  'environment.stiffness': 1.0e6,
+                                  'environment.damping': 0.0,
+                                  'environment.mass': 0.0}, 2**62, 'enforce')
+            res = probe.call(SetParametersAtomically,
+                             f'/sea/vsic_controller/{guard.CONFIRM_SERVICE}', bad)
+            assert not res.result.successful and 'unauthenticated' in res.result.reason
+            res = probe.call(SetParametersAtomically,
+                             f'/sea/vsic_controller/{guard.RESERVE_SERVICE}', bad)
+            assert not res.result.successful and 'unauthenticated' in res.result.reason
+            ok = probe.set_parameters('reference_generator', **{
+                'environment.stiffness': 200.0})
+            assert ok[0].successful, ok[0].reason
+            refused = probe.set_parameters('reference_generator', **{
+                'environment.stiffness': 1.0e6})
+            assert not refused[0].successful and 'passiv' in refused[0].reason, refused
+            d = probe.wait_diagnostics('vsic_controller', lambda d: int(
+                d['unauthenticated_guard_requests']) >= 2 and int(
+                d['peer_confirmations']) >= 2, 10)
+            assert d['joint_fault'] == 'none', d
+            assert probe.wait_diagnostics('reference_generator', lambda d: int(
+                d['applied_parameter_sets']) >= 1, 10)
+    finally:
+        probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_composed_loop_ignores_forged_messages_on_its_topics(ros_env, tmp_path):
+    """The composed suite (authentication off): its loop reads no topic, so the same
+    forger changes nothing, and no node of it subscribes a loop topic."""
+    probe = Probe(record=())
+    try:
+        with Bringup(FILES, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
+                     layout='composed') as b:
+            b.wait_connected(timeout=60)
+            assert probe.enable(True).success
+            running_unlatched(probe)
+            for topic in (c.STATE_TOPIC, c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
+                subs = [i.node_name for i in
+                        probe.node.get_subscriptions_info_by_topic(f'/sea/{topic}')
+                        if i.node_name != 'test_probe']
+                assert subs == [], (topic, subs)
+            forger = Forger(probe)
+            _fresh(probe, time.monotonic())
+            cmd0, sat0, lim0, rej_c0, rej_p0 = _counts(probe)
+            forger.run(2.0, readers=False)           # (there are none to wait for)
+            _fresh(probe, time.monotonic())
+            cmd1, sat1, lim1, rej_c1, rej_p1 = _counts(probe)
+            assert forger.sent > 200, forger.sent
+            assert cmd1 - cmd0 > 1000 and sat1 == sat0 and lim1 == lim0, \
+                (probe.last_diagnostics('vsic_controller'),
+                 probe.last_diagnostics('plant_sim'))
+            assert (rej_c1, rej_p1) == (rej_c0, rej_p0)        # nothing even arrived
+    finally:
+        probe.close()
