@@ -267,3 +267,38 @@ def test_composed_loop_ignores_forged_messages_on_its_topics(ros_env, tmp_path):
             assert (rej_c1, rej_p1) == (rej_c0, rej_p0)        # nothing even arrived
     finally:
         probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_authenticated_lockstep_is_bit_exact_under_forgery(ros_env, tmp_path):
+    """Lockstep, three processes, authenticated, with the forger answering every state:
+    the trajectory still equals the core run directly (the MAC changes no value and no
+    forged message enters), and every loop message on the wire carries its MAC."""
+    import numpy as np
+    from test_nodes_lockstep import OVERRIDES as LOCKSTEP, STEPS, dedupe
+    from sea_vsic_ros.nodes.offline import run_lockstep
+    probe = Probe()
+    try:
+        with Bringup(FILES, overrides=LOCKSTEP, env=ros_env, log_dir=str(tmp_path),
+                     authenticate=True) as b:
+            b.wait_connected(timeout=40)
+            forger = Forger(probe)
+            forger.on.set()
+            probe.start_lockstep()
+            assert b.wait_exit('plant_sim', timeout=60) == 0, b.log('plant_sim')
+            forger.on.clear()
+            probe.wait_for(lambda: len(dedupe(probe.snapshot(c.STATE_TOPIC))) > STEPS, 10)
+            d = probe.wait_diagnostics('vsic_controller', lambda d: int(
+                d.get('rejected_messages', 0)) > 0, 10)
+        states = [m for m in probe.snapshot(c.STATE_TOPIC)]
+        genuine = [m for m in states if m.header.frame_id]
+        assert all(len(m.header.frame_id) == trust.MAC_HEX for m in genuine)
+        assert len(dedupe(genuine)) == STEPS + 1
+        tau_s = np.array([v[3][1] for _, v in dedupe(genuine)])
+        direct = run_lockstep(FILES, STEPS, LOCKSTEP)
+        np.testing.assert_allclose(tau_s, direct['tau_s'], rtol=0, atol=1e-9)
+        assert forger.sent > 100, forger.sent
+        assert 'unauthenticated' in d['last_rejected_message'], d
+    finally:
+        probe.close()
