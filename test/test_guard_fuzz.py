@@ -1,6 +1,7 @@
-"""The joint passivity guarantee under attack (issue #11), on the real three-process suite
-in both timing modes: simultaneous pair changes and random requests, each parameter set
-in force judged by the project's exact test.
+"""The joint passivity guarantee under attack (issue #11), on the real suite in both
+timing modes and both layouts (three processes; the composed ``sea_suite``):
+simultaneous pair changes and random requests, each parameter set in force judged by the
+project's exact test.
 
 A *simultaneous pair* is a change of the controller (C0 -> C1) and of the reference
 generator (E0 -> E1), sent at the same instant, where each change is passive against the
@@ -11,7 +12,14 @@ The judge reads what each node applied at which cycle (its ``applied at the cycl
 stamp ...`` log line, with the values) and rebuilds the set each node had in force at
 every stamp. The pair in force at stamp k is (C(k), E(k)); in real time the controller
 answers state k with the freshest tau_d, normally tau_d(k-1), so (C(k), E(k-1)) is
-judged too. Every such pair must pass ``analysis.check_passivity``.
+judged too. Every such pair must pass ``analysis.check_passivity``. The composed
+process logs the same lines for each hosted node (``Bringup.log(node)`` gives that
+node's, by logger name); there both nodes apply at the one shared cycle boundary.
+
+Counts, per timing mode and layout: ``SEA_VSIC_FUZZ_PAIRS`` (200) simultaneous pairs
+and ``SEA_VSIC_FUZZ_RANDOM`` (500) random requests (1,000 per layout in all); the
+composed layout's can be set apart (``SEA_VSIC_FUZZ_COMPOSED_PAIRS`` / ``_RANDOM``).
+``benchmarks/bench_guard_fuzz.py`` runs bigger counts in both layouts.
 """
 
 from __future__ import annotations
@@ -44,6 +52,9 @@ APPLIED = re.compile(r'applied at the cycle of stamp ([0-9.]+) s: (\{.*\})')
 CTRL, REF = 'vsic_controller', 'reference_generator'
 PAIRS = int(os.environ.get('SEA_VSIC_FUZZ_PAIRS', '200'))
 RANDOM = int(os.environ.get('SEA_VSIC_FUZZ_RANDOM', '500'))    # per mode: 1,000 in all
+COUNTS = {'separate': (PAIRS, RANDOM),
+          'composed': (int(os.environ.get('SEA_VSIC_FUZZ_COMPOSED_PAIRS', str(PAIRS))),
+                       int(os.environ.get('SEA_VSIC_FUZZ_COMPOSED_RANDOM', str(RANDOM))))}
 SHARED_NAMES = ('environment.type', 'environment.stiffness', 'environment.damping',
                 'environment.mass', 'environment.cutoff', 'environment.filter_stiffness')
 C0 = {'torque_controller.kp': 10.0, 'motion_controller.kp': 0.0576}
@@ -172,16 +183,18 @@ def random_request(rng, node):
 
 @pytest.mark.ros
 @pytest.mark.slow
+@pytest.mark.parametrize('layout', ['separate', 'composed'])
 @pytest.mark.parametrize('mode', ['lockstep', 'realtime'])
-def test_joint_guarantee_fuzz(ros_env, tmp_path, mode):
-    rng = random.Random(11 if mode == 'lockstep' else 12)
+def test_joint_guarantee_fuzz(ros_env, tmp_path, mode, layout):
+    PAIRS, RANDOM = COUNTS[layout]
+    rng = random.Random((11 if mode == 'lockstep' else 12) + (layout == 'composed') * 100)
     probe = Probe(record=())
     outcomes = {'one': 0, 'both': 0, 'none': 0}
     random_sent = 0
     failed_resets = 0
     try:
         with Bringup(FILES, overrides=overrides(mode), env=ros_env,
-                     log_dir=str(tmp_path)) as b:
+                     log_dir=str(tmp_path), layout=layout) as b:
             b.wait_connected(timeout=60)
             probe.wait_diagnostics(CTRL, lambda d: d.get('peer_parameters_known') == 'true',
                                    30)
@@ -216,12 +229,12 @@ def test_joint_guarantee_fuzz(ros_env, tmp_path, mode):
             ctrl_log, ref_log = b.log(CTRL), b.log(REF)
     finally:
         probe.close()
-    print(f'{mode}: {PAIRS} simultaneous pairs in {t_pairs:.1f} s: {outcomes}; '
+    print(f'{layout} {mode}: {PAIRS} simultaneous pairs in {t_pairs:.1f} s: {outcomes}; '
           f'{random_sent} random requests in {t_random:.1f} s')
     period_ns = c.period_ns(1000.0)
     n_pairs, n_ctrl, n_ref, bad = judge(ctrl_log, ref_log, mode, period_ns)
-    print(f'{mode}: {n_ctrl} controller and {n_ref} reference-generator sets applied, '
-          f'{n_pairs} distinct pairs in force judged, {len(bad)} non-passive')
+    print(f'{layout} {mode}: {n_ctrl} controller and {n_ref} reference-generator sets '
+          f'applied, {n_pairs} distinct pairs in force judged, {len(bad)} non-passive')
     assert not bad, f'{len(bad)} non-passive pairs in force, e.g. {bad[:3]}'
     assert outcomes['both'] == 0, outcomes
     assert failed_resets == 0
