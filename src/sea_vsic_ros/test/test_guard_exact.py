@@ -159,24 +159,43 @@ def test_wildcard_section_keys_no_node_declares_are_errors(tmp_path):
     assert 'safety.max_torque' not in KNOWN and 'safety.max_torque' in suite   # plant-only
 
 
-def test_a_wildcard_typo_stops_a_node_at_start(tmp_path, ros_env):
-    """The node process itself refuses the file (not only the offline checker)."""
+@pytest.mark.parametrize('how', ['wildcard', '-p'])
+def test_a_typo_no_node_declares_stops_a_node_at_start(tmp_path, ros_env, how):
+    """The node process itself refuses it (not only the offline checker): a ``/**`` key,
+    or a ``-p`` override (rclpy's parameter overrides: what the files and -p set)."""
     import subprocess
     import sys
     p = _file(tmp_path, '/**:\n  ros__parameters:\n    loop: {rate_hz: 1000.0}\n'
-                        '    pasivity_guard: enforce\n')
+                        + ('    pasivity_guard: enforce\n' if how == 'wildcard' else ''))
     code = ('import sys, rclpy\n'
             'from sea_vsic_ros.nodes.reference_generator import ReferenceGeneratorNode\n'
             'rclpy.init(args=sys.argv)\n'
             'try:\n    ReferenceGeneratorNode()\n'
             'except Exception as e:\n    print("REFUSED", e); sys.exit(3)\n'
             'print("STARTED")\n')
-    out = subprocess.run([sys.executable, '-c', code, '--ros-args', '--params-file', p],
-                         capture_output=True, text=True, timeout=60,
-                         env=ros_env)
+    extra = ['-p', 'pasivity_guard:=enforce'] if how == '-p' else []
+    out = subprocess.run([sys.executable, '-c', code, '--ros-args', '--params-file', p,
+                          *extra], capture_output=True, text=True, timeout=60, env=ros_env)
     assert out.returncode == 3, out.stdout + out.stderr
     assert "'pasivity_guard' is not a parameter of any node" in out.stdout, out.stdout
     assert "did you mean 'passivity_guard'" in out.stdout, out.stdout
+    assert out.stdout.count('pasivity_guard') == 1, out.stdout     # named once
+
+
+def test_overrides_other_nodes_declare_still_start(tmp_path, ros_env):
+    """A ``-p`` or ``/**`` key only another node declares is not an error."""
+    import subprocess
+    import sys
+    p = _file(tmp_path, '/**:\n  ros__parameters:\n    safety: {max_torque: 50.0}\n')
+    code = ('import sys, rclpy\n'
+            'from sea_vsic_ros.nodes.reference_generator import ReferenceGeneratorNode\n'
+            'rclpy.init(args=sys.argv)\n'
+            'import os\nReferenceGeneratorNode()\nprint("STARTED", flush=True)\n'
+            'os._exit(0)\n')
+    out = subprocess.run([sys.executable, '-c', code, '--ros-args', '--params-file', p,
+                          '-p', 'torque_controller.kp:=5.0'], capture_output=True,
+                         text=True, timeout=60, env=ros_env)
+    assert out.returncode == 0 and 'STARTED' in out.stdout, out.stdout + out.stderr
 
 
 def test_the_shipped_params_files_are_clean():

@@ -147,21 +147,34 @@ class ParameterManager:
     # -- start-up: the params files -------------------------------------------------------
     def _check_params_files(self, node, argv: Sequence[str] | None = None):
         """Unknown keys in this node's own sections, keys in ``/**`` that no node of the
-        suite declares, duplicate keys: a ConfigError at start (nothing silently ignored); a section named after the node that matches no node:
-        a warning. The files are the ``--params-file`` arguments of the process."""
+        suite declares, duplicate keys: a ConfigError at start (nothing silently
+        ignored); a section named after the node that matches no node: a warning. The
+        files are the ``--params-file`` arguments of the process. Then what rclpy took
+        for this node (its parameter overrides: the files' matching sections and every
+        ``-p name:=value``): a name no node of the suite declares (``-p
+        torque_controller.kpp:=20``) is refused the same way."""
+        import difflib
         import sys
         from ..config import ConfigError, check_params_files
+        from .offline import suite_parameter_names
         argv = list(sys.argv if argv is None else argv)
         files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == '--params-file']
-        if not files:
-            return
-        from .offline import suite_parameter_names
+        suite = suite_parameter_names()
         errors, warnings = check_params_files(files, node.get_fully_qualified_name(),
-                                              node._parameters, suite_parameter_names())
+                                              node._parameters, suite) if files else ([], [])
+        known = sorted(set(node._parameters) | suite)
+        for name in sorted(getattr(node, '_parameter_overrides', {})):
+            if name in known or name.startswith('qos_overrides.') or \
+                    any(f"'{name}'" in e for e in errors):     # (named by the file check)
+                continue
+            close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+            hint = f'; did you mean {close[0]!r}?' if close else ''
+            errors.append(f'{name!r} is not a parameter of any node of the suite (a -p '
+                          f'override or a params-file section for this node){hint}')
         for w in warnings:
             node.get_logger().warning(w)
         if errors:
-            raise ConfigError('params file refused: ' + '; '.join(errors))
+            raise ConfigError('params file or override refused: ' + '; '.join(errors))
 
     def _check_undeclared(self, parameter_list):
         import difflib
