@@ -6,6 +6,7 @@
   ``safety.*``) are read-only at run time, also inside an atomic request with a gain;
 * the reference generator on ``off`` cannot let a non-passive VE in while the controller
   enforces (the controller owns the joint check);
+* the plant's timeouts only go down while the drive is enabled;
 * a non-passive pair seen in force under ``enforce`` takes the loop to its safe state,
   latched, and the controller says why.
 """
@@ -184,3 +185,25 @@ def test_a_params_file_typo_stops_the_node_at_start(ros_env, tmp_path):
     assert "'torque_controller.kpp' is not a parameter" in log, log
     assert "did you mean 'torque_controller.kp'" in log, log
     assert "section 'vsic_controller' matches no node" in log, log
+
+
+@pytest.mark.ros
+def test_the_watchdog_is_not_loosened_while_the_drive_is_enabled(ros_env, tmp_path):
+    """``watchdog.timeout`` 10 s set remotely would keep a dead controller's torque on the
+    pedal for 10 s: while enabled a timeout may only go down; up needs plant/enable false."""
+    probe = Probe(record=())
+    try:
+        with Bringup(FILES, nodes=['plant_sim'], env=ros_env, log_dir=str(tmp_path)):
+            probe.wait_diagnostics('plant_sim', lambda d: d.get('enabled') == 'true', 30)
+            for name, value in (('watchdog.timeout', 10.0), ('lockstep.timeout', 600.0)):
+                (r,) = probe.set_parameters('plant_sim', **{name: value})
+                assert not r.successful and 'plant/enable false' in r.reason, (name, r)
+            (r,) = probe.set_parameters('plant_sim', **{'watchdog.timeout': 0.01})
+            assert r.successful, r.reason                        # tightening is fine
+            assert probe.enable(False).success
+            (r,) = probe.set_parameters('plant_sim', **{'watchdog.timeout': 0.05})
+            assert r.successful, r.reason                        # the operator step
+            assert probe.get_parameters('plant_sim', 'watchdog.timeout') == {
+                'watchdog.timeout': 0.05}
+    finally:
+        probe.close()

@@ -204,6 +204,24 @@ class PlantSimNode(LoopNode):
         bad = changed - set(TUNABLE)
         if hasattr(self, 'params') and bad:      # read-only ones are refused by rclpy
             raise RejectedChange(f'{sorted(bad)} cannot change at run time')
+        if hasattr(self, 'params'):
+            self._check_loosening(flat, changed)
+
+    #: the timeouts after which a dead controller's last torque leaves the pedal
+    LOOSEN_ONLY_DISABLED = ('watchdog.timeout', 'lockstep.timeout')
+
+    def _check_loosening(self, flat, changed):
+        """A longer timeout keeps a dead controller's torque on the pedal longer: while
+        the drive is enabled (and not latched) a timeout may only be shortened; raising
+        one needs the operator step ``plant/enable false`` first (issue #11)."""
+        old = self.params.accepted
+        up = [f'{n} {old[n]:g} -> {flat[n]:g} s' for n in self.LOOSEN_ONLY_DISABLED
+              if n in changed and flat[n] > old[n]]
+        if up and self.enabled and not self.latched:
+            raise RejectedChange(f'{", ".join(up)} refused while the drive is enabled: a '
+                                 'longer timeout leaves torque on the pedal longer after its '
+                                 'controller stops; disable the drive (plant/enable false) '
+                                 'to raise it, or shorten it now')
 
     def _missing(self):
         need = self.params.values['lockstep.wait_subscribers'] if self.mode == 'lockstep' \
