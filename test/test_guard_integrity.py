@@ -207,3 +207,19 @@ def test_the_watchdog_is_not_loosened_while_the_drive_is_enabled(ros_env, tmp_pa
                 'watchdog.timeout': 0.05}
     finally:
         probe.close()
+
+
+@pytest.mark.ros
+def test_the_controller_input_timeout_is_read_only(ros_env, tmp_path):
+    """``input_timeout`` 10 s set remotely would keep a dead reference generator's last
+    tau_d on the pedal for 10 s (and the reference stamp gate keeps its start-up bounds)."""
+    probe = Probe(record=())
+    try:
+        with Bringup(FILES, nodes=['vsic_controller'], env=ros_env, log_dir=str(tmp_path)):
+            probe.wait_diagnostics('vsic_controller', lambda d: 'commands' in d, 30)
+            (r,) = probe.set_parameters('vsic_controller', **{'input_timeout': 10.0})
+            assert not r.successful and 'read-only' in r.reason, r
+            assert probe.get_parameters('vsic_controller', 'input_timeout') == {
+                'input_timeout': 0.005}
+    finally:
+        probe.close()

@@ -56,9 +56,11 @@ def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
     cfg = cfg or SystemConfig()
     return (plant_specs(cfg) + loop_specs(cfg) + controller_specs(cfg) + guard_specs(cfg)
             + controller_limit_specs() + mon.monitor_specs() + common_specs() + [
+                # read-only: a longer timeout keeps a dead generator's last tau_d on the
+                # pedal longer, and the reference's stamp gate takes its bounds from it
                 ParamSpec('input_timeout', 0.005, 'double', 'realtime: a tau_d older than '
                           'this (relative to the state it should answer) is stale and the '
-                          'controller refuses to output', 's', 0.0, 10.0),
+                          'controller refuses to output', 's', 0.0, 10.0, read_only=True),
                 ParamSpec('peer_node', c.REFERENCE_NODE, 'string', 'the reference generator '
                           'whose VE parameters the passivity guard uses (relative names '
                           'resolve in this node\'s namespace)', read_only=True),
