@@ -414,12 +414,21 @@ def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]
     by all nodes: with ``suite_known`` (the names any node of the suite declares,
     ``nodes.offline.suite_parameter_names``) a key there that no node declares is an
     error too (close match suggested); a key only some nodes declare is fine. Without
-    it, ``/**`` is not checked.
+    it, ``/**`` is not checked. ``suite_known`` may be a callable returning the names,
+    called only if a ``/**`` key is not one of ``known``.
     """
     import difflib
 
     known = sorted(set(known))
-    shared = None if suite_known is None else sorted(set(suite_known) | set(known))
+    shared = None
+
+    def suite_names():
+        nonlocal shared, suite_known
+        if shared is None:
+            if callable(suite_known):
+                suite_known = suite_known()
+            shared = sorted(set(suite_known) | set(known))
+        return shared
     short = node_fqn.rstrip('/').split('/')[-1]
     errors: list[str] = []
     warnings: list[str] = []
@@ -439,15 +448,16 @@ def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str]
             key = str(key)
             params = body.get('ros__parameters') if isinstance(body, Mapping) else None
             if key == '/**':
-                if shared is not None and isinstance(params, Mapping):
-                    for name in flatten(params):
-                        # qos_overrides.*: rclpy's own (publisher QoS), any node
-                        if name not in shared and not name.startswith('qos_overrides.'):
-                            close = difflib.get_close_matches(name, shared, n=1,
-                                                              cutoff=0.6)
-                            hint = f'; did you mean {close[0]!r}?' if close else ''
-                            errors.append(f'{path}: section {key!r}: {name!r} is not a '
-                                          f'parameter of any node of the suite{hint}')
+                for name in flatten(params) if suite_known is not None and \
+                        isinstance(params, Mapping) else ():
+                    # qos_overrides.*: rclpy's own (publisher QoS), any node
+                    if name in known or name.startswith('qos_overrides.') or \
+                            name in suite_names():
+                        continue
+                    close = difflib.get_close_matches(name, suite_names(), n=1, cutoff=0.6)
+                    hint = f'; did you mean {close[0]!r}?' if close else ''
+                    errors.append(f'{path}: section {key!r}: {name!r} is not a parameter '
+                                  f'of any node of the suite{hint}')
                 continue
             matches = bool(_section_regex(key).match(node_fqn))
             if not matches:

@@ -159,13 +159,17 @@ class ParameterManager:
         from .offline import suite_parameter_names
         argv = list(sys.argv if argv is None else argv)
         files = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == '--params-file']
-        suite = suite_parameter_names()
-        errors, warnings = check_params_files(files, node.get_fully_qualified_name(),
-                                              node._parameters, suite) if files else ([], [])
-        known = sorted(set(node._parameters) | suite)
+        # the suite's names only when needed (importing every node's specs takes 0.1-0.5 s)
+        errors, warnings = check_params_files(
+            files, node.get_fully_qualified_name(), node._parameters,
+            suite_parameter_names) if files else ([], [])
+        known = None
         for name in sorted(getattr(node, '_parameter_overrides', {})):
-            if name in known or name.startswith('qos_overrides.') or \
+            if name in node._parameters or name.startswith('qos_overrides.') or \
                     any(f"'{name}'" in e for e in errors):     # (named by the file check)
+                continue
+            known = known or sorted(set(node._parameters) | suite_parameter_names())
+            if name in known:
                 continue
             close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
             hint = f'; did you mean {close[0]!r}?' if close else ''
