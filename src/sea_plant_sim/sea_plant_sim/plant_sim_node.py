@@ -47,7 +47,7 @@ from sea_vsic_ros.nodes.loopnode import LoopNode
 from sea_vsic_ros.nodes.params import ParamSpec, RejectedChange, schema_specs
 from sea_vsic_ros.nodes.supervisor import PlantSupervisor, supervisor_limits
 from sea_vsic_ros.nodes.timing import RealtimeLoop
-from sea_vsic_ros.nodes.trust import guard_command_input
+from sea_vsic_ros.nodes.trust import guard_command_input, signed_output, verified_input
 
 from .sim_adapter import build_simulator
 
@@ -103,10 +103,14 @@ class PlantSimNode(LoopNode):
         self._clock_checked_ns, self._clock_readers = -10**18, 0
         self.clock_pub = self.loop.create_publisher(Clock, c.CLOCK_TOPIC, 10) \
             if self.mode == 'lockstep' else None
-        # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path)
+        # raw: serialized CDR in, parsed by contract.parse_command_cdr (the fast path); under
+        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
+        if not composed:
+            self.pub = signed_output(self, self.pub, c.STATE_TOPIC)
         self._cmd_sub = None if composed else self.loop.create_subscription(
-            JointState, c.COMMAND_TOPIC, self._on_command, c.input_qos(self.mode, depth),
-            raw=True)
+            JointState, c.COMMAND_TOPIC,
+            verified_input(self, c.COMMAND_TOPIC, self._on_command),
+            c.input_qos(self.mode, depth), raw=True)
         # (2 periods ahead: a real-time stamp is system time, a sender may stamp "now")
         self._cmd_gate = guard_command_input(self, 2 * self.period_ns,
                                              int(v['watchdog.timeout'] * 1e9))
@@ -153,6 +157,24 @@ class PlantSimNode(LoopNode):
         bad = changed - set(TUNABLE)
         if hasattr(self, 'params') and bad:      # read-only ones are refused by rclpy
             raise RejectedChange(f'{sorted(bad)} cannot change at run time')
+        if hasattr(self, 'params'):
+            self._check_loosening(flat, changed)
+
+    #: the timeouts after which a dead controller's last torque leaves the pedal
+    LOOSEN_ONLY_DISABLED = ('watchdog.timeout', 'lockstep.timeout')
+
+    def _check_loosening(self, flat, changed):
+        """A longer timeout keeps a dead controller's torque on the pedal longer: while
+        the drive is enabled (and not latched) a timeout may only be shortened; raising
+        one needs the operator step ``plant/enable false`` first (issue #11)."""
+        old = self.params.accepted
+        up = [f'{n} {old[n]:g} -> {flat[n]:g} s' for n in self.LOOSEN_ONLY_DISABLED
+              if n in changed and flat[n] > old[n]]
+        if up and self.enabled and not self.latched:
+            raise RejectedChange(f'{", ".join(up)} refused while the drive is enabled: a '
+                                 'longer timeout leaves torque on the pedal longer after its '
+                                 'controller stops; disable the drive (plant/enable false) '
+                                 'to raise it, or shorten it now')
 
     def _missing(self):
         need = self.params.values['lockstep.wait_subscribers'] if self.mode == 'lockstep' \

@@ -203,6 +203,12 @@ def node_names(node: str) -> tuple[str, ...]:
     return tuple(e.name for e in node_entries(node))
 
 
+def suite_names() -> frozenset[str]:
+    """Every name some node declares (plus rclpy's own ``use_sim_time``): what a ``/**``
+    params-file section may set."""
+    return frozenset({'use_sim_time'} | {e.name for e in load().values() if e.nodes})
+
+
 def tunable(node: str) -> tuple[str, ...]:
     """The names ``node`` takes at run time as values (``tunable: true``)."""
     return tuple(e.name for e in node_entries(node) if e.tunable and not e.read_only_for(node))

@@ -395,6 +395,26 @@ executor:
   description:
     'rclpy executor: events = rclpy.experimental.EventsExecutor, single =
     SingleThreadedExecutor'
+trust.authenticate:
+  type: string
+  default: 'off'
+  choices: ['off', enforce]
+  read_only: true
+  nodes: [vsic_controller, reference_generator, plant_sim, ethercat_bridge]
+  description:
+    'message authentication of the loop topics and of the joint guard''s requests: enforce =
+    every loop message and reserve/confirm request carries a MAC (keyed BLAKE2b) with the
+    session key (trust.key_file), and one without a valid MAC is counted and dropped; off =
+    nothing signed or checked (stamp rules and the publisher watch only)'
+trust.key_file:
+  type: string
+  default: ''
+  read_only: true
+  nodes: [vsic_controller, reference_generator, plant_sim, ethercat_bridge]
+  description:
+    'the session key of trust.authenticate: a file of hex digits (>= 32) that only its owner
+    may read (mode 0600, owned by this user); the bring-up creates one per session. The key
+    itself is never a parameter: every process on the DDS domain can read parameters'
 rt_priority:
   type: int
   default: 0
@@ -426,10 +446,12 @@ input_timeout:
   default: 0.005
   unit: s
   range: [0.0, 10.0]
+  read_only: true
   nodes: [vsic_controller]
   description:
     'realtime: a tau_d older than this (relative to the state it should answer) is stale and
-    the controller refuses to output'
+    the controller refuses to output (read-only: a longer timeout keeps a dead generator''s
+    last tau_d on the pedal longer, and the reference''s stamp gate takes its bounds from it)'
 peer_node:
   type: string
   default: reference_generator

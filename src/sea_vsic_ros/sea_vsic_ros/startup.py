@@ -45,8 +45,9 @@ def classify(exc: BaseException) -> StartupError | None:
     if isinstance(exc, RejectedChange):
         return StartupError(f'parameters refused: {exc}', PARAM_FIX)
     from .config import ConfigError
-    if isinstance(exc, ConfigError) and str(exc).startswith('params file refused: '):
-        # config.check_params_files: an unknown or renamed key, a key given twice
+    if isinstance(exc, ConfigError) and str(exc).startswith('params file or override refused: '):
+        # config.check_params_files (an unknown or renamed key, a key given twice) and
+        # the node's own check of its overrides (-p typos)
         return StartupError(str(exc), 'correct the params file as the message says '
                             '(<executable> --help lists every parameter)')
     from .ethercat.slave_config import SlaveConfigError

@@ -143,6 +143,8 @@ class LoopNode(Node):
         out.update(values)
         if getattr(self, '_final', False):
             out['final'] = True     # the node is stopping: these counts are the last
+        if getattr(self, 'trust_auth', None) is not None:       # nodes/trust.py
+            out.update(self.trust_auth.report())
         for watch in getattr(self, 'publisher_watches', ()):    # nodes/trust.py
             out.update(watch.report())
             if watch.unexpected and level == OK:

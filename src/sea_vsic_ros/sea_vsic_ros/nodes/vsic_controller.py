@@ -38,7 +38,7 @@ from .guard import GuardedNode, PassivityGuard
 from .loopnode import LoopNode
 from . import monitor_adapter as mon
 from .params import ParamSpec, RejectedChange, schema_specs
-from .trust import PublisherWatch, StampGate
+from .trust import PublisherWatch, StampGate, signed_output, verified_input
 
 #: the gains the passivity guard searches (parameters.yaml: tunable)
 TUNABLE = schema.tunable(c.CONTROLLER_NODE)
@@ -82,13 +82,16 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if not composed:
             self._create_loop_node()   # loop topics on their own executor thread
         self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
-        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path)
+        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path); under
+        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
         if not composed:
+            self.pub = signed_output(self, self.pub, c.COMMAND_TOPIC)
             self._state_sub = self.loop.create_subscription(
-                JointState, c.STATE_TOPIC, self._on_state, c.input_qos(self.mode, depth),
-                raw=True)
+                JointState, c.STATE_TOPIC, verified_input(self, c.STATE_TOPIC, self._on_state),
+                c.input_qos(self.mode, depth), raw=True)
             self._ref_sub = self.loop.create_subscription(
-                JointState, c.REFERENCE_TOPIC, self._on_reference,
+                JointState, c.REFERENCE_TOPIC,
+                verified_input(self, c.REFERENCE_TOPIC, self._on_reference),
                 c.input_qos(self.mode, depth), raw=True)
         self._setup_monitor(depth)
         self._newest_state_ns: int | None = None
