@@ -31,12 +31,11 @@ coupled_stability:
     # boundary; 2 s windows resolve 12.6 rad/s (m ~ Kvir / w^2)
     window: 2.0
     record: 10.0
-    # the upper Bref bound (w* 830-2650 rad/s) is not probeable at 1 kHz: its sampled bound
-    # comes within 2 % of the continuous one from 100 kHz (wa = 50) to 2 MHz (wa >= 200)
-    # (benchmarks/probe_rate.py); at 100 kHz every column is compared with the sampled
-    # bound of 100 kHz (wa = 50: 1.1 % from the continuous one). 50 ms windows hold 6
-    # periods at w* = 834 rad/s.
-    rate_hz: {upper: 100000.0}
+    # the upper Bref bound (w* 830-2650 rad/s) is not probeable at 1 kHz. Each column runs
+    # at the lowest rate up to rate_hz whose sampled bound is within 2 % of the continuous
+    # one (boundary.column_rate): 100 kHz (wa = 50), 500 kHz (100), 1 MHz (150), 2 MHz
+    # (200-300; benchmarks/probe_rate.py). 50 ms windows hold 6 periods at w* = 834 rad/s.
+    rate_hz: {upper: 2000000.0}
     rate_window: {upper: 0.05}
     thesis_error_pct: 7.4
     thesis_note: "Ch. 8.2.1: average error 7.4 %."

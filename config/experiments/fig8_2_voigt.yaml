@@ -33,12 +33,13 @@ coupled_stability:
     # boundary; 2 s windows resolve 12.6 rad/s (m ~ Kvir / w^2)
     window: 2.0
     record: 10.0
-    # the upper Bref bound (w* 2250-2600 rad/s) is not probeable at 1 kHz: its sampled bound
-    # comes within 2 % of the continuous one at 1 MHz for Kref = 150 (1.8 %) and at 2 MHz
-    # for the others (benchmarks/probe_rate.py). The coupled modes there decay at
-    # |rate| < 0.1 1/s on both sides of the bound (Kref = 150: 49 % with 50 ms windows /
-    # a 0.45 s record, 23 % with 0.1 s / 0.85 s, 23.7 % with 0.2 s / 1.65 s)
-    rate_hz: {upper: 1000000.0}
+    # the upper Bref bound (w* 2250-2600 rad/s) is not probeable at 1 kHz. Each column runs
+    # at the lowest rate up to rate_hz whose sampled bound is within 2 % of the continuous
+    # one: 1 MHz (Kref = 150), 2 MHz (0-100; benchmarks/probe_rate.py). Its coupled modes
+    # change their growth rate by only ~0.02-0.04 1/s per unit y / y_b there, so the
+    # search's 0.005 1/s threshold would put the boundary 14-23 % inside; the search lowers
+    # it per column from the simulator's own predicted rates (boundary.tune_criteria)
+    rate_hz: {upper: 2000000.0}
     rate_window: {upper: 0.1}
     thesis_error_pct: 7.11
     thesis_note: "Ch. 8.2.2: average error 7.11 %."

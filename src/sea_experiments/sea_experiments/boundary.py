@@ -64,6 +64,11 @@ RATE_GAP = 0.02          # a rate where the sampled bound is this close to the c
 RATE_LADDER = (1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, 2e5, 5e5, 1e6, 2e6, 5e6)   # Hz
 BRACKET = (0.17, 0.23)   # initial bracket: y_b (1 - 0.17) ... y_b (1 + 0.23) on the bound's side
 SECTIONS = 4             # interior points per search round
+RATE_BIAS = 0.5          # the decay threshold may move a bound by this x tolerance at most
+BIAS_LIMIT = 0.02        # ... and is left alone where it moves it by less (< half the 5 % target)
+MAX_SKIP = 2.0           # s, longest tuned skip (a slow real mode is mostly detrended away)
+RATE_STEP = 0.05         # relative step inside the bound for the predicted rate's slope
+SETTLED = 1e-4           # the other modes have decayed to this after a tuned skip
 W_MIN = 1e-2             # rad/s, lowest frequency of the Re Z grids
 FREQ_POINTS = 3000
 
@@ -341,15 +346,143 @@ def simulate(cfgs, envs, cs, crit: StabilityCriterion, options=None,
                              environments=[envs[i] for i in idx])
         Ts = sim.Ts
         n_rec = int(round(record / Ts))
-        sim.run(int(round(cs.settle / Ts)), record=())
-        sim.impact(cs.impact_torque, cs.impact_duration)
-        rec = sim.run(n_rec, record=('tau_s',))
-        t = np.arange(n_rec) * Ts
+        every = int(FAST_SAMPLE / Ts + 1e-9)
+        if every >= 2 and is_linear(sim):
+            tau, diverged = _linear_record(sim, [cfgs[i] for i in idx],
+                                           [envs[i] for i in idx], cs, n_rec, every, options)
+            t = np.arange(tau.shape[1]) * every * Ts
+        else:
+            sim.run(int(round(cs.settle / Ts)), record=())
+            sim.impact(cs.impact_torque, cs.impact_duration)
+            tau = sim.run(n_rec, record=('tau_s',))['tau_s']
+            diverged = sim.diverged
+            t = np.arange(n_rec) * Ts
         for k, i in enumerate(idx):
-            if sim.diverged[k]:
+            if diverged[k]:
                 out[i] = StabilityVerdict('unstable', 'diverged', math.nan, math.nan)
             else:
-                out[i] = classify_response(t, rec['tau_s'][k], 0.0, crit)
+                out[i] = classify_response(t, tau[k], 0.0, crit)
+    return out
+
+
+def _linear_record(sim, cfgs, envs, cs, n_rec: int, every: int, options):
+    """The post-impact tau_s of ``simulate`` at every ``every``-th sample, for a loop
+    whose step is linear (``is_linear``), and which points diverged.
+
+    At 1-2 MHz a record of a second is 1e6 steps; the criterion's windows need the
+    coupled mode (<= 1e4 rad/s here), not every sample. The impact (an input) runs on the
+    simulator itself; after it x[k + every] = M^every x[k] with M the simulator's own
+    one-sample map (``linear_loop``), so the samples are the simulator's to rounding.
+    The settle before the impact is skipped: from rest with no input the state stays
+    exactly zero."""
+    n_imp = every * int(math.ceil(cs.impact_duration / sim.Ts / every - 1e-9))
+    n_imp = min(n_imp, every * ((n_rec + every - 1) // every))
+    sim.impact(cs.impact_torque, cs.impact_duration)
+    head = sim.run(n_imp, record=('tau_s',), every=every)['tau_s']
+    diverged = sim.diverged.copy()
+    M, C = linear_loop(cfgs, envs, options)
+    Mp = np.linalg.matrix_power(M, every)
+    X = np.where(diverged[None, :], 0.0, _sim_state(sim)).T     # (N, D)
+    n_out = (n_rec + every - 1) // every
+    tau = np.empty((len(cfgs), n_out))
+    tau[:, :head.shape[1]] = head
+    n = sim.xT.shape[0]
+    lim = sim.divergence_limit
+    for j in range(head.shape[1], n_out):
+        tau[:, j] = np.einsum('nd,nd->n', C, X)
+        X = np.einsum('nij,nj->ni', Mp, X)
+        if (j & 63) == 0:
+            big = ~np.all(np.abs(X[:, :n]) < lim, axis=1)
+            if big.any():
+                diverged |= big
+                X[big] = 0.0
+    return tau, diverged
+
+
+# --- the simulator's own linear map ---------------------------------------------------
+
+_BLOCKS = ('ct', 'cm', 'vel', 've')
+_BLOCK_STATE = ('u1', 'u2', 'y1', 'y2')
+FAST_SAMPLE = 2e-5       # s: the record of a loop faster than 1 / (2 FAST_SAMPLE) is
+                         # sampled this often (``simulate``); coupled modes here < 1e4 rad/s
+
+
+def _sim_state(sim) -> np.ndarray:
+    """(D, N) state of a BatchSimulator: plant states, then every block's DF1 memory."""
+    return np.vstack([sim.xT] + [getattr(getattr(sim, b), f)
+                                 for b in _BLOCKS for f in _BLOCK_STATE])
+
+
+def _set_sim_state(sim, X) -> None:
+    n = sim.xT.shape[0]
+    sim.xT = np.ascontiguousarray(X[:n])
+    for k, (b, f) in enumerate((b, f) for b in _BLOCKS for f in _BLOCK_STATE):
+        setattr(getattr(sim, b), f, np.array(X[n + k]))
+    sim._measure()
+
+
+def linear_loop(cfgs, envs, options=None):
+    """(M, C): the one-sample map x[k+1] = M x[k] (N, D, D) and the measured spring
+    torque tau_s[k] = C x[k] (N, D) of each coupled closed loop, read off the batch
+    simulator itself (its ``step`` applied to the D unit states of each point), so it is
+    the simulator's arithmetic, not a second model of the loop. Valid where the step is
+    linear: ideal sensors, no friction, no limits, no environment input (``is_linear``)."""
+    from sea_plant_sim.model import BatchSimulator
+    probe = BatchSimulator(cfgs[:1], options, environments=envs[:1])
+    D = probe.xT.shape[0] + len(_BLOCKS) * len(_BLOCK_STATE)
+    N = len(cfgs)
+    sim = BatchSimulator([c for c in cfgs for _ in range(D)], options,
+                         environments=[e for e in envs for _ in range(D)])
+    _set_sim_state(sim, np.tile(np.eye(D), (1, N)))
+    C = np.asarray(sim.tau_s_meas).reshape(N, D)
+    sim.step()
+    M = _sim_state(sim).reshape(D, N, D).transpose(1, 0, 2)
+    return M, C
+
+
+def is_linear(sim) -> bool:
+    """The simulator's post-impact step is x -> M x (``linear_loop``)."""
+    o = sim.options
+    return (sim.case != 'M' and o.coulomb_friction == 0.0 and not o.motor_noise_std
+            and not o.end_effector_noise_std and not sim._quant_m and not sim.q_e
+            and not math.isfinite(o.torque_limit) and not sim._vl_on and not sim._tl_on
+            and not sim._dl_on and not np.any(sim.rest_term))
+
+
+def mode_rates(M, Ts: float):
+    """Per loop: (sigma_1, w_1, sigma_2): the growth rate (1/s) and frequency (rad/s) of
+    the least damped oscillatory mode of M, and the growth rate of the least damped other
+    mode (a real pole above 1 counts as growing; z = 1 exactly, a free inertia's drift,
+    does not oscillate and is left out)."""
+    lam = np.linalg.eigvals(M)
+    with np.errstate(divide='ignore'):
+        sig = np.log(np.abs(lam)) / Ts
+    osc = np.abs(lam.imag) > 1e-12
+    drift = ~osc & (np.abs(lam - 1.0) < 1e-9)
+    s_osc = np.where(osc, sig, -np.inf)
+    i1 = np.argmax(s_osc, axis=1)
+    rows = np.arange(len(lam))
+    s1 = s_osc[rows, i1]
+    w1 = np.abs(np.angle(lam[rows, i1])) / Ts
+    grow = np.where(~osc & ~drift, sig, -np.inf).max(axis=1)
+    s1 = np.maximum(s1, np.where(grow > 0, grow, -np.inf))
+    pair = osc & np.isclose(lam, np.conj(lam[rows, i1])[:, None])
+    other = np.where(drift | pair | (np.arange(lam.shape[1])[None, :] == i1[:, None]),
+                     -np.inf, sig)
+    return s1, w1, other.max(axis=1)
+
+
+def predicted_rates(cfgs, envs, options=None):
+    """``mode_rates`` of each (cfg, environment) pair's coupled loop (``linear_loop``)."""
+    out = [None] * len(cfgs)
+    groups: dict = {}
+    for i, (c, e) in enumerate(zip(cfgs, envs)):
+        groups.setdefault((c.loop.rate_hz, e.mass > 0, e.stiffness > 0), []).append(i)
+    for idx in groups.values():
+        M, _ = linear_loop([cfgs[i] for i in idx], [envs[i] for i in idx], options)
+        s1, w1, s2 = mode_rates(M, cfgs[idx[0]].loop.period)
+        for k, i in enumerate(idx):
+            out[i] = (float(s1[k]), float(w1[k]), float(s2[k]))
     return out
 
 
@@ -377,6 +510,10 @@ class Column:
     rounds: int = 0
     probe: Probe | None = None
     why_environment: str = ''
+    # per environment: (criterion, record) where the search's own would bias the bound
+    # (``tune_criteria``), else None; and the predicted rates that decided it
+    criteria: list = field(default_factory=list)
+    rates: list = field(default_factory=list)
 
     @property
     def error_pct(self) -> float | None:
@@ -401,6 +538,10 @@ class Column:
                 'environments': [list(e) for e in self.environments],
                 'probe': None if self.probe is None else self.probe.as_dict(),
                 'why_environment': self.why_environment,
+                'rates': self.rates,
+                'criteria': [None if c is None else {'window': c[0].window, 'skip': c[0].skip,
+                                                     'min_decay_rate': c[0].min_decay_rate,
+                                                     'record': c[1]} for c in self.criteria],
                 'found': self.found, 'bracket': [self.inside, self.outside],
                 'error_pct': self.error_pct, 'status': self.status, 'rounds': self.rounds}
 
@@ -426,11 +567,29 @@ def column_criterion(spec, side: str, rate_hz: float) -> tuple[StabilityCriterio
     cs = spec.coupled_stability
     crit = search_criterion(spec)
     win = cs.search.rate_window.get(side)
-    if win and rate_hz == cs.search.rate_hz.get(side) \
-            and rate_hz != spec.base_config.loop.rate_hz:
+    if win and side in cs.search.rate_hz and rate_hz != spec.base_config.loop.rate_hz:
         crit = replace(crit, window=win)
         return crit, crit.skip + 2 * crit.min_windows * win
     return crit, cs.search.record or cs.record
+
+
+def column_rate(cfg, name: str, side: str, scale: float, cap: float, th0: Theory):
+    """(rate, theory there) of one column whose bound is not probeable at its loop rate:
+    ``select_rate`` over the ``RATE_LADDER`` rungs up to ``cap`` (the file's
+    ``search.rate_hz`` for the side) and the cap itself; the cap if none qualifies. The
+    theory's ``why`` says which and why."""
+    rates = sorted({r for r in RATE_LADDER if r <= cap} | {float(cap)})
+    rate, th = select_rate(cfg, name, side, scale, rates)
+    if rate is not None:
+        why = (f'lowest rate up to {cap:g} Hz whose sampled bound is within '
+               f'{100 * RATE_GAP:g} % of the continuous one')
+    else:
+        rate = float(cap)
+        th = theory_of(cfg.with_values(**{'loop.rate_hz': rate}), name, side, scale)
+        why = (f'no rate up to {cap:g} Hz has its sampled bound within {100 * RATE_GAP:g} % '
+               f'of the continuous one: run at the cap')
+    th.why = f'at the loop rate: {th0.why}; run at {rate:g} Hz ({why}): {th.why}'
+    return float(rate), th
 
 
 def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
@@ -449,13 +608,12 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                 if only is not None and not only(s, x, side):
                     continue
                 cfg = base.with_values(**{cs.x.parameter: x, cs.y.parameter: y_mid})
-                rate = s_spec.rate_hz.get(side)
+                cap = s_spec.rate_hz.get(side)
                 th = theory_of(cfg, cs.y.parameter, side, scale)
-                if th.model == 'not probeable' and rate:
-                    cfg = cfg.with_values(**{'loop.rate_hz': float(rate)})
-                    th0 = th
-                    th = theory_of(cfg, cs.y.parameter, side, scale)
-                    th.why = f'at the loop rate: {th0.why}; run at {rate:g} Hz: {th.why}'
+                rate = None
+                if th.model == 'not probeable' and cap:
+                    rate, th = column_rate(cfg, cs.y.parameter, side, scale, cap, th)
+                    cfg = cfg.with_values(**{'loop.rate_hz': rate})
                 crit = column_criterion(spec, side, cfg.loop.rate_hz)[0]
                 for label in labels:
                     col = Column(s, float(x), side, cfg, th, [], label)
@@ -471,7 +629,7 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                         p = probe_environment(cfg, cs.y.parameter, b, side, scale,
                                               crit.window, th.model, w_max, s_spec.family)
                         if (p is not None and th.model == 'sampled' and rate
-                                and cfg.loop.rate_hz == rate and p.frequency >= (
+                                and p.frequency >= (
                                     1 - RATE_GAP) * sampling_band_edge(
                                         cfg.with_values(**{cs.y.parameter: b}))):
                             # at a probe rate the sampled loop's first negative frequency
@@ -495,12 +653,14 @@ def columns_of(spec, labels=('designed', 'thesis'), only=None) -> list[Column]:
                             col.environments = [(p.kind, v) for v in p.family]
                             # at a probe rate only: at the file's rate the full family's
                             # boundaries were checked against the theory as they are
-                            if th.model == 'sampled' and rate and cfg.loop.rate_hz == rate:
+                            if th.model == 'sampled' and rate:
                                 col.environments, col.why_environment = _below_sampling_band(
                                     cfg, cs.y.parameter, b, p, s_spec.family)
                     else:
                         col.environments = [(cs.environment_type, float(v))
                                             for v in cs.environment_values]
+                    if label == 'designed':
+                        tune_criteria(spec, col)
                     cols.append(col)
     return cols
 
@@ -546,18 +706,80 @@ def _classify_points(cols, ys_per_col, cs, crit, options, record):
 
 
 def _classify_columns(spec, cols, ys_per_col, options):
-    """``_classify_points`` per (criterion, record) group of columns (``column_criterion``)."""
+    """``_classify_points`` per (criterion, record) group of (column, environment) pairs:
+    the column's (``column_criterion``), or an environment's tuned one (``tune_criteria``)."""
     cs = spec.coupled_stability
     groups: dict = {}
     for i, c in enumerate(cols):
-        groups.setdefault(column_criterion(spec, c.side, c.cfg.loop.rate_hz), []).append(i)
-    out = [None] * len(cols)
-    for (crit, record), idx in groups.items():
-        st = _classify_points([cols[i] for i in idx], [ys_per_col[i] for i in idx], cs,
-                              crit, options, record)
-        for i, v in zip(idx, st):
-            out[i] = v
+        default = column_criterion(spec, c.side, c.cfg.loop.rate_hz)
+        for e, env in enumerate(c.environments):
+            key = (c.criteria[e] if e < len(c.criteria) and c.criteria[e] else default)
+            groups.setdefault(key, []).append((i, e))
+    out = [np.ones(len(ys), bool) for ys in ys_per_col]
+    for (crit, record), pairs in groups.items():
+        sub = [replace(cols[i], environments=[cols[i].environments[e]]) for i, e in pairs]
+        st = _classify_points(sub, [ys_per_col[i] for i, _ in pairs], cs, crit, options,
+                              record)
+        for (i, _), v in zip(pairs, st):
+            out[i] &= v
     return out
+
+
+def tune_criteria(spec, col: Column, options=None) -> None:
+    """Per environment of a column, the criterion that can see its bound.
+
+    The search calls a point unstable unless its oscillation decays faster than the
+    threshold r (``min_decay_rate``), so it finds the y where the coupled mode's growth
+    rate sigma = -r, not where sigma = 0: a bias of r / S with S = d sigma / d(y / y_b).
+    The simulator's own linear map (``predicted_rates``) gives sigma at y_b and
+    ``RATE_STEP`` inside it for every family member. Where r / S of the member least
+    stable at the bound exceeds ``RATE_BIAS`` x tolerance (e.g. Fig. 8.2's upper bound at
+    1 MHz, S ~ 0.02 1/s: r = 0.005 1/s put the boundary ~24 % inside; ``BIAS_LIMIT``
+    leaves the cheaper criterion where its bias is small against the target), every member gets
+    r = ``RATE_BIAS`` tolerance S, windows of whole periods of its own coupled mode
+    (a window holding a fraction of a period more or less ripples its RMS by ~1 / (2 x
+    periods), a fitted slope of ~1e-2 1/s), and a skip after which the loop's other
+    modes have decayed to ``SETTLED`` (at most ``MAX_SKIP``). Elsewhere the column keeps the search's criterion
+    (None)."""
+    if not col.environments or col.theory.bound is None \
+            or col.theory.model == 'not probeable':
+        return
+    name = spec.coupled_stability.y.parameter
+    scale = y_scale(spec)
+    b = col.theory.bound
+    y_in = _outside(b, col.side, scale, -RATE_STEP)
+    envs = [make_environment(k, v) for k, v in col.environments]
+    try:
+        rates = predicted_rates([col.cfg.with_values(**{name: y}) for y in (b, y_in)
+                                 for _ in envs], envs + envs, options)
+    except (ValueError, np.linalg.LinAlgError):   # not a loop the linear map covers
+        return
+    n = len(envs)
+    at_b, inside = rates[:n], rates[n:]
+    col.rates = [{'environment': list(e), 'sigma_bound': r[0], 'sigma_inside': q[0],
+                  'w': r[1], 'sigma_other': r[2]} for e, r, q in zip(col.environments,
+                                                                     at_b, inside)]
+    crit, record = column_criterion(spec, col.side, col.cfg.loop.rate_hz)
+    tol = spec.coupled_stability.search.tolerance
+    worst = int(np.argmax([r[0] for r in at_b]))
+    slope = (at_b[worst][0] - inside[worst][0]) / RATE_STEP
+    if not (slope > 0 and math.isfinite(slope)) \
+            or crit.min_decay_rate <= BIAS_LIMIT * slope:
+        col.criteria = [None] * n
+        return
+    r = RATE_BIAS * tol * slope
+    out = []
+    for (s1, w1, s2) in at_b:
+        win = crit.window
+        if w1 > 0 and math.isfinite(w1):
+            period = 2 * math.pi / w1
+            win = max(1, round(win / period)) * period
+        skip = crit.skip
+        if s2 < 0 and math.isfinite(s2):
+            skip = min(max(skip, math.log(1.0 / SETTLED) / -s2), max(skip, MAX_SKIP))
+        c = replace(crit, window=float(win), skip=float(skip), min_decay_rate=float(r))
+        out.append((c, c.skip + 2 * c.min_windows * c.window))
+    col.criteria = out
 
 
 def search_boundaries(spec, cols: list[Column], *, tolerance: float | None = None,
