@@ -218,7 +218,8 @@ def test_probe_rate_column_runs_there_with_the_family_below_the_sampling_band():
     s = spec.coupled_stability.search
     (col,) = B.columns_of(spec, labels=('designed',),
                           only=lambda sv, x, side: x == 50.0 and side == 'upper')
-    assert col.cfg.loop.rate_hz == s.rate_hz['upper'] > spec.base_config.loop.rate_hz
+    # its own rate (boundary.column_rate), below the file's cap
+    assert col.cfg.loop.rate_hz == 1e5 and s.rate_hz['upper'] > 1e5 > spec.base_config.loop.rate_hz
     assert col.theory.model in ('sampled', 'continuous') and col.status == 'pending'
     assert 'at the loop rate' in col.theory.why and 'sampling band' in col.theory.why
     assert abs(col.theory.sampled - col.theory.continuous) < B.RATE_GAP * col.theory.continuous
@@ -229,3 +230,75 @@ def test_probe_rate_column_runs_there_with_the_family_below_the_sampling_band():
     for kind, v in col.environments:
         assert col.probe.probe_frequency * (col.probe.value / v) ** 0.5 < w_sb
     assert 'family members' in col.why_environment
+
+
+def test_each_not_probeable_column_gets_its_own_rate():
+    """fig8_1 upper: wa = 50 and 100 cannot be probed at 1 kHz; each runs at the lowest
+    rate (up to the file's cap) whose sampled bound is within RATE_GAP of the continuous
+    one, and says so."""
+    spec = _spec('fig8_1')
+    cols = B.columns_of(spec, labels=('designed',),
+                        only=lambda sv, x, side: x in (50.0, 100.0) and side == 'upper')
+    rates = {c.x: c.cfg.loop.rate_hz for c in cols}
+    assert rates == {50.0: 1e5, 100.0: 5e5}
+    for c in cols:
+        assert 'lowest rate up to' in c.theory.why and f'{c.cfg.loop.rate_hz:g} Hz' in c.theory.why
+        assert abs(c.theory.sampled - c.theory.continuous) < B.RATE_GAP * c.theory.continuous
+
+
+def test_linear_record_is_the_simulators():
+    """Above 50 kHz the search's record is sampled every FAST_SAMPLE through the
+    simulator's own one-sample map: the same tau_s as BatchSimulator.run."""
+    import numpy as np
+    from sea_plant_sim.model import BatchSimulator
+    spec = _spec('fig8_2')
+    cs = spec.coupled_stability
+    cfgs = [spec.base_config.with_values(**{'environment.stiffness': 150.0,
+                                            'environment.damping': y,
+                                            'loop.rate_hz': 1e5}) for y in (0.2, 0.3)]
+    envs = [B.make_environment('inertia', 2.5e-5)] * 2
+    sim = BatchSimulator(cfgs, environments=envs)
+    every = int(B.FAST_SAMPLE / sim.Ts + 1e-9)
+    assert every == 2 and B.is_linear(sim)
+    n_rec = int(0.05 / sim.Ts)
+    tau, diverged = B._linear_record(sim, cfgs, envs, cs, n_rec, every, None)
+    ref = BatchSimulator(cfgs, environments=envs)
+    ref.run(int(round(cs.settle / ref.Ts)), record=())
+    ref.impact(cs.impact_torque, cs.impact_duration)
+    full = ref.run(n_rec, record=('tau_s',))['tau_s'][:, ::every]
+    assert not diverged.any() and np.max(np.abs(full)) > 1e-3
+    assert np.max(np.abs(tau - full)) < 1e-9 * np.max(np.abs(full))
+
+
+def test_fig8_2_upper_threshold_bias_is_predicted_and_removed():
+    """fig8_2 upper, Kref = 150, at 1 MHz: the coupled modes' growth rate changes by only
+    ~0.02 1/s per unit y / y_b, so the search's 0.005 1/s threshold would find the
+    boundary ~25 % inside (the 23.5 % the search used to land at). The criterion is
+    tuned from the simulator's own predicted rates, and the simulated decay rate matches
+    the prediction."""
+    spec = _spec('fig8_2')
+    s = spec.coupled_stability.search
+    (col,) = B.columns_of(spec, labels=('designed',),
+                          only=lambda sv, x, side: x == 150.0 and side == 'upper')
+    assert col.cfg.loop.rate_hz == 1e6 and col.theory.model == 'sampled'
+    worst = max(col.rates, key=lambda r: r['sigma_bound'])
+    slope = (worst['sigma_bound'] - worst['sigma_inside']) / B.RATE_STEP
+    assert 0.01 < slope < 0.05
+    assert s.min_decay_rate / slope > 0.1                 # the old threshold's bias
+    # the eigenvalue boundary of the family is the sampled bound: |sigma| at y_b is
+    # tiny against what a 5 % change of y does
+    assert abs(worst['sigma_bound']) < 0.1 * slope * B.RATE_STEP
+    assert all(c is not None for c in col.criteria)
+    for (crit, record), r in zip(col.criteria, col.rates):
+        assert crit.min_decay_rate <= B.RATE_BIAS * s.tolerance * slope * (1 + 1e-9)
+        periods = crit.window * r['w'] / (2 * math.pi)
+        assert abs(periods - round(periods)) < 1e-6 and periods >= 10
+    # the simulated decay (tuned criterion, lightest member, 5 % inside) is the predicted
+    e = 0
+    crit, record = col.criteria[e]
+    cfg = col.cfg.with_values(**{'environment.damping': 0.95 * col.theory.bound})
+    (pred,) = B.predicted_rates([cfg], [B.make_environment(*col.environments[e])])
+    (v,) = B.simulate([cfg], [B.make_environment(*col.environments[e])],
+                      spec.coupled_stability, crit, None, record)
+    assert v.decay_rate == pytest.approx(pred[0], abs=2e-4)
+    assert v.decay_rate < -crit.min_decay_rate            # stable, as it is
