@@ -726,7 +726,10 @@ def _classify_columns(spec, cols, ys_per_col, options):
 
 
 def tune_criteria(spec, col: Column, options=None) -> None:
-    """Per environment of a column, the criterion that can see its bound.
+    """Per environment of a column, the criterion that can see its bound; members whose
+    predicted coupled mode lies in the sampling band at the bound are left out (they
+    grow at every y: Fig. 3.8 B = 0.44, It = 2, a 2.1e-4 kg m^2 member at 1093 rad/s
+    against a band from 776 rad/s grows at +0.001 1/s on both sides of the bound).
 
     The search calls a point unstable unless its oscillation decays faster than the
     threshold r (``min_decay_rate``), so it finds the y where the coupled mode's growth
@@ -759,6 +762,23 @@ def tune_criteria(spec, col: Column, options=None) -> None:
     col.rates = [{'environment': list(e), 'sigma_bound': r[0], 'sigma_inside': q[0],
                   'w': r[1], 'sigma_other': r[2]} for e, r, q in zip(col.environments,
                                                                      at_b, inside)]
+    # a member whose coupled mode lies in the sampling band (Re Z1 < 0 there at every y)
+    # grows on both sides of the bound: it probes the sampling, not the bound
+    w_sb = sampling_band_edge(col.cfg.with_values(**{name: b}))
+    keep = [i for i, r in enumerate(at_b) if r[1] < w_sb]
+    nominal = [i for i, e in enumerate(col.environments)
+               if col.probe is not None and e == (col.probe.kind, col.probe.value)]
+    if len(keep) < n:
+        keep = keep or nominal or list(range(n))
+        dropped = [col.environments[i] for i in range(n) if i not in keep]
+        col.why_environment = '; '.join(filter(None, [col.why_environment, (
+            f'{len(dropped)} member(s) ({", ".join(f"{k} {v:.3g}" for k, v in dropped)}) '
+            f'resonate at or above the sampling band edge {w_sb:.4g} rad/s at the bound '
+            f'(predicted): not used')]))
+        col.environments = [col.environments[i] for i in keep]
+        col.rates = [col.rates[i] for i in keep]
+        at_b, inside = [at_b[i] for i in keep], [inside[i] for i in keep]
+        n = len(keep)
     crit, record = column_criterion(spec, col.side, col.cfg.loop.rate_hz)
     tol = spec.coupled_stability.search.tolerance
     worst = int(np.argmax([r[0] for r in at_b]))
