@@ -330,14 +330,19 @@ def select_rate(cfg, name: str, side: str, scale: float, rates=RATE_LADDER,
 # --- simulation -----------------------------------------------------------------------
 
 
-def simulate(cfgs, envs, cs, crit: StabilityCriterion, options=None,
-             record: float | None = None) -> list[StabilityVerdict]:
+def simulate(cfgs, envs, cs, crit, options=None,
+             record=None) -> list[StabilityVerdict]:
     """Settle, impact, record, classify every (cfg, environment) pair on the batch
     simulator; pairs are grouped by loop rate and environment structure (one
-    ``BatchSimulator`` per group)."""
+    ``BatchSimulator`` per group). ``crit`` and ``record`` are one for all pairs or one
+    per pair: a group then runs its longest record and each pair is classified on its
+    own first ``record`` seconds."""
     from sea_plant_sim.model import BatchSimulator
+    n = len(cfgs)
     record = cs.record if record is None else record
-    out: list = [None] * len(cfgs)
+    crits = list(crit) if isinstance(crit, (list, tuple)) else [crit] * n
+    records = list(record) if isinstance(record, (list, tuple)) else [record] * n
+    out: list = [None] * n
     groups: dict = {}
     for i, (c, e) in enumerate(zip(cfgs, envs)):
         groups.setdefault((c.loop.rate_hz, e.mass > 0, e.stiffness > 0), []).append(i)
@@ -345,7 +350,7 @@ def simulate(cfgs, envs, cs, crit: StabilityCriterion, options=None,
         sim = BatchSimulator([cfgs[i] for i in idx], options,
                              environments=[envs[i] for i in idx])
         Ts = sim.Ts
-        n_rec = int(round(record / Ts))
+        n_rec = int(round(max(records[i] for i in idx) / Ts))
         every = int(FAST_SAMPLE / Ts + 1e-9)
         if every >= 2 and is_linear(sim):
             tau, diverged = _linear_record(sim, [cfgs[i] for i in idx],
@@ -361,7 +366,8 @@ def simulate(cfgs, envs, cs, crit: StabilityCriterion, options=None,
             if diverged[k]:
                 out[i] = StabilityVerdict('unstable', 'diverged', math.nan, math.nan)
             else:
-                out[i] = classify_response(t, tau[k], 0.0, crit)
+                m = np.searchsorted(t, records[i] - 0.5 * Ts)
+                out[i] = classify_response(t[:m], tau[k, :m], 0.0, crits[i])
     return out
 
 
@@ -514,6 +520,7 @@ class Column:
     # (``tune_criteria``), else None; and the predicted rates that decided it
     criteria: list = field(default_factory=list)
     rates: list = field(default_factory=list)
+    why_criterion: str = ''
 
     @property
     def error_pct(self) -> float | None:
@@ -538,7 +545,7 @@ class Column:
                 'environments': [list(e) for e in self.environments],
                 'probe': None if self.probe is None else self.probe.as_dict(),
                 'why_environment': self.why_environment,
-                'rates': self.rates,
+                'rates': self.rates, 'why_criterion': self.why_criterion,
                 'criteria': [None if c is None else {'window': c[0].window, 'skip': c[0].skip,
                                                      'min_decay_rate': c[0].min_decay_rate,
                                                      'record': c[1]} for c in self.criteria],
@@ -687,17 +694,20 @@ def _bad(v: StabilityVerdict) -> bool:
 
 
 def _classify_points(cols, ys_per_col, cs, crit, options, record):
-    """Verdict (stable with every environment) of each column at each of its y values."""
+    """Verdict (stable with every environment) of each column at each of its y values;
+    ``crit`` / ``record``: one for all, or per column a list per environment."""
     name = cs.y.parameter
-    cfgs, envs, owner = [], [], []
+    cfgs, envs, owner, crits, records = [], [], [], [], []
     for ci, (col, ys) in enumerate(zip(cols, ys_per_col)):
         for yi, y in enumerate(ys):
             c = col.cfg.with_values(**{name: float(y)})
-            for kind, v in col.environments:
+            for e, (kind, v) in enumerate(col.environments):
                 cfgs.append(c)
                 envs.append(make_environment(kind, v))
                 owner.append((ci, yi))
-    verdicts = simulate(cfgs, envs, cs, crit, options, record) if cfgs else []
+                crits.append(crit[ci][e] if isinstance(crit, list) else crit)
+                records.append(record[ci][e] if isinstance(record, list) else record)
+    verdicts = simulate(cfgs, envs, cs, crits, options, records) if cfgs else []
     stable = [np.ones(len(ys), bool) for ys in ys_per_col]
     for (ci, yi), v in zip(owner, verdicts):
         if _bad(v):
@@ -706,23 +716,18 @@ def _classify_points(cols, ys_per_col, cs, crit, options, record):
 
 
 def _classify_columns(spec, cols, ys_per_col, options):
-    """``_classify_points`` per (criterion, record) group of (column, environment) pairs:
-    the column's (``column_criterion``), or an environment's tuned one (``tune_criteria``)."""
-    cs = spec.coupled_stability
-    groups: dict = {}
-    for i, c in enumerate(cols):
+    """``_classify_points`` of the columns, each environment with the column's
+    criterion (``column_criterion``) or its tuned one (``tune_criteria``); one simulation
+    per rate and environment structure, whatever the criteria."""
+    crits, records = [], []
+    for c in cols:
         default = column_criterion(spec, c.side, c.cfg.loop.rate_hz)
-        for e, env in enumerate(c.environments):
-            key = (c.criteria[e] if e < len(c.criteria) and c.criteria[e] else default)
-            groups.setdefault(key, []).append((i, e))
-    out = [np.ones(len(ys), bool) for ys in ys_per_col]
-    for (crit, record), pairs in groups.items():
-        sub = [replace(cols[i], environments=[cols[i].environments[e]]) for i, e in pairs]
-        st = _classify_points(sub, [ys_per_col[i] for i, _ in pairs], cs, crit, options,
-                              record)
-        for (i, _), v in zip(pairs, st):
-            out[i] &= v
-    return out
+        pairs = [(c.criteria[e] if e < len(c.criteria) and c.criteria[e] else default)
+                 for e in range(len(c.environments))]
+        crits.append([p[0] for p in pairs])
+        records.append([p[1] for p in pairs])
+    return _classify_points(cols, ys_per_col, spec.coupled_stability, crits, options,
+                            records)
 
 
 def tune_criteria(spec, col: Column, options=None) -> None:
@@ -764,8 +769,9 @@ def tune_criteria(spec, col: Column, options=None) -> None:
                                                                      at_b, inside)]
     # a member whose coupled mode lies in the sampling band (Re Z1 < 0 there at every y)
     # grows on both sides of the bound: it probes the sampling, not the bound
-    w_sb = sampling_band_edge(col.cfg.with_values(**{name: b}))
-    keep = [i for i, r in enumerate(at_b) if r[1] < w_sb]
+    # (w_s of the theory: at an interior y, where the bound's own band is closed)
+    w_sb = col.theory.sampling_edge
+    keep = [i for i, r in enumerate(at_b) if not r[1] >= w_sb]
     nominal = [i for i, e in enumerate(col.environments)
                if col.probe is not None and e == (col.probe.kind, col.probe.value)]
     if len(keep) < n:
@@ -773,8 +779,8 @@ def tune_criteria(spec, col: Column, options=None) -> None:
         dropped = [col.environments[i] for i in range(n) if i not in keep]
         col.why_environment = '; '.join(filter(None, [col.why_environment, (
             f'{len(dropped)} member(s) ({", ".join(f"{k} {v:.3g}" for k, v in dropped)}) '
-            f'resonate at or above the sampling band edge {w_sb:.4g} rad/s at the bound '
-            f'(predicted): not used')]))
+            f'resonate at or above the sampling band edge {w_sb:.4g} rad/s (predicted): '
+            f'not used')]))
         col.environments = [col.environments[i] for i in keep]
         col.rates = [col.rates[i] for i in keep]
         at_b, inside = [at_b[i] for i in keep], [inside[i] for i in keep]
@@ -788,6 +794,11 @@ def tune_criteria(spec, col: Column, options=None) -> None:
         col.criteria = [None] * n
         return
     r = RATE_BIAS * tol * slope
+    col.why_criterion = (
+        f'predicted growth rate of the least stable member changes by {slope:.3g} 1/s per '
+        f'unit y / y_b: the search threshold {crit.min_decay_rate:g} 1/s would move the '
+        f'bound {100 * crit.min_decay_rate / slope:.3g} % inside; lowered to {r:.3g} 1/s, '
+        f'windows of whole periods')
     out = []
     for (s1, w1, s2) in at_b:
         win = crit.window

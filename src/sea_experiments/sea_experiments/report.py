@@ -257,12 +257,23 @@ def search_lines(search, spec) -> list[str]:
     return out
 
 
+def _threshold(col, spec) -> str:
+    """The search criterion's decay threshold of a column: the file's, or the one
+    ``boundary.tune_criteria`` set from the predicted growth rates (with its windows)."""
+    tuned = [c for c in (col.criteria or []) if c]
+    if not tuned:
+        return _g(spec.coupled_stability.search.min_decay_rate, 2)
+    crit = tuned[0][0]
+    wins = '/'.join(f'{c[0].window:.3g}' for c in tuned)
+    return f'{crit.min_decay_rate:.2g} (tuned; windows {wins} s, skip {crit.skip:.2g} s)'
+
+
 def search_table(search, spec) -> str:
     """Markdown table: every column's theory, environment, found boundary and error."""
     cs = spec.coupled_stability
     rows = ['| series | x | side | env. series | theory | bound | rate Hz | w* rad/s | '
-            'environment | found | error % | +- % | status |',
-            '|---|---|---|---|---|---|---|---|---|---|---|---|---|']
+            'environment | decay threshold 1/s | found | error % | +- % | status |',
+            '|---|---|---|---|---|---|---|---|---|---|---|---|---|---|']
     for c in search.columns:
         th = c.theory
         env = (f'{c.probe.kind} {_g(c.probe.value, 3)} x {list(cs.search.family)}'
@@ -271,10 +282,12 @@ def search_table(search, spec) -> str:
             env += f' ({c.why_environment})'
         rows.append(f'| {_g(c.series_value)} | {_g(c.x)} | {c.side} | {c.label} | {th.model} | '
                     f'{_g(th.bound, 5)} | {c.cfg.loop.rate_hz:g} | {_g(th.onset, 4)} | {env} | '
-                    f'{_g(c.found, 5)} | {_g(c.error_pct, 3)} | {_g(c.resolution_pct, 2)} | '
+                    f'{_threshold(c, spec)} | {_g(c.found, 5)} | {_g(c.error_pct, 3)} | {_g(c.resolution_pct, 2)} | '
                     f'{c.status} |')
-    why = sorted({f'- {c.x:g} {c.side}: {c.theory.why}' for c in search.columns
-                  if c.label == 'designed'})
+    why = sorted({f'- {"" if c.series_value is None else f"series {c.series_value:g}, "}'
+                  f'{c.x:g} {c.side}: {c.theory.why}'
+                  + (f'; criterion: {c.why_criterion}' if c.why_criterion else '')
+                  for c in search.columns if c.label == 'designed'})
     return '\n'.join(rows) + '\n\nTheory per column:\n' + '\n'.join(why) + (
         f'\n\nThesis reported experimental error for {spec.thesis}: '
         f'{_g(cs.search.thesis_error_pct, 3)} %. {cs.search.thesis_note}')
