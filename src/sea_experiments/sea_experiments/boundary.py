@@ -31,8 +31,18 @@ The theory (``theory_of``)
     with the continuous bound where the two differ by less than ``NEGLIGIBLE`` (sampling
     negligible at that loop rate), else with the sampled one. A bound whose w* lies at or
     above ``PROBE_LIMIT`` w_s cannot be probed at the loop rate: the sampling band
-    destabilises the environment that would probe it at every y. The experiment file
-    then names a rate for that side (``search.rate_hz``) and the column runs there.
+    destabilises the environment that would probe it at every y. Such a column then runs
+    at its own rate (``column_rate``): the lowest rate, up to the file's cap for that
+    side (``search.rate_hz``), whose sampled bound is within ``RATE_GAP`` of the
+    continuous one.
+
+The predicted rates (``linear_loop``, ``tune_criteria``)
+    The simulator's step is linear (ideal sensors, no limits), x[k+1] = M x[k], with M
+    read off ``BatchSimulator.step`` itself; its eigenvalues give every coupled mode's
+    growth rate. They set, per column, the decay threshold the search can use without
+    biasing the bound, whole-period windows, the skip, and which family members resonate
+    in the sampling band (not used). Above 1 / (2 ``FAST_SAMPLE``) the record is sampled
+    through M^p instead of every step (``_linear_record``).
 
 The search (``search_boundaries``)
     Per column, a bracket (stable inside, unstable outside) from the theory, widened
