@@ -302,3 +302,17 @@ def test_fig8_2_upper_threshold_bias_is_predicted_and_removed():
                       spec.coupled_stability, crit, None, record)
     assert v.decay_rate == pytest.approx(pred[0], abs=2e-4)
     assert v.decay_rate < -crit.min_decay_rate            # stable, as it is
+
+
+def test_fig3_8_sampling_band_members_left_out_and_the_bound_found():
+    """fig3_8 B = 0.44, It = 2, lower (IR-P) bound, 1 kHz: the family's lighter members
+    resonate in the sampling band (above w_s) and grow at every y, the search used to
+    land 45.8 % off; they are left out and the nominal member finds the sampled bound."""
+    spec = _spec('fig3_8')
+    col = _search_one(spec, 2.0, 'lower', series=0.44)
+    assert col.theory.model == 'sampled' and col.cfg.loop.rate_hz == 1000.0
+    assert (col.probe.kind, col.probe.value) in col.environments
+    assert len(col.environments) < len(spec.coupled_stability.search.family)
+    assert 'sampling band edge' in col.why_environment
+    assert all(r['w'] < col.theory.sampling_edge for r in col.rates)
+    _check_found(col, spec, 5.0)
