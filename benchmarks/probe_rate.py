@@ -9,9 +9,10 @@ Per column of ``--side``: the theory at the file's loop rate, and
 ``boundary.select_rate`` over ``boundary.RATE_LADDER`` (the lowest rate whose sampled
 bound is within ``boundary.RATE_GAP`` of the continuous one), with the theory there.
 ``--search X ..``: the boundary search (designed environment, batch simulator) of
-those columns at the file's ``search.rate_hz`` for the side (with its
-``search.rate_window``), its error against the theory of that rate, and the seconds it
-took (a benchmark: noisy on a shared machine).
+those columns, each at its own rate (``boundary.column_rate``, capped by the file's
+``search.rate_hz`` for the side; with its ``search.rate_window``), its error against
+the theory of that rate, and the seconds it took (a benchmark: noisy on a shared
+machine).
 """
 
 import argparse
