@@ -34,6 +34,50 @@ LOOP_MODES = ('lockstep', 'realtime')
 GUARD_MODES = ('enforce', 'warn', 'off')
 PASSIVITY_MODELS = ('continuous', 'sampled')
 
+#: Environment type -> the ``environment.*`` fields its Z_d uses (thesis Table 5.1 /
+#: eqn. 5.1: spring Kref, damper Bref s, mass Mref s^2 G^2, and their sums); the fields
+#: a type does not use are zero in ``EnvironmentParams.effective``.
+ENVIRONMENT_FIELDS = {
+    'null': (), 'spring': ('stiffness',), 'damper': ('damping',), 'mass': ('mass',),
+    'voigt': ('stiffness', 'damping'), 'mass_damper': ('mass', 'damping'),
+    'mass_spring_damper': ('stiffness', 'damping', 'mass'),
+}
+
+#: Transmission mapping of thesis ch. 8.1: the output-side equivalent of a motor-side
+#: value is ``n**power * value`` (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
+#: Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); names not listed are the same on both
+#: sides.
+TRANSMISSION_POWERS = {
+    'plant.inertia': 2, 'plant.damping': 2,
+    'motion_controller.kp': 2, 'motion_controller.ki': 2,
+    'torque_controller.kp': -1, 'torque_controller.ki': -1,
+}
+
+
+def output_side_value(name: str, value, n):
+    """One motor-side value (float or numpy array) at the output side, thesis ch. 8.1
+    (:data:`TRANSMISSION_POWERS`; ``n`` = ``plant.transmission_ratio``)."""
+    power = TRANSMISSION_POWERS.get(name, 0)
+    if power == 2:
+        return (n * n) * value
+    if power == -1:
+        return value / n
+    return value
+
+
+def output_side_flat(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Transmission mapping of ch. 8.1 on flat values (floats or numpy arrays that
+    broadcast together); ``n`` is ``values['plant.transmission_ratio']`` and the result
+    has ``plant.transmission_ratio`` = 1 (same shape as n)."""
+    import numpy as np      # local: config stays importable without numpy loaded
+    n = values['plant.transmission_ratio']
+    out = dict(values)
+    for name in TRANSMISSION_POWERS:
+        if name in out:
+            out[name] = output_side_value(name, out[name], n)
+    out['plant.transmission_ratio'] = np.ones_like(n) if isinstance(n, np.ndarray) else 1.0
+    return out
+
 
 class ConfigError(ValueError):
     """A parameter set that cannot describe a physical SEA/VSIC system."""
@@ -155,19 +199,14 @@ class EnvironmentParams:
         _nonnegative('environment.cutoff', self.cutoff)
         if not isinstance(self.filter_stiffness, bool):
             raise ConfigError('environment.filter_stiffness: expected a bool')
-        if self.type in ('mass', 'mass_damper', 'mass_spring_damper') and self.mass != 0.0 \
+        if 'mass' in ENVIRONMENT_FIELDS[self.type] and self.mass != 0.0 \
                 and self.cutoff == 0.0:
             raise ConfigError('environment.cutoff: a virtual mass needs a roll-off '
                               '(cutoff > 0); s^2 alone is not causal')
 
     def effective(self) -> 'EnvironmentParams':
         """The values that the type actually uses (others zeroed)."""
-        used = {
-            'null': (), 'spring': ('stiffness',), 'damper': ('damping',),
-            'mass': ('mass',), 'voigt': ('stiffness', 'damping'),
-            'mass_damper': ('mass', 'damping'),
-            'mass_spring_damper': ('mass', 'stiffness', 'damping'),
-        }[self.type]
+        used = ENVIRONMENT_FIELDS[self.type]
         return dataclasses.replace(self, **{k: (getattr(self, k) if k in used else 0.0)
                                             for k in ('stiffness', 'damping', 'mass')})
 
@@ -275,24 +314,19 @@ class SystemConfig:
         return self.from_flat(flat, base=self, ignore_unknown=False)
 
     def output_side(self) -> 'SystemConfig':
-        """Transmission mapping of ch. 8.1 (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
-        Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the result has n = 1."""
+        """Transmission mapping of ch. 8.1 (:func:`output_side_value`: Jeq = n^2 J,
+        Beq = n^2 B, Pm_eq = n^2 Pm, Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the
+        result has n = 1."""
         n = self.plant.transmission_ratio
         if n == 1.0:
             return self
-        n2 = n * n
-        return dataclasses.replace(
-            self,
-            plant=dataclasses.replace(self.plant, inertia=n2 * self.plant.inertia,
-                                      damping=n2 * self.plant.damping,
-                                      transmission_ratio=1.0),
-            motion_controller=dataclasses.replace(self.motion_controller,
-                                                  kp=n2 * self.motion_controller.kp,
-                                                  ki=n2 * self.motion_controller.ki),
-            torque_controller=dataclasses.replace(self.torque_controller,
-                                                  kp=self.torque_controller.kp / n,
-                                                  ki=self.torque_controller.ki / n),
-        )
+        changes: dict[str, dict[str, Any]] = {'plant': {'transmission_ratio': 1.0}}
+        for name in TRANSMISSION_POWERS:
+            group, key = name.split('.')
+            changes.setdefault(group, {})[key] = output_side_value(
+                name, getattr(getattr(self, group), key), n)
+        return dataclasses.replace(self, **{g: dataclasses.replace(getattr(self, g), **kw)
+                                            for g, kw in changes.items()})
 
 
 # -- ROS 2 params YAML ------------------------------------------------------------------

@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sea_vsic_ros.config import ENVIRONMENT_FIELDS
+
 from .trajectories import Hold, Trajectory
 
 __all__ = ['Environment', 'LinearEnvironment', 'Free', 'Inertia', 'Spring',
@@ -94,8 +96,8 @@ def most_destabilizing(rendering: str, magnitudes) -> list:
     inertias are the worst case for mass rendering too (thesis 3.2: "for SEA, inertial
     environments result in the worst case") - pass rendering='spring' to get them."""
     mags = np.atleast_1d(np.asarray(magnitudes, dtype=float))
-    if rendering in ('spring', 'damper', 'voigt', 'null'):
-        return [Inertia(float(m)) for m in mags]
-    if rendering in ('mass', 'mass_damper', 'mass_spring_damper'):
+    if rendering not in ENVIRONMENT_FIELDS:
+        raise ValueError(f'unknown rendering {rendering!r}')
+    if 'mass' in ENVIRONMENT_FIELDS[rendering]:
         return [Spring(float(m)) for m in mags]
-    raise ValueError(f'unknown rendering {rendering!r}')
+    return [Inertia(float(m)) for m in mags]

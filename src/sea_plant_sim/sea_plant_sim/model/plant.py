@@ -30,7 +30,7 @@ import numpy as np
 from sea_vsic_ros.config import ConfigError, SystemConfig
 from sea_vsic_ros.core.blocks import DiscreteFilter
 from sea_vsic_ros.core.discrete import motion_controller, velocity_estimate
-from sea_vsic_ros.core.plant_model import check_sampled_stability, foh, zoh
+from sea_vsic_ros.core.plant_model import check_sampled_stability, foh, motor_matrices, zoh
 
 from .environments import Environment, LinearEnvironment, MotionSource
 
@@ -109,33 +109,36 @@ class CoupledModel:
         if not (self.J > 0 and self.K > 0 and self.B >= 0):
             raise ConfigError(f'plant needs J > 0, K > 0, B >= 0 (got J={J}, K={K}, B={B})')
         self.env = env
+        # the motor row of every case is the one plant model (thesis Fig. 2.2)
+        Am, Bm = motor_matrices(self.J, self.B, self.K)
         if isinstance(env, MotionSource):
             self.case = 'M'
             self.Me = self.Be = self.Ke = 0.0
-            A = np.array([[0.0, 1.0], [-K / J, -B / J]])
-            Bu = np.array([[0.0, 0.0], [1.0 / J, K / J]])
+            A, Bu = Am, Bm
         elif isinstance(env, LinearEnvironment):
             Me = env.mass + Je
             Be, Ke = env.damping, env.stiffness
             self.Me, self.Be, self.Ke = Me, Be, Ke
             if Me > 0:
                 self.case = 'A'
-                A = np.array([[0.0, 1.0, 0.0, 0.0],
-                              [-K / J, -B / J, K / J, 0.0],
-                              [0.0, 0.0, 0.0, 1.0],
-                              [K / Me, 0.0, -(K + Ke) / Me, -Be / Me]])
-                Bu = np.array([[0.0, 0.0], [1.0 / J, 0.0], [0.0, 0.0], [0.0, 1.0 / Me]])
+                A = np.zeros((4, 4))
+                A[:2, :2], A[1, 2] = Am, Bm[1, 1]
+                A[2, 3] = 1.0
+                A[3, :] = (K / Me, 0.0, -(K + Ke) / Me, -Be / Me)
+                Bu = np.array([[0.0, 0.0], [Bm[1, 0], 0.0], [0.0, 0.0], [0.0, 1.0 / Me]])
             elif Be > 0:
                 self.case = 'B'
-                A = np.array([[0.0, 1.0, 0.0],
-                              [-K / J, -B / J, K / J],
-                              [K / Be, 0.0, -(K + Ke) / Be]])
-                Bu = np.array([[0.0, 0.0], [1.0 / J, 0.0], [0.0, 1.0 / Be]])
+                A = np.zeros((3, 3))
+                A[:2, :2], A[1, 2] = Am, Bm[1, 1]
+                A[2, :] = (K / Be, 0.0, -(K + Ke) / Be)
+                Bu = np.array([[0.0, 0.0], [Bm[1, 0], 0.0], [0.0, 1.0 / Be]])
             else:
                 self.case = 'C'
+                # massless, undamped end effector: th_e = (K th_m + d)/(K + Ke), so the
+                # motor sees the series stiffness K Ke/(K + Ke)
                 ks = K * Ke / (K + Ke)
-                A = np.array([[0.0, 1.0], [-ks / J, -B / J]])
-                Bu = np.array([[0.0, 0.0], [1.0 / J, K / ((K + Ke) * J)]])
+                A, _ = motor_matrices(self.J, self.B, ks)
+                Bu = np.array([[0.0, 0.0], [Bm[1, 0], K / ((K + Ke) * J)]])
         else:
             raise ConfigError(f'unknown environment {env!r}')
         self.A, self.Bu = A, Bu

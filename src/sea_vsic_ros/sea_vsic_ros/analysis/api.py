@@ -161,10 +161,7 @@ def tunable_parameters(cfg: SystemConfig) -> list[str]:
                                        if cfg.motion_controller.type == 'pi' else [])
     if cfg.velocity_filter.cutoff > 0:
         out.append('velocity_filter.cutoff')
-    uses = {'null': (), 'spring': ('stiffness',), 'damper': ('damping',),
-            'mass': ('mass',), 'voigt': ('stiffness', 'damping'),
-            'mass_damper': ('mass', 'damping'),
-            'mass_spring_damper': ('stiffness', 'damping', 'mass')}[cfg.environment.type]
+    uses = ENVIRONMENT_FIELDS[cfg.environment.type]
     out += [f'environment.{u}' for u in uses]
     if cfg.environment.cutoff > 0 and uses:
         out.append('environment.cutoff')

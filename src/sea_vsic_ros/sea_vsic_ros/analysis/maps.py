@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..config import SystemConfig
+from ..config import SystemConfig, output_side_value
 from . import conditions as cf
 from .api import passive_ranges, passive_values
 
@@ -183,20 +183,20 @@ def closed_form_map(cfg: SystemConfig, x_name: str, xs, y_name: str, ys):
     """(name, bool map) of the applicable closed form on the same grid, or None.
 
     Output-side mapping: the map values are motor-side flat parameters; they are mapped
-    with the transmission ratio like ``SystemConfig.output_side`` does."""
+    with the transmission ratio by :func:`~sea_vsic_ros.config.output_side_value`
+    (ch. 8.1), the mapping ``SystemConfig.output_side`` uses."""
     found = closed_form_for(cfg)
     if found is None or x_name not in _SYMBOL_OF or y_name not in _SYMBOL_OF:
         return None
     name, fn = found
     base = cf.thesis_symbols(cfg)
     n = cfg.plant.transmission_ratio
-    scale = {'J': n * n, 'B': n * n, 'Pm': n * n, 'Pt': 1 / n, 'It': 1 / n}
     out = np.zeros((len(ys), len(xs)), bool)
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
             s = dict(base)
-            s[_SYMBOL_OF[x_name]] = x * scale.get(_SYMBOL_OF[x_name], 1.0)
-            s[_SYMBOL_OF[y_name]] = y * scale.get(_SYMBOL_OF[y_name], 1.0)
+            s[_SYMBOL_OF[x_name]] = output_side_value(x_name, x, n)
+            s[_SYMBOL_OF[y_name]] = output_side_value(y_name, y, n)
             if name == 'Prop. 3.2' and 'velocity_filter.cutoff' in (x_name, y_name):
                 s['wt'] = s['wc']
             try:

@@ -39,7 +39,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..config import SystemConfig
+from ..config import ENVIRONMENT_FIELDS, SystemConfig, output_side_flat
 from .rational import Rational, bpolyadd, bpolymul
 
 __all__ = ['impedance', 'impedance_from_blocks', 'impedance_coefficients', 'block_tfs',
@@ -53,13 +53,6 @@ NUMERIC_PARAMETERS = (
     'velocity_filter.cutoff', 'environment.stiffness', 'environment.damping',
     'environment.mass', 'environment.cutoff',
 )
-
-_ENV_USES = {
-    'null': (), 'spring': ('stiffness',), 'damper': ('damping',), 'mass': ('mass',),
-    'voigt': ('stiffness', 'damping'), 'mass_damper': ('mass', 'damping'),
-    'mass_spring_damper': ('mass', 'stiffness', 'damping'),
-}
-
 
 _BASE_CACHE: dict = {}
 
@@ -91,18 +84,9 @@ def numeric_values(cfg: SystemConfig, overrides: Mapping[str, object] | None = N
 
 
 def output_side_values(v: Mapping[str, np.ndarray]) -> dict:
-    """Transmission mapping of ch. 8.1 on (possibly array) values; result has n = 1."""
-    n = v['plant.transmission_ratio']
-    n2 = n * n
-    out = dict(v)
-    out['plant.inertia'] = n2 * v['plant.inertia']
-    out['plant.damping'] = n2 * v['plant.damping']
-    out['motion_controller.kp'] = n2 * v['motion_controller.kp']
-    out['motion_controller.ki'] = n2 * v['motion_controller.ki']
-    out['torque_controller.kp'] = v['torque_controller.kp'] / n
-    out['torque_controller.ki'] = v['torque_controller.ki'] / n
-    out['plant.transmission_ratio'] = np.ones_like(n)
-    return out
+    """Transmission mapping of ch. 8.1 on (possibly array) values; result has n = 1
+    (:func:`sea_vsic_ros.config.output_side_flat`, the one implementation)."""
+    return output_side_flat(v)
 
 
 def _stack(*cs):
@@ -151,7 +135,7 @@ def block_tfs(cfg: SystemConfig, v: Mapping[str, np.ndarray]):
         f = (_stack(wc), _stack(one, wc))
     # virtual environment
     env = cfg.environment
-    uses = _ENV_USES[env.type]
+    uses = ENVIRONMENT_FIELDS[env.type]
     Kr = v['environment.stiffness'] if 'stiffness' in uses else np.zeros(())
     Br = v['environment.damping'] if 'damping' in uses else np.zeros(())
     Mr = v['environment.mass'] if 'mass' in uses else np.zeros(())

@@ -23,7 +23,9 @@ spring, th_e held),
 
 Sampling it (e^{jw_m t_k} = z^k for every m) gives Tm = K G(jw) + Ua Gd(z), where the
 aliasing sum sum_m G(jw_m) H0(jw_m)/Ts is exactly the ZOH pulse transfer function Gd(z)
-of G (computed here in state space: Ad = e^{A Ts}, Bd = int_0^Ts e^{A t} dt b). The
+of G (computed in state space by :func:`sea_vsic_ros.core.plant_model.plant_zoh`, the
+plant model the simulator and the controller use: Ad = e^{A Ts},
+Bd = int_0^Ts e^{A t} dt b). The
 controller gives Ua = z^-d [Ce(z) + Q(z) Tm] with Ce = C_m C_t (K - Z_d) and
 Q = -C_m (C_t K + V); hence
 
@@ -61,31 +63,11 @@ import numpy as np
 
 from ..config import SystemConfig
 from ..core import discrete
+from ..core.plant_model import plant_zoh
 from .passivity import PassivityResult
 
 __all__ = ['SampledLoop', 'sampled_impedance_freqresp', 'check_passivity_sampled', 'plant_zoh',
            'discrete_loop_poles', 'sampled_frequency_grid']
-
-
-def plant_zoh(J: float, B: float, K: float, Ts: float):
-    """ZOH discretisation of th_m = tau/(J s^2 + B s + K): (Ad, Bd, C) in state space
-    x = [th_m, w_m], and its pulse transfer function (b, a) in powers of z^-1."""
-    from scipy.linalg import expm      # local: keeps `import analysis` light for CLIs
-    A = np.array([[0.0, 1.0], [-K / J, -B / J]])
-    b = np.array([0.0, 1.0 / J])
-    M = np.zeros((3, 3))
-    M[:2, :2] = A * Ts
-    M[:2, 2] = b * Ts
-    E = expm(M)
-    Ad, Bd = E[:2, :2], E[:2, 2]
-    # transfer function C (zI - Ad)^-1 Bd, C = [1, 0], as polynomials in z^-1
-    tr, det = np.trace(Ad), np.linalg.det(Ad)
-    a = np.array([1.0, -tr, det])
-    # adj(zI - Ad) = [[z - a22, a12], [a21, z - a11]]; first row times Bd
-    n1 = Bd[0]
-    n2 = -Ad[1, 1] * Bd[0] + Ad[0, 1] * Bd[1]
-    bz = np.array([0.0, n1, n2])
-    return Ad, Bd, (bz, a)
 
 
 def _tf_eval(tf: discrete.DiscreteTF, zi):

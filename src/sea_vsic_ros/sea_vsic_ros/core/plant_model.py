@@ -1,12 +1,16 @@
-"""Linear SEA plant model (output side) and its exact zero-order-hold discretisation.
+"""Linear SEA plant model (output side) and its exact ZOH / FOH discretisation.
 
-One implementation shared by the controller's configuration-time stability check and
-the plant simulator (``sea_plant_sim.model``):
+The one implementation of the plant's A matrix, of the matrix exponential and of the
+ZOH/FOH pulse transfer functions. The controller's configuration-time stability check
+(below), the plant simulator (``sea_plant_sim.model``: :func:`motor_matrices`,
+:func:`zoh`, :func:`foh`), the passivity monitor's regressor filter and the sampled
+passivity analysis (``analysis.sampled``: :func:`plant_zoh`) all use it:
 
     J dw_m/dt = -B w_m + tau_m + K (th_e - th_m),   dth_m/dt = w_m
 
-(thesis ch. 2, all at the pedal/output side: th_m = motor angle / n, J = n^2 J_motor,
-B = n^2 B_motor, tau_m = n * motor torque; ``SystemConfig.output_side()``).
+(thesis Fig. 2.2 / 3.1, the SEA plant of the block diagram of ch. 2, all at the
+pedal/output side: th_m = motor angle / n, J = n^2 J_motor, B = n^2 B_motor,
+tau_m = n * motor torque; the mapping of ch. 8.1, ``SystemConfig.output_side()``).
 """
 
 from __future__ import annotations
@@ -18,13 +22,15 @@ import numpy as np
 from ..config import SystemConfig
 from .discrete import DiscretisationError, controller_blocks, polyadd, polymul
 
-__all__ = ['expm', 'motor_matrices', 'zoh', 'foh', 'plant_zoh_tf', 'clamped_loop_poles',
+__all__ = ['expm', 'motor_matrices', 'zoh', 'foh', 'plant_zoh', 'plant_zoh_tf', 'clamped_loop_poles',
            'clamped_velocity_loop_poles',
            'check_sampled_stability']
 
 
 def motor_matrices(J: float, B: float, K: float):
-    """Continuous motor-side dynamics: x = [th_m, w_m], u = [tau_m, th_e]."""
+    """Continuous plant dynamics (thesis Fig. 2.2: J s^2 th_m + B s th_m = tau_m + tau_s,
+    tau_s = K (th_e - th_m)) in state space x = [th_m, w_m], u = [tau_m, th_e]:
+    ``(A, Bu)``. Every model of the motor against the spring is built from this."""
     A = np.array([[0.0, 1.0], [-K / J, -B / J]])
     Bu = np.array([[0.0, 0.0], [1.0 / J, K / J]])
     return A, Bu
@@ -102,15 +108,26 @@ def foh(A, B, h: float):
     return (Phi, G0, G1) if batched else (Phi[0], G0[0], G1[0])
 
 
-def plant_zoh_tf(J: float, B: float, K: float, Ts: float):
-    """th_m/tau_m of the clamped plant 1/(J s^2 + B s + K) under ZOH, as (b, a) in z^-1:
-    from (Phi, Gamma): num = (0, G0, Phi01 G1 - Phi11 G0), den = (1, -tr Phi, det Phi)."""
+def plant_zoh(J: float, B: float, K: float, Ts: float):
+    """ZOH discretisation of the clamped plant th_m = tau_m / (J s^2 + B s + K) (thesis
+    Fig. 2.2 with th_e = 0): ``(Ad, Bd, (b, a))`` with Ad = e^{A Ts},
+    Bd = int_0^Ts e^{A t} dt b in state space x = [th_m, w_m], and its pulse transfer
+    function C (zI - Ad)^-1 Bd, C = [1, 0], as (b, a) in powers of z^-1:
+    adj(zI - Ad) = [[z - a22, a12], [a21, z - a11]], so b = (0, Bd0, a12 Bd1 - a22 Bd0)
+    and a = (1, -tr Ad, det Ad)."""
     A, Bu = motor_matrices(J, B, K)
-    Phi, G = zoh(A, Bu[:, :1], Ts)
-    g0, g1 = G[0, 0], G[1, 0]
-    num = (0.0, g0, Phi[0, 1] * g1 - Phi[1, 1] * g0)
-    den = (1.0, -(Phi[0, 0] + Phi[1, 1]), Phi[0, 0] * Phi[1, 1] - Phi[0, 1] * Phi[1, 0])
-    return num, den
+    Ad, G = zoh(A, Bu[:, :1], Ts)
+    Bd = G[:, 0]
+    b = np.array([0.0, Bd[0], Ad[0, 1] * Bd[1] - Ad[1, 1] * Bd[0]])
+    a = np.array([1.0, -(Ad[0, 0] + Ad[1, 1]), Ad[0, 0] * Ad[1, 1] - Ad[0, 1] * Ad[1, 0]])
+    return Ad, Bd, (b, a)
+
+
+def plant_zoh_tf(J: float, B: float, K: float, Ts: float):
+    """th_m/tau_m of the clamped plant under ZOH as a (b, a) tuple pair in z^-1: the
+    pulse transfer function of :func:`plant_zoh`."""
+    _, _, (b, a) = plant_zoh(J, B, K, Ts)
+    return tuple(float(x) for x in b), tuple(float(x) for x in a)
 
 
 def clamped_loop_poles(cfg: SystemConfig, Ts: float | None = None) -> np.ndarray:
