@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..config import SystemConfig
+from ..config import ENVIRONMENT_FIELDS, SystemConfig
 from .model import (NUMERIC_PARAMETERS, block_tfs, clean_coefficients, impedance,
                     impedance_coefficients,
                     numeric_values, output_side_values)
