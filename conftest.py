@@ -8,7 +8,7 @@ import os
 
 import pytest
 
-from sea_experiments.ros_runner import acquire_domain
+from sea_experiments.runs.domains import acquire_domain
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')

@@ -2,7 +2,7 @@
 
 The suite (lockstep) starts only once the recorder and the probe have matched every
 loop topic's publishers and every publisher has matched them (the start gate in
-``ros_runner.Suite``). The bag is then read with the standard library's sqlite3 and
+``runs.suite.Suite``). The bag is then read with the standard library's sqlite3 and
 rclpy's deserializer, not with rosbags (which wrote it): state 0 is in it, and every
 state has its reference and its command. The recorder's counts are compared with what
 each node says it published (its final diagnostics).
@@ -16,7 +16,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from sea_experiments.ros_runner import Suite
+from sea_experiments.runs.suite import Suite
 
 pytestmark = pytest.mark.ros
 

@@ -10,7 +10,9 @@ import pytest
 from sea_experiments import coupled, excitation as X
 from sea_experiments.bag import read_bag
 from sea_experiments.experiment_spec import parse_experiment
-from sea_experiments.ros_runner import ExperimentAborted, Suite, write_params_file
+from sea_experiments.runs.errors import ExperimentAborted
+from sea_experiments.runs.params_file import write_params_file
+from sea_experiments.runs.suite import Suite
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -158,7 +160,7 @@ def test_coupled_stability_on_an_external_plant_with_an_operator(ros_env, tmp_pa
 
 def test_coupled_stability_on_an_external_plant_without_an_operator_moves_nothing(
         ros_env, tmp_path, monkeypatch):
-    from sea_experiments.ros_runner import ExperimentSkipped
+    from sea_experiments.runs.errors import ExperimentSkipped
     monkeypatch.delenv('SEA_VSIC_OPERATOR', raising=False)
     spec = parse_experiment(TINY_MAP, 'tiny')
     with pytest.raises(ExperimentSkipped, match='needs an operator to couple the inertia'):

@@ -26,7 +26,7 @@ its loop topic (``published``, ``output_topic``; a last status with ``final: tru
 when it stops). The summary compares: per topic ``published`` (the publishers' own
 count), ``received`` and ``missing`` = published - received; the exit code is 1 when
 anything is missing or dropped. Whenever its publisher matches change it prints
-``bag_recorder: matched {topic: n}``: ``ros_runner`` starts a lockstep plant only once
+``bag_recorder: matched {topic: n}``: ``runs.suite.Suite`` starts a lockstep plant only once
 every recorded topic's publishers are matched (the start gate), so a bag of an
 experiment is complete from the first sample.
 """
@@ -67,7 +67,7 @@ _OUT = threading.Lock()
 
 def say(line: str):
     """One status line on stdout, written whole: the spin thread and the main thread both
-    report, and a reader (ros_runner) parses the lines."""
+    report, and a reader (``runs.recorder.Recorder``) parses the lines."""
     with _OUT:
         sys.stdout.write(line + '\n')
         sys.stdout.flush()
@@ -185,7 +185,7 @@ class BagRecorder(Node):
 
     def _report_matched(self):
         """Print ``bag_recorder: matched {...}`` whenever the matches change: a start gate
-        (``ros_runner``) lets the plant start only once every recorded topic's publishers
+        (``runs.suite.Suite``) lets the plant start only once every recorded topic's publishers
         are matched, so the bag is complete from the first sample."""
         m = self.matched()
         if m != self._matched:

@@ -52,7 +52,7 @@ def _load(path: str, kind: str):
 
 
 def _env(domain):
-    from .ros_runner import suite_env
+    from .runs.domains import suite_env
     return suite_env(domain)
 
 
@@ -156,7 +156,7 @@ def coupled_stability_main(argv=None):
                          'strikes the pedal where there is no plant/impact service')
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'coupled_stability')
-    from .ros_runner import ExperimentSkipped
+    from .runs.errors import ExperimentSkipped
     backend = a.backend or spec.backend
     if a.plant != 'sim' and a.backend is None:
         backend = 'ros'
@@ -176,7 +176,9 @@ def coupled_stability_main(argv=None):
 def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='sim'):
     from . import excitation as X
     from . import report
-    from .ros_runner import Suite, enable_drive, operator_step, write_params_file
+    from .runs.operator import enable_drive, operator_step
+    from .runs.params_file import write_params_file
+    from .runs.suite import Suite
     folder = folder or report.run_folder(out_root, spec.name)
     ex = spec.excitation
     cases = ex.cases or ()
@@ -270,7 +272,7 @@ def chirp_excitation_main(argv=None):
     if a.plant != 'sim' and a.backend != 'ros':
         print('error: --plant external needs --backend ros', file=sys.stderr)
         return 2
-    from .ros_runner import ExperimentSkipped
+    from .runs.errors import ExperimentSkipped
     try:
         folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(),
                                    plant=a.plant)
@@ -296,7 +298,7 @@ def system_id_main(argv=None):
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'system_id')
     from . import report
-    from .ros_runner import ExperimentSkipped
+    from .runs.errors import ExperimentSkipped
     from .system_identification import identify, write_identified_params
     progress = Progress()
     external = a.plant != 'sim'

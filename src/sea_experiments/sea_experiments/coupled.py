@@ -11,7 +11,7 @@ the loop rate when requested), as the average boundary error of ch. 8.2.
 
 Backends: ``batch`` runs all points of one environment at once on
 ``sea_plant_sim.model.BatchSimulator`` (fresh state per point); ``ros`` drives the
-node suite (``ros_runner``): gains through SetParameters with the guard in ``warn``
+node suite (``runs.suite``): gains through SetParameters with the guard in ``warn``
 mode, the environment through the simulator's ``coupling.*`` parameters (a restart per
 environment, as changing what is bolted to a pedal is), the impact through
 ``plant/impact``; after an unstable point the suite is restarted so the next point
@@ -203,7 +203,7 @@ def _trial(suite, cs, crit, external: bool = False, keep: list | None = None
     if not external or suite.probe.has_impact_service():
         t_imp = suite.probe.impact()
     else:
-        from .ros_runner import hardware_step
+        from .runs.operator import hardware_step
         if not hardware_step(f'strike the pedal once (about {cs.impact_torque:g} Nm for '
                              f'{cs.impact_duration:g} s) right after confirming'):
             suite.abort('the plant has no plant/impact service and no operator is there to '
@@ -222,7 +222,7 @@ ENVIRONMENT_UNITS = {'inertia': 'kg m^2', 'spring': 'Nm/rad'}
 
 def _couple_external(cs, ev) -> None:
     """On a plant that is not the simulator the environment is bolted on by a person."""
-    from .ros_runner import operator_step
+    from .runs.operator import operator_step
     what = (f'couple the {cs.environment_type} of {ev:g} '
             f'{ENVIRONMENT_UNITS[cs.environment_type]} to the pedal')
     operator_step(what, f'coupled stability on an external plant needs an operator to '
@@ -238,10 +238,12 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
     started) is already running; only the controller and the reference generator are
     brought up. The operator couples each environment, enables the drive after every
     (re)start and, where the plant has no ``plant/impact`` service, strikes the pedal
-    (``ros_runner.hardware_step``); without an operator the run stops before anything
+    (``runs.operator.hardware_step``); without an operator the run stops before anything
     moves (``ExperimentSkipped``).
     """
-    from .ros_runner import Suite, enable_drive, write_params_file
+    from .runs.operator import enable_drive
+    from .runs.params_file import write_params_file
+    from .runs.suite import Suite
     if plant not in ('sim', 'external'):
         raise ValueError(f"plant is 'sim' or 'external', not {plant!r}")
     external = plant == 'external'

@@ -1,0 +1,50 @@
+"""DDS isolation of experiments and tests on one machine: a ROS_DOMAIN_ID per run.
+
+ROS-free and light (no rclpy): the root ``conftest.py`` takes every test's domain from
+here, so experiments and tests share one lock scheme and never see each other's nodes.
+"""
+
+from __future__ import annotations
+
+import os
+
+DOMAIN_RANGE = range(110, 200)   # below 232 (port limit); away from the interactive 42
+_DOMAIN_LOCKS: list = []
+
+
+def acquire_domain(domains=DOMAIN_RANGE):
+    """(ROS_DOMAIN_ID, lock file) of a domain nobody else on this machine holds: an
+    exclusive lock file per id; the domain is held until the file is closed."""
+    import fcntl
+    import tempfile
+    lock_dir = os.path.join(tempfile.gettempdir(), 'sea_vsic_domains')
+    os.makedirs(lock_dir, exist_ok=True)
+    start = os.getpid() % len(domains)
+    for i in range(len(domains)):
+        d = domains[(start + i) % len(domains)]
+        fh = open(os.path.join(lock_dir, f'{d}.lock'), 'w')
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            fh.close()
+            continue
+        return d, fh
+    raise RuntimeError('no free ROS_DOMAIN_ID')
+
+
+def lock_free_domain(domains=DOMAIN_RANGE) -> int:
+    """A free ROS_DOMAIN_ID (``acquire_domain``), held until this process exits."""
+    d, fh = acquire_domain(domains)
+    _DOMAIN_LOCKS.append(fh)
+    return d
+
+
+def suite_env(domain: int | None = None) -> dict:
+    """Environment for the suite's processes: LOCALHOST discovery and a domain of the
+    experiment's own (``domain``, else a locked free one), so that two experiments (or
+    tests) on one machine never see each other's nodes."""
+    env = dict(os.environ)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env['ROS_DOMAIN_ID'] = str(domain if domain is not None else lock_free_domain())
+    env['PYTHONUNBUFFERED'] = '1'
+    return env

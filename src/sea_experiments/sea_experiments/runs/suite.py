@@ -1,0 +1,173 @@
+"""One run of the node suite: plant_sim + vsic_controller + reference_generator
+(``sea_vsic_ros.bringup``), the recorder and the probe, with the start gate (a lockstep
+plant starts only once every recorded topic is matched from both ends) and the watchdog
+that aborts the experiment when a node disappears or the state stream stalls, leaving
+the plant in its safe state (estop) and the partial bag closed (SIGINT to the recorder).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Mapping
+
+from .errors import ExperimentAborted
+from .params_file import SIM_SUITE
+from .probe import SuiteProbe
+from .recorder import Recorder
+
+
+class Suite:
+    """plant_sim + vsic_controller + reference_generator (+ recorder) for one run."""
+
+    def __init__(self, params_file: Path, log_dir: Path, env: Mapping[str, str], *,
+                 bag_path: Path | None = None, namespace: str = '/sea',
+                 stall_timeout: float = 15.0, start_timeout: float = 120.0, nodes=None,
+                 layout: str | None = None, storage: str = 'mcap'):
+        from sea_vsic_ros.bringup import Bringup
+        from sea_vsic_ros.config import load_params_yaml
+        self.env = dict(env)
+        self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+        nodes = SIM_SUITE if nodes is None else nodes
+        # composed: the three nodes in one process (sea_suite); SEA_VSIC_LAYOUT=composed
+        # selects it for every experiment (an external plant always runs separate)
+        layout = layout or self.env.get('SEA_VSIC_LAYOUT', 'separate')
+        if sorted(nodes) != sorted(SIM_SUITE):
+            layout = 'separate'
+        # the start gate: a lockstep plant waits for plant/start, which start() calls once
+        # the recorder and the probe have matched every publisher (complete bags)
+        self.gated = 'plant_sim' in nodes and load_params_yaml(
+            params_file, 'plant_sim').get('loop.mode', 'lockstep') == 'lockstep'
+        overrides = {'plant_sim': {'lockstep.autostart': False}} if self.gated else None
+        self.bringup = Bringup([str(params_file)], namespace=namespace, env=self.env,
+                               log_dir=str(log_dir), nodes=nodes, overrides=overrides,
+                               layout=layout)
+        self.bag_path = bag_path
+        self.storage = storage
+        self.namespace = namespace
+        self.stall_timeout = stall_timeout
+        self.start_timeout = start_timeout
+        self.recorder: Recorder | None = None
+        self.probe: SuiteProbe | None = None
+        self.bag_summary: dict | None = None
+        self.aborted: str | None = None
+
+    def start(self, timeout: float = 90.0) -> 'Suite':
+        self.probe = SuiteProbe(self.namespace, domain_id=int(self.env['ROS_DOMAIN_ID']))
+        if 'vsic_controller' not in self.bringup.nodes:
+            self.probe.command_publisher()      # the experiment is the plant's controller
+        if self.bag_path is not None:
+            self.recorder = Recorder(self.bag_path, self.env, self.namespace, self.storage)
+        self.bringup.start()
+        try:
+            self.bringup.wait_connected(timeout)
+            if self.gated:
+                self.open_start_gate(timeout)
+        except Exception as exc:
+            self.abort(f'bring-up failed: {exc}')
+            raise ExperimentAborted(f'bring-up failed: {exc}') from exc
+        return self
+
+    #: loop topic -> the node that publishes it (the experiment itself when absent)
+    WRITERS = {'plant/state': 'plant_sim', 'reference/torque': 'reference_generator',
+               'controller/command': 'vsic_controller'}
+
+    def gate_missing(self) -> str | None:
+        """What the start gate still waits for, or None. DDS matches each writer/reader
+        pair from both ends separately, and a reliable writer sends only to the readers
+        it has matched itself: so every loop topic's publishers must be matched by the
+        recorder's and the probe's readers (reader side), and every publishing node must
+        count all the topic's subscriptions as matched (writer side, its
+        ``output_subscribers`` in diagnostics)."""
+        ns = self.namespace.rstrip('/')
+        node = self.probe.node
+        matched = self.recorder.matched() if self.recorder is not None else {}
+        for rel, writer in self.WRITERS.items():
+            topic = f'{ns}/{rel}'
+            if writer not in self.bringup.nodes:
+                continue
+            pubs = node.count_publishers(topic)
+            if pubs < 1:
+                return f'a publisher of {topic}'
+            if self.recorder is not None and matched.get(topic, 0) < pubs:
+                return f'the recorder to match the {pubs} publisher(s) of {topic}'
+            sub = self.probe.subs.get(topic)
+            if sub is not None and sub.get_publisher_count() < pubs:
+                return f'the probe to match the publisher(s) of {topic}'
+            with self.probe.lock:
+                d = dict(self.probe.diagnostics.get(writer, {}))
+            readers = node.count_subscribers(topic)
+            if int(d.get('output_subscribers', -1)) < readers:
+                return (f'{writer} to match all {readers} subscriptions of {topic} '
+                        f'(its diagnostics: {d.get("output_subscribers", "none yet")})')
+        return None
+
+    def open_start_gate(self, timeout: float = 60.0):
+        """plant/start once nothing is missing (see ``gate_missing``)."""
+        t_end = time.monotonic() + timeout
+        while (why := self.gate_missing()) is not None:
+            if time.monotonic() > t_end:
+                raise TimeoutError(f'start gate: still waiting for {why} after {timeout} s')
+            time.sleep(0.05)
+        self.probe.start_plant()
+
+    def check(self):
+        """Raise ExperimentAborted (after making the plant safe) if the suite broke."""
+        for n in self.bringup.nodes:
+            if not self.bringup.running(n):
+                self.abort(f'node {n} disappeared (exit code {self.bringup.procs[n].poll()})')
+        if self.probe:
+            now = time.monotonic()
+            if self.probe.last_rx is None:
+                if now - self.probe.created > self.start_timeout:
+                    self.abort(f'no plant/state within {self.start_timeout:g} s of start')
+            elif now - self.probe.last_rx > self.stall_timeout:
+                self.abort(f'no plant/state for {self.stall_timeout:g} s')
+            elif now - self.probe.last_advance > self.stall_timeout:
+                self.abort(f'plant/state stamps stopped advancing for {self.stall_timeout:g} s '
+                           '(a node is not answering: see the node logs, e.g. a start-up '
+                           'configuration refused by passivity_guard=enforce)')
+
+    def abort(self, reason: str):
+        self.aborted = reason
+        # the simulator if it is ours and still running; an external plant always
+        if self.probe is not None and ('plant_sim' not in self.bringup.nodes
+                                       or self.bringup.running('plant_sim')):
+            try:
+                self.probe.estop()
+            except Exception:  # noqa: BLE001 - best effort, the plant's watchdog also trips
+                pass
+        self.close()
+        raise ExperimentAborted(reason + ' -> plant safe state requested, bag closed')
+
+    def wait_first_state(self, timeout: float | None = None) -> float:
+        """Block until the first plant/state arrived; returns its stamp (s)."""
+        self.wait_sim_time(0.0, timeout)     # sim_time() is -1 ns before the first state
+        return self.probe.sim_time()
+
+    def wait_sim_time(self, t: float, timeout: float | None = None, progress=None):
+        """Block until plant/state reached sim time t (checking the suite meanwhile)."""
+        end = None if timeout is None else time.monotonic() + timeout
+        while self.probe.sim_time() < t:
+            self.check()
+            if end is not None and time.monotonic() > end:
+                self.abort(f'sim time {t:g} s not reached within {timeout:g} s')
+            if progress:
+                progress(self.probe.sim_time())
+            time.sleep(0.02)
+
+    def close(self):
+        # the nodes first: each one's last diagnostics (final published count) reaches
+        # the recorder, which then compares what it recorded with what was sent
+        self.bringup.stop()
+        if self.recorder is not None and self.bag_summary is None:
+            self.bag_summary = self.recorder.stop()
+        if self.probe is not None:
+            self.probe.close()
+            self.probe = None
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.close()
