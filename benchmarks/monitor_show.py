@@ -68,7 +68,7 @@ def impact_run(seconds=20.0):
     from sea_vsic_ros.config import SystemConfig
     from sea_vsic_ros.core import ControllerLimits
     from sea_vsic_ros.core.monitor import MonitorParams
-    from sea_vsic_ros.nodes.offline import node_parameters
+    from sea_plant_sim.offline import node_parameters
     files = [os.path.join(mr.ROOT, 'config', 'brake_pedal.yaml')]
     flat = node_parameters('vsic_controller', files)
     flat.update({k: v for k, v in node_parameters('reference_generator', files).items()

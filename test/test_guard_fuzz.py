@@ -35,7 +35,7 @@ from sea_vsic_ros import analysis  # noqa: E402
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
 from sea_vsic_ros.config import SystemConfig  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
-from sea_vsic_ros.nodes.offline import node_parameters  # noqa: E402
+from sea_plant_sim.offline import node_parameters  # noqa: E402
 from sea_vsic_ros.nodes.vsic_controller import TUNABLE as CTRL_TUNABLE  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

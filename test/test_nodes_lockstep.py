@@ -13,7 +13,7 @@ from nodes_support import Probe  # noqa: E402
 
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
-from sea_vsic_ros.nodes.offline import run_lockstep  # noqa: E402
+from sea_plant_sim.offline import run_lockstep  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]

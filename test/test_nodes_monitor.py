@@ -19,7 +19,7 @@ from sea_vsic_ros.config import SystemConfig  # noqa: E402
 from sea_vsic_ros.core.monitor import EnergyObserver  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
 from sea_vsic_ros.nodes import monitor_adapter as mon  # noqa: E402
-from sea_vsic_ros.nodes.offline import node_parameters  # noqa: E402
+from sea_plant_sim.offline import node_parameters  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]

@@ -21,7 +21,7 @@ from sea_vsic_ros.nodes import contract as c  # noqa: E402
 from sea_vsic_ros.nodes.core_adapter import (build_controller, build_reference,  # noqa: E402
                                              controller_limits)
 from sea_vsic_ros.nodes.guard import fmt_inward  # noqa: E402
-from sea_vsic_ros.nodes.offline import node_parameters  # noqa: E402
+from sea_plant_sim.offline import node_parameters  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]

@@ -22,5 +22,10 @@ setup(
         'console_scripts': [
             'plant_sim = sea_plant_sim.plant_sim_node:main',
         ],
+        # the plant node sea_vsic_ros's composed loop (sea_suite) runs, found by name
+        # (sea_vsic_ros.nodes.plants): sea_vsic_ros does not import this package
+        'sea_vsic_ros.plants': [
+            'sim = sea_plant_sim.plant_sim_node:PlantSimNode',
+        ],
     },
 )

@@ -42,7 +42,7 @@ def structure_files(root: str = ROOT) -> list[str]:
 
 def load_structure(path: str):
     """(SystemConfig, ControllerLimits, plant_sim flat) of a structure params file."""
-    from sea_vsic_ros.nodes.offline import node_parameters
+    from sea_plant_sim.offline import node_parameters
     flat = node_parameters('vsic_controller', [path])
     flat.update({k: v for k, v in node_parameters('reference_generator', [path]).items()
                  if k.startswith('environment.')})

@@ -140,7 +140,7 @@ def test_a_bare_section_is_warned_about_and_a_duplicate_key_refused(tmp_path):
 
 
 def test_the_shipped_params_files_are_clean():
-    from sea_vsic_ros.nodes.offline import _specs
+    from sea_plant_sim.offline import _specs
     for name in ('brake_pedal.yaml', 'table_3_1.yaml', 'table_7_1.yaml'):
         for node in ('vsic_controller', 'reference_generator', 'plant_sim'):
             known = [s.name for s in _specs(node)] + ['use_sim_time']

@@ -10,7 +10,7 @@ import pytest
 from sea_vsic_ros.analysis import check_passivity
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.nodes.core_adapter import build_controller, build_reference, controller_limits
-from sea_vsic_ros.nodes.offline import node_parameters
+from sea_plant_sim.offline import node_parameters
 
 ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), '..', '..', '..'))
 FILES = sorted(glob.glob(os.path.join(ROOT, 'config', '*.yaml'))

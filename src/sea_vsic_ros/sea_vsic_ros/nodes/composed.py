@@ -175,10 +175,10 @@ class ComposedSuite:
     """Builds the three nodes (``context`` default) and drives their one cycle."""
 
     def __init__(self, plant_factory=None):
-        from sea_plant_sim.plant_sim_node import PlantSimNode
+        from .plants import plant_node_class     # the plant package registers its node
         from .reference_generator import ReferenceGeneratorNode
         from .vsic_controller import VSICControllerNode
-        self.plant = (plant_factory or PlantSimNode)(composed=True)
+        self.plant = (plant_factory or plant_node_class('sim'))(composed=True)
         self.ref = ReferenceGeneratorNode(composed=True)
         self.ctrl = VSICControllerNode(composed=True)
         self.nodes = (self.plant, self.ref, self.ctrl)

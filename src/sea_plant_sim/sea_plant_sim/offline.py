@@ -1,5 +1,8 @@
 """The three-node lockstep pipeline run directly on the core, without ROS.
 
+It composes the simulator with sea_vsic_ros's controller and reference generator, so it
+lives here, above both (sea_plant_sim depends on sea_vsic_ros, never the reverse).
+
 ``node_parameters(node, params_files, overrides)`` gives the flat parameters a node
 would end up with (its declared defaults, then ``/**`` and its own section of each file,
 then ``-p`` overrides) -- the same values the node declares. ``run_lockstep`` then runs
@@ -14,16 +17,16 @@ from typing import Iterable, Mapping
 
 import numpy as np
 
-from ..config import SystemConfig, load_params_yaml
+from sea_vsic_ros.config import SystemConfig, load_params_yaml
 
 
 def _specs(node: str):
     if node == 'vsic_controller':
-        from .vsic_controller import specs
+        from sea_vsic_ros.nodes.vsic_controller import specs
     elif node == 'reference_generator':
-        from .reference_generator import specs
+        from sea_vsic_ros.nodes.reference_generator import specs
     elif node == 'plant_sim':
-        from sea_plant_sim.plant_sim_node import specs
+        from .plant_sim_node import specs
     else:
         raise ValueError(f'unknown node {node!r}')
     return specs()
@@ -49,10 +52,12 @@ def run_lockstep(params_files: Iterable[str] = (), steps: int = 1000,
     """Arrays over k = 0..steps: stamp index, th_m, th_e, tau_m, tau_s (states), tau_d,
     command (for k < steps). The cycle is ``nodes.cycle.Cycle`` (the composed loop's),
     with the plant-side supervisor the plant node runs."""
-    from sea_plant_sim.plant_sim_node import build_supervisor
-    from sea_plant_sim.sim_adapter import build_simulator
-    from .core_adapter import build_controller, build_reference, controller_limits
-    from .cycle import Cycle, run_lockstep as drive
+    from sea_vsic_ros.nodes.core_adapter import build_controller, build_reference, \
+        controller_limits
+    from sea_vsic_ros.nodes.cycle import Cycle, run_lockstep as drive
+
+    from .plant_sim_node import build_supervisor
+    from .sim_adapter import build_simulator
     files = list(params_files)
     ov = overrides or {}
     fp = node_parameters('plant_sim', files, ov.get('plant_sim'))
