@@ -4,8 +4,8 @@
 On each core a SCHED_FIFO 80 process (above every thread of the project) spins for
 ``--busy`` ms, then sleeps about ``--period - --busy`` ms (x0.5-1.5 at random), and every
 ``--stall-every`` s (x0.5-1.5) spins for ``--stall`` ms at once: what host CPU steal looks
-like from inside the VM, which SCHED_FIFO inside the VM cannot prevent. CI stop 8 failed
-on such a host (the EtherCAT tests: 296 of 500 cycles/s, WKC runs, a 159 ms DDS stall).
+like from inside the VM, which SCHED_FIFO inside the VM cannot prevent (the EtherCAT
+tests are the ones it stresses most: cycle rate, working-counter misses, DDS stalls).
 
 Used to check the margins of the timing tests (root; the kernel's RT throttling leaves
 5 % of each second to the rest)::

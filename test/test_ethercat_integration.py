@@ -7,7 +7,7 @@ leave it), and checks what the scenario measured. Without root the tests skip LO
 The bridge runs with ``wkc_miss_limit`` = MISS_LIMIT (20 cycles, 20 ms at 1 kHz) instead
 of the pedal's 3: the soft slave is a Python process on a shared 2-core VM, and a 3 ms
 gap in its answers (host CPU steal, which SCHED_FIFO cannot prevent) is a normal event
-there, not a fault of the master. CI saw three in a row trip the rendering scenario. The
+there, not a fault of the master, and a few such gaps can fall next to each other. The
 consecutive-miss trip itself is tested exactly in test_ethercat_bridge.py; the link and
 restart scenarios below still trip (hundreds of misses); total misses stay bounded.
 """
@@ -41,7 +41,8 @@ MISS_LIMIT = 20
 def miss_bound(cycles, host_steal):
     """Isolated working-counter misses allowed: 2 % of the cycles, at least 10, plus the
     share of the run's CPU time the host took (/proc/stat steal): a slave the host does
-    not run cannot answer. CI-like load here: 38 of 1,169 cycles at ~340 cycles/s."""
+    not run cannot answer; under load the soft slave also runs slower than the master,
+    so the 2 % covers the cycles it answers late without being a fault of the master."""
     return max(10, (0.02 + host_steal) * cycles)
 
 
@@ -76,7 +77,7 @@ def test_lost_mailbox_replies_are_repeated_by_soems_repeat_request(segment):
     assert main['sizes'] == [9, 19] and res['ee_encoder']['sizes'] == [5, 14], res
     assert main['kv_sdo'] == pytest.approx(0.0576) and main['operation_enabled']
     # each of the 4 losses is answered by a repeat request before anything else; a frame
-    # the loaded host loses on its own is repeated too (5 repeats seen once)
+    # the loaded host loses on its own is repeated too, so count the drops, not repeats
     events = res['mailbox_events']
     drops = [i for i, e in enumerate(events) if 'dropped the reply' in e]
     assert len(drops) == 4, events
@@ -93,9 +94,9 @@ def test_vsic_loop_through_the_bridge_renders_the_virtual_spring(segment):
     assert res['slope_enabled'] == pytest.approx(res['kref'], rel=0.15), res
     assert res['tau_s_peak'] > 0.5 * res['kref'] * 0.08
     assert res['tau_error_rms'] < 0.35 * res['tau_s_peak'], res
-    # isolated working-counter misses come from the shared box (bench_ethercat.py on a
-    # quiet box: 0 in 60 s; 6 of ~3,400 cycles were seen in a full run, 10 of 1,912
-    # under a simulated 50 % host CPU steal)
+    # isolated working-counter misses come from the shared box, not the master: on a
+    # quiet box there are none (benchmarks/bench_ethercat.py), so the bound scales with
+    # the CPU time the host took (miss_bound)
     assert res['wkc_misses'] <= miss_bound(res['cycles'], res['host_steal_fraction']), res
 
 

@@ -4,13 +4,13 @@ namespace the test creates (DDS stays on its loopback; no EtherCAT frame leaves 
 
 All three nodes run with ``rt_priority`` 10 (SCHED_FIFO on all their threads, DDS
 included), the bridge's cycle thread and the soft slave with SCHED_FIFO 30. The loop runs
-at RATE = 250 Hz: on this shared 2-core VM three Python nodes plus the Python soft slave
+at RATE = 250 Hz: on a shared 2-core VM three Python nodes plus the Python soft slave
 do not keep up with 1 kHz through DDS (state->command latency grows to tens of ms and the
-bridge's stale-command watchdog trips, as it should), and CI saw the bridge make only
-296 of 500 cycles/s while the host stole CPU. The EtherCAT cycle alone holds 1 kHz
+bridge's stale-command watchdog trips, as it should), and at 500 Hz the bridge falls
+behind whenever the host steals CPU. The EtherCAT cycle alone holds 1 kHz
 (test_ethercat_integration.py, benchmarks/bench_ethercat.py). For the same reason the
-bridge runs here with a stale-command timeout of 0.25 s (CI: a 159 ms DDS stall tripped
-0.15 s) and ``wkc_miss_limit`` 20; the 50 ms default and the exact miss count are tested
+bridge runs here with a stale-command timeout of 0.25 s (a DDS stall of a loaded host
+can exceed 0.15 s) and ``wkc_miss_limit`` 20; the 50 ms default and the exact miss count are tested
 in test_ethercat_node.py and test_ethercat_bridge.py. Each run reports the host's CPU
 steal over it (/proc/stat).
 """
@@ -54,8 +54,8 @@ def test_vsic_nodes_render_the_spring_through_the_ethercat_bridge(ros_env):
         if diag['trips'] == "{'estop': 1}" and rate_ok:
             break
         # a trip other than the estop, or a slow cycle, is the box stalling (the bridge's
-        # safety then does its job: seen once in ~10 full-suite runs, the 100 ms
-        # process-data watchdog of the slave, {'al_state': 1}); say so loudly, run again
+        # safety then does its job, e.g. the slave's 100 ms process-data watchdog,
+        # {'al_state': 1}); that is not what this test checks: say so loudly, run again
         print(f'\n*** EtherCAT ROS loop attempt {attempt + 1}: trips {diag["trips"]}, '
               f'rate {diag.get("rate_hz")} Hz of {RATE}, host CPU steal '
               f'{res.get("host_steal_fraction")}; running again ***\n', file=sys.stderr)

@@ -1,8 +1,8 @@
 """Message trust on the loop topics (issue #11), real-time suite over DDS.
 
-A single ``reference/torque`` stamped 1000 s ahead used to become the controller's
-"freshest" reference for good (every genuine one after it is older), and
-``lost_references`` jumped by a million. Now it is refused and counted, the genuine
+A single ``reference/torque`` stamped 1000 s ahead, if trusted, would become the
+controller's "freshest" reference for good (every genuine one after it is older), and
+``lost_references`` would jump by a million. So it is refused and counted, the genuine
 stream keeps driving the loop, and the controller reports the foreign publisher. The
 same for a ``controller/command`` from the future at the plant.
 """

@@ -21,7 +21,7 @@ from sea_vsic_ros.nodes import contract as c  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
-WATCHDOG = 0.25   # s; generous: this 2-core box runs at load 6 (other agents); delay is reported
+WATCHDOG = 0.25   # s; generous: the suite shares 2 cores with other work; delay is reported
 RT = {'loop.mode': 'realtime', 'rt_priority': 10}   # SCHED_FIFO if permitted (root here)
 MOVING = {'coupling.type': 'motion_source', 'excitation.type': 'sine',
           'excitation.amplitude': 0.02, 'excitation.frequency': 12.566}
@@ -43,9 +43,10 @@ def running_unlatched(probe, extra=lambda d: True):
 
     The controller's first answers after discovery can be later than the watchdog on a
     loaded 2-core box, and the plant then rightly latches its safe state; an operator
-    enables it, and so does this test, up to START_ENABLES times, each printed (under
-    scripts/host_steal.py at 50 % with 60 ms stalls a second latch was seen). This is the
-    start-up, not what the tests check; every latch after it fails them.
+    enables it, and so does this test, up to START_ENABLES times, each printed (a host
+    that steals the CPU in bursts, scripts/host_steal.py, can delay more than one first
+    answer). This is the start-up, not what the tests check; every latch after it fails
+    them.
     """
     base = 0
     for n in range(START_ENABLES + 1):

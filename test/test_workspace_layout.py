@@ -75,7 +75,7 @@ def test_ros2_run_shim_resolves_through_the_ament_index():
 @pytest.mark.parametrize('pkg,exe', [(p, e) for p in PACKAGES for e in console_scripts(p)])
 def test_every_executable_answers_help_and_starts_nothing(pkg, exe, tmp_path):
     """``--help`` prints a usage and exits 0 at once; the recorder in particular must not
-    start recording (it used to ignore --help and fill ./bag)."""
+    start recording (a recorder that ignored --help would fill ./bag)."""
     path = os.path.join(ROOT, 'install', pkg, 'lib', pkg, exe)
     env = dict(os.environ, ROS_DOMAIN_ID='231')   # nothing may come up on it anyway
     proc = subprocess.run([path, '--help'], cwd=tmp_path, env=env, capture_output=True,

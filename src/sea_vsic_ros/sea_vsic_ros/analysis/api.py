@@ -41,8 +41,9 @@ def structural_violation(cfg: SystemConfig) -> str | None:
     The polynomial test treats a coefficient within round-off of its terms' magnitudes
     as an exact cancellation (``model.clean_coefficients``). An integral gain tiny next
     to its proportional gain makes exactly such a coefficient, so its sign is lost:
-    ``torque_controller.ki = -9.6e-12`` with ``type: pi`` and ``kp: 10`` looked like the
-    P loop, and its pole at +1.3e-12 rad/s went unseen. So the structure is decided here:
+    ``torque_controller.ki = -9.6e-12`` with ``type: pi`` and ``kp: 10`` would look like
+    the P loop, and its pole at +1.3e-12 rad/s would go unnoticed. So the structure is
+    decided here:
 
     * an integral gain < 0 (C_t of type pi or i, C_m of type pi) is not passive: the
       closed loop's characteristic polynomial then has its constant coefficient (a

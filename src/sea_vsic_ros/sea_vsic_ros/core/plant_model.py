@@ -41,7 +41,7 @@ def expm(M) -> np.ndarray:
 
     Scaling and squaring with a degree-18 Taylor polynomial (||M / 2^s||_1 <= 1/4, so
     the truncation error is below 1e-24 relative), evaluated with numpy einsum: no
-    LAPACK/BLAS threads (scipy's expm with threaded OpenBLAS was 10-15x slower on this
+    LAPACK/BLAS threads (scipy's expm with threaded OpenBLAS is 10-15x slower on a
     loaded 2-core machine), and every slice of a stack is bit-identical to the
     unbatched call (the scaling is chosen per matrix). Agrees with scipy.linalg.expm
     to ~1e-15 relative (tested).

@@ -191,8 +191,8 @@ class EthercatBridgeNode(LoopNode):
         # keep-last 1 best-effort, as the real-time simulator: a reliable deep queue lets
         # a slow executor build a backlog of old commands, which the arrival-time
         # watchdog alone would apply as fresh. The bridge also refuses answers to states
-        # older than the timeout (the simulator's pipeline, under host CPU steal, saw
-        # commands answering states up to 1.2 s old)
+        # older than the timeout (under host CPU steal a pipeline can answer states
+        # that are over a second old)
         self.create_subscription(c.JointState, c.COMMAND_TOPIC, self._on_command,
                                  c.input_qos('realtime'),
                                  raw=True)   # serialized CDR: contract.parse_command_cdr

@@ -142,7 +142,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         limits = controller_limits(flat)
         # dry run: discretisation checks, in the guard worker at run time (milliseconds
         # of numpy that would hold this process's GIL); the result is kept for the cycle
-        # boundary, which then only swaps (apply): discretising there took 1-9 ms
+        # boundary, which then only swaps (apply): discretising there would take
+        # milliseconds of a 1 ms cycle
         from . import guard_worker
         built = guard_worker.call(prepare_controller, cfg, limits,
                                   local=not self.params_ready())
