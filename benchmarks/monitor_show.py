@@ -10,7 +10,7 @@
    growth rate without the layer, first generation flag and oscillation alarm with
    ``monitor``, bound / decay and the energy balance with ``control``.
 3. The brake pedal (config/brake_pedal.yaml, sampled analysis: Re Z < 0 near 853 rad/s)
-   at 1 kHz: a 60 s exponential chirp 1 -> 1000 rad/s of the pedal angle (motion source),
+   at 1 kHz: a 60 s logarithmic chirp 1 -> 1000 rad/s of the pedal angle (motion source),
    and the human-leg coupling under 2 Nm x 20 ms impacts every 2 s.
 Writes summary.json and the energy / PC plots to --out (default: runs/monitor_show_*).
 """
@@ -35,7 +35,8 @@ def chirp_run(seconds=60.0, f0=1.0, f1=1000.0, amplitude=2e-4):
     from sea_vsic_ros.core.monitor import MonitorParams
     flat = load_params_yaml(os.path.join(mr.ROOT, 'config', 'brake_pedal.yaml'))
     cfg = SystemConfig.from_flat(flat)
-    tr = Chirp(amplitude=amplitude, f0=f0, f1=f1, duration=seconds, method='exponential',
+    tr = Chirp(amplitude=amplitude, omega_start=f0, omega_end=f1, duration=seconds,
+               method='logarithmic',
                ramp_time=1.0)
     cl = ClosedLoop(cfg, ControllerLimits.from_flat(flat), PlantOptions(**mr.NOISY),
                     MotionSource(tr), monitor=MonitorParams(mode='monitor'))

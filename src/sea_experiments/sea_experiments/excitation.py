@@ -33,9 +33,8 @@ def trajectory(ex: ExcitationSpec):
     """The simulator trajectory object for an excitation spec."""
     from sea_plant_sim.model import Chirp, SteppedSine
     if ex.signal == 'chirp':
-        return Chirp(amplitude=ex.amplitude, f0=ex.omega_start, f1=ex.omega_end,
-                     duration=ex.duration,
-                     method='exponential' if ex.method == 'logarithmic' else 'linear',
+        return Chirp(amplitude=ex.amplitude, omega_start=ex.omega_start,
+                     omega_end=ex.omega_end, duration=ex.duration, method=ex.method,
                      ramp_time=ramp_time(ex))
     return SteppedSine(frequencies=tuple(ex.omegas), amplitude=ex.amplitude,
                        cycles=ex.periods, ramp_cycles=RAMP_CYCLES)

@@ -127,9 +127,14 @@ def trajectory(flat: Mapping[str, Any]):
                              cycles=flat['excitation.cycles'],
                              ramp_cycles=flat['excitation.ramp_cycles'])
     if t == 'chirp':
-        return m.Chirp(amplitude=flat['excitation.amplitude'], f0=flat['excitation.f0'],
-                       f1=flat['excitation.f1'], duration=flat['excitation.duration'],
-                       method=flat['excitation.method'], ramp_time=flat['excitation.ramp_time'])
+        # the ROS parameters keep their declared names (excitation.f0/f1 in rad/s,
+        # method 'exponential') until the parameter schema renames them
+        return m.Chirp(amplitude=flat['excitation.amplitude'],
+                       omega_start=flat['excitation.f0'], omega_end=flat['excitation.f1'],
+                       duration=flat['excitation.duration'],
+                       method=('logarithmic' if flat['excitation.method'] == 'exponential'
+                               else flat['excitation.method']),
+                       ramp_time=flat['excitation.ramp_time'])
     raise ValueError(f'excitation.type: unknown {t!r}')
 
 

@@ -162,12 +162,12 @@ def test_bad_input_raises(bad):
 def test_trajectories():
     t = np.linspace(0, 10, 20001)
     for traj in (Chirp(0.01, 1.0, 30.0, 10.0, 'linear', 1.0),
-                 Chirp(0.01, 1.0, 30.0, 10.0, 'exponential', 1.0),
+                 Chirp(0.01, 1.0, 30.0, 10.0, 'logarithmic', 1.0),
                  Sine(0.01, 3.0, 0.3, 0.0, 0.5)):
         p, v = traj.position(t), traj.velocity(t)
         assert np.max(np.abs(np.gradient(p, t) - v)) < 2e-3 * np.max(np.abs(v))
         assert abs(p[0]) < 1e-15
-    ch = Chirp(0.01, 1.0, 30.0, 10.0, 'exponential')
+    ch = Chirp(0.01, 1.0, 30.0, 10.0, 'logarithmic')
     assert ch.instantaneous_frequency(np.array([0.0, 10.0])) == pytest.approx([1.0, 30.0])
     ss = SteppedSine((1.0, 10.0), 0.01, cycles=3, ramp_cycles=1)
     segs = ss.segments()

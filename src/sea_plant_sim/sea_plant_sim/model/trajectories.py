@@ -3,8 +3,8 @@
 All take numpy arrays or floats for ``t`` and return ``position(t)`` [rad, output side]
 and ``velocity(t)`` [rad/s]. A ramp (``ramp_time`` > 0) fades the amplitude in with a
 raised cosine (C1: position and velocity start at zero) and, for the chirp, out again.
-The chirp's phase comes from ``scipy.signal.chirp`` (linear or exponential =
-'logarithmic' sweep).
+The chirp's phase comes from ``scipy.signal.chirp`` (a 'linear' or 'logarithmic' sweep,
+scipy's and the experiment specs' word; frequencies in rad/s, scipy's in Hz).
 """
 
 from __future__ import annotations
@@ -133,33 +133,34 @@ class SteppedSine(Trajectory):
 
 @dataclass(frozen=True)
 class Chirp(Trajectory):
-    """Sweep from ``f0`` to ``f1`` [rad/s] over ``duration`` s, ``method`` 'linear' or
-    'exponential' (scipy's 'logarithmic'), amplitude ramped in/out over ``ramp_time``."""
+    """Sweep from ``omega_start`` to ``omega_end`` [rad/s] over ``duration`` s, ``method``
+    'linear' or 'logarithmic' (w(t) = omega_start (omega_end/omega_start)^(t/duration)),
+    amplitude ramped in/out over ``ramp_time``."""
 
     amplitude: float = 0.01
-    f0: float = 0.5
-    f1: float = 30.0
+    omega_start: float = 0.5     # [rad/s]
+    omega_end: float = 30.0      # [rad/s]
     duration: float = 20.0
-    method: str = 'exponential'
+    method: str = 'logarithmic'
     ramp_time: float = 1.0
 
     def __post_init__(self):
-        if self.method not in ('linear', 'exponential'):
-            raise ValueError("Chirp.method must be 'linear' or 'exponential'")
-        if not (self.f0 > 0 and self.f1 > 0 and self.duration > 0):
-            raise ValueError('Chirp needs f0, f1, duration > 0')
+        if self.method not in ('linear', 'logarithmic'):
+            raise ValueError("Chirp.method must be 'linear' or 'logarithmic'")
+        if not (self.omega_start > 0 and self.omega_end > 0 and self.duration > 0):
+            raise ValueError('Chirp needs omega_start, omega_end, duration > 0')
 
     def _phase_freq(self, t):
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        method = 'linear' if self.method == 'linear' else 'logarithmic'
-        hz0, hz1 = self.f0 / (2 * np.pi), self.f1 / (2 * np.pi)
+        method = self.method
+        hz0, hz1 = self.omega_start / (2 * np.pi), self.omega_end / (2 * np.pi)
         # scipy.signal.chirp returns cos(phase); phase for sin: chirp(..., phi=-90)
         s = scipy.signal.chirp(t, hz0, self.duration, hz1, method=method, phi=-90.0)
         c = scipy.signal.chirp(t, hz0, self.duration, hz1, method=method, phi=0.0)
         if self.method == 'linear':
-            w = self.f0 + (self.f1 - self.f0) * t / self.duration
+            w = self.omega_start + (self.omega_end - self.omega_start) * t / self.duration
         else:
-            w = self.f0 * (self.f1 / self.f0) ** (t / self.duration)
+            w = self.omega_start * (self.omega_end / self.omega_start) ** (t / self.duration)
         return s, c, w
 
     def position(self, t):
