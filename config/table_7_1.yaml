@@ -7,7 +7,7 @@
   ros__parameters:
     plant: {stiffness: 252.0, inertia: 0.00052, damping: 0.0111, transmission_ratio: 1.0}
     # 20 kHz: with Pm = 10 and J = 0.00052 the motion-loop pole (B+Pm)/J is 19,250 rad/s;
-    # the sampled loop is unstable below about 15 kHz (ARCHITECTURE.md section 1).
+    # the sampled loop is unstable below about 15 kHz (docs/architecture.md section 1).
     loop: {rate_hz: 20000.0, mode: lockstep}
     command_mode: torque
 /**/vsic_controller:

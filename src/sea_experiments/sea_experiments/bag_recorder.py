@@ -52,7 +52,7 @@ from .bag import BagError, BagSink, qos_from_rclpy
 
 
 def suite_topics(namespace: str) -> list[tuple[str, str]]:
-    """(topic, 'pkg/msg/Type') of every topic the suite publishes (ARCHITECTURE 3)."""
+    """(topic, 'pkg/msg/Type') of every topic the suite publishes (docs/architecture.md section 3)."""
     ns = '/' + namespace.strip('/') if namespace.strip('/') else ''
     return [(f'{ns}/plant/state', 'sensor_msgs/msg/JointState'),
             (f'{ns}/reference/torque', 'sensor_msgs/msg/JointState'),

@@ -7,7 +7,7 @@ lives here, above both (sea_plant_sim depends on sea_vsic_ros, never the reverse
 would end up with (its declared defaults, then ``/**`` and its own section of each file,
 then ``-p`` overrides) -- the same values the node declares. ``run_lockstep`` then runs
 plant -> reference generator -> controller -> plant exactly in the order the lockstep
-protocol does (ARCHITECTURE.md section 5), so its tau_s trajectory is what the ROS
+protocol does (docs/architecture.md section 5), so its tau_s trajectory is what the ROS
 pipeline must reproduce bit for bit.
 """
 

@@ -6,7 +6,7 @@ Implements the plant side of the contract (``sea_vsic_ros.nodes.contract``): pub
 publishes ``/diagnostics`` at 1 Hz. The physics is ``sea_plant_sim.model`` (issue 4);
 this node only owns timing, messages, parameters and the safety logic.
 
-Timing (``loop.mode``, ARCHITECTURE.md section 5)
+Timing (``loop.mode``, docs/architecture.md section 5)
 -------------------------------------------------
 lockstep: state k is stamped k*Ts; the plant integrates [t_k, t_k+1) only when the
     command stamped k arrives, then publishes state k+1. State k is re-sent every

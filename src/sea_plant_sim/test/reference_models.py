@@ -1,6 +1,6 @@
 """Independent references for the simulator tests (not used by the package itself).
 
-* ``continuous_impedance``: ARCHITECTURE section 1 closed form
+* ``continuous_impedance``: docs/architecture.md section 1 closed form
   ``Z = K (P + A Z_d) / (s (K (A + 1) + P))``, P = J s^2 + B s + C_m F s, A = C_m C_t,
   built from python-control transfer functions of the thesis blocks (output side).
 * ``sampled_impedance``: exact sampled-data steady state of the discrete controller

@@ -94,7 +94,7 @@ def test_high_rate_matches_continuous_Z():
     for name, c, z in zip(names, cfgs, Z):
         za = analysis.impedance(c).freqresp(W)
         _assert_close(z, za, f'{name} vs analysis Z(jw)')
-        # independent reference: python-control closed form (ARCHITECTURE section 1)
+        # independent reference: python-control closed form (docs/architecture.md section 1)
         _assert_close(z, continuous_impedance(c, W), f'{name} vs python-control', 1e-3, 0.05)
 
 

@@ -1,4 +1,4 @@
-"""The shared parameter model of sea_vsic (ARCHITECTURE.md section 4), ROS-free.
+"""The shared parameter model of sea_vsic (docs/architecture.md section 4), ROS-free.
 
 Every node, the analysis library, the simulator and the experiments read the same
 parameter names. This module is the one place that knows them:

@@ -119,7 +119,7 @@ def test_discrete_loop_poles_equal_python_control():
 
 
 def test_table_7_1_sampled_at_1khz_is_unstable_and_continuous_is_passive():
-    """ARCHITECTURE.md section 1: the (B+Pm)/J ~ 19,000 rad/s motion pole is far above
+    """docs/architecture.md section 1: the (B+Pm)/J ~ 19,000 rad/s motion pole is far above
     a 1 kHz Nyquist rate."""
     assert check_passivity(T71).passive
     r = check_passivity_sampled(T71, 1e-3, 0)

@@ -1,5 +1,5 @@
 """Message contract of the nodes: builders round-trip, every malformed / non-finite
-message is refused with a reason (ARCHITECTURE.md section 3)."""
+message is refused with a reason (docs/architecture.md section 3)."""
 
 import math
 

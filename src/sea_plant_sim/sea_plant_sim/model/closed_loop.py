@@ -1,7 +1,7 @@
 """Single-point closed loop: plant -> VE reference -> VSIC step -> plant, per sample.
 
 The same objects the ROS nodes run (``ReferenceGenerator``, ``VSICController``,
-``PlantSimulator``), chained in lockstep order (ARCHITECTURE section 5): the sample-k
+``PlantSimulator``), chained in lockstep order (docs/architecture.md section 5): the sample-k
 measurement gives tau_d(k), then the command for k, held over [t_k, t_k+1).
 This is the reference that ``BatchSimulator`` reproduces.
 """

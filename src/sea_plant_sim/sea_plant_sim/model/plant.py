@@ -82,7 +82,7 @@ class PlantOptions:
 
 @dataclass
 class Measurement:
-    """One sample as the plant/drive reports it (ARCHITECTURE section 3, plant/state)."""
+    """One sample as the plant/drive reports it (docs/architecture.md section 3, plant/state)."""
 
     t: float
     th_m: float      # measured motor angle / n [rad]

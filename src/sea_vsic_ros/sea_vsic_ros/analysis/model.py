@@ -1,6 +1,6 @@
 """Driving-point impedance Z(s) = tau_s / (s th_e) of SEA under VSIC, from the block diagram.
 
-ARCHITECTURE.md section 1 (thesis Fig. 2.2 / 3.1), output side (n = 1 equivalents):
+docs/architecture.md section 1 (thesis Fig. 2.2 / 3.1), output side (n = 1 equivalents):
 
     J s^2 th_m + B s th_m = tau_m + tau_s,   tau_s = K (th_e - th_m)
     tau_d = Z_d th_e,  w_ref = C_t (tau_s - tau_d),  tau_m = C_m (w_ref - F s th_m)
@@ -22,7 +22,7 @@ explicit ``s`` the port integrator. The same code builds one point (scalars) or 
 map (numpy arrays broadcast over the leading axes): one implementation for the CLI, the
 guards, the bisections and the maps.
 
-Parameters are the flat names of ARCHITECTURE.md section 4 (motor-side gains); the
+Parameters are the flat names of docs/architecture.md section 4 (motor-side gains); the
 transmission mapping of ch. 8.1 (``SystemConfig.output_side``: Jeq = n^2 J, Beq = n^2 B,
 Pm_eq = n^2 Pm, Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n) is applied here, vectorised.
 
@@ -241,7 +241,7 @@ def impedance_from_blocks(J: float, B: float, K: float, ct=(1.0, 1.0), cm=(1.0, 
 def impedance(cfg: SystemConfig, minimal: bool = True) -> Rational:
     """Driving-point impedance Z(s) = tau_s/(s th_e) of ``cfg`` (after ``output_side()``).
 
-    Closed form of ARCHITECTURE.md section 1, built from the blocks of ``cfg``:
+    Closed form of docs/architecture.md section 1, built from the blocks of ``cfg``:
     Z = K (P + A Z_d) / (s (K (A+1) + P)), P = J s^2 + B s + C_m F s, A = C_m C_t.
     """
     v = output_side_values(numeric_values(cfg))

@@ -1,6 +1,6 @@
 """One VSIC control step (thesis Fig. 2.2/3.1), ROS-free, one call per sample.
 
-Sides and units (the convention of the whole suite, ARCHITECTURE section 3)
+Sides and units (the convention of the whole suite, docs/architecture.md section 3)
 ----------------------------------------------------------------------------
 Everything the controller reads and writes is at the OUTPUT (pedal) side:
 

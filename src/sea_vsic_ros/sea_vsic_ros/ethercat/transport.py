@@ -4,7 +4,7 @@
 SOEM through pysoem, ``sea_vsic_ros.ethercat.fake_transport.FakeTransport`` without a
 network (unit tests, no root).
 
-pysoem quirks handled here (ARCHITECTURE.md section 6):
+pysoem quirks handled here (docs/architecture.md section 6):
 * ``slave.output = data`` does not check the length and overflows into the inputs:
   ``write_outputs`` refuses any image whose length differs from the mapped one;
 * ``state_check`` strips the error bit 0x10: ``al_status`` reads AL status + code

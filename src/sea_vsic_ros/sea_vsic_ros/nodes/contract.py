@@ -1,4 +1,4 @@
-"""The message contract of the suite (ARCHITECTURE.md section 3), in one place.
+"""The message contract of the suite (docs/architecture.md section 3), in one place.
 
 Everything a node needs to talk to the others: topic and service names (relative, so
 the default namespace ``/sea`` applies), QoS, and builders/validators for the three

@@ -1,4 +1,4 @@
-"""Loop statistics and the 1 Hz ``/diagnostics`` publisher (ARCHITECTURE.md section 3)."""
+"""Loop statistics and the 1 Hz ``/diagnostics`` publisher (docs/architecture.md section 3)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """ROS 2 node ``ethercat_bridge``: the plant side of the contract on real hardware.
 
-Same topics/services as the simulator plant (ARCHITECTURE.md sections 3-5): publishes
+Same topics/services as the simulator plant (docs/architecture.md sections 3-5): publishes
 ``plant/state`` (output side), subscribes ``controller/command``, serves ``plant/enable``
 (SetBool) and ``plant/estop`` (Trigger), publishes ``/diagnostics`` at 1 Hz with what
 the cycle measures. The cycle (EtherCAT exchange, safety) runs in its own thread at

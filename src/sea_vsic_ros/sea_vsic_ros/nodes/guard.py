@@ -1,4 +1,4 @@
-"""Passivity guard and peer-parameter tracking (ARCHITECTURE.md section 4).
+"""Passivity guard and peer-parameter tracking (docs/architecture.md section 4).
 
 The combined closed loop depends on the controller's parameters (C_t, C_m, F, plant)
 AND the reference generator's (Z_d). Each of the two nodes therefore tracks the other's

@@ -2,7 +2,7 @@
 
 One implementation for every plant host: the ``plant_sim`` node (three-process suite),
 the composed loop (``sea_suite``) and, through them, the experiments. It owns the safety
-state machine of ARCHITECTURE.md section 5 and issue #11:
+state machine of docs/architecture.md section 5 and issue #11:
 
 * **enable / disable / latch.** ``enabled`` False or a latched reason -> every command is
   ignored (counted) and the safe command (zero torque / zero velocity) is applied. A latch

@@ -2,7 +2,7 @@
 node entry point (executor choice, clean shutdown on SIGINT/SIGTERM).
 
 Why a thread with absolute deadlines rather than an rclpy timer: on a loaded 2-core
-machine rclpy timers at 1 kHz skip ticks and drift (ARCHITECTURE.md section 5); a loop
+machine rclpy timers at 1 kHz skip ticks and drift (docs/architecture.md section 5); a loop
 that sleeps to ``t0 + k*Ts`` (time.monotonic_ns) never accumulates drift and catches
 up after a late wake-up, and it measures itself.
 """

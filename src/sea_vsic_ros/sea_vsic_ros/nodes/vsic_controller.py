@@ -1,7 +1,7 @@
 """``vsic_controller``: the VSIC loop as a ROS 2 node (thin shell over the core).
 
 Subscribes ``plant/state`` and ``reference/torque``, publishes ``controller/command``
-(ARCHITECTURE.md section 3). Every state is answered with one command stamped with the
+(docs/architecture.md section 3). Every state is answered with one command stamped with the
 state's stamp:
 
 * lockstep: the command for state k is computed once state k AND tau_d(k) are both in;
