@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from sea_vsic_ros.config import SystemConfig
+from sea_vsic_ros.config import SystemConfig, motor_side_value, output_side_value
 
 from .experiment_spec import SystemIdSpec
 from .sysid import fit_closed_loop_first_order, fit_static_stiffness
@@ -70,10 +70,11 @@ def identify(spec: SystemIdSpec, cfg: SystemConfig, static=None, chirp=None) -> 
     kfit = fit_static_stiffness(tau, defl)
     t, w_ref, w_m = chirp if chirp is not None else closed_loop_chirp_sim(spec, cfg)
     n = cfg.plant.transmission_ratio
-    pm_eq = n * n * cfg.motion_controller.kp
+    pm_eq = output_side_value('motion_controller.kp', cfg.motion_controller.kp, n)
     fit = fit_closed_loop_first_order(w_ref, w_m, cfg.loop.period, pm_eq)
     return {'stiffness': kfit.stiffness, 'stiffness_r2': kfit.r2,
-            'inertia': fit.inertia / n ** 2, 'damping': fit.damping / n ** 2,
+            'inertia': motor_side_value('plant.inertia', fit.inertia, n),
+            'damping': motor_side_value('plant.damping', fit.damping, n),
             'closed_loop_r2': fit.r2, 'closed_loop_pole': fit.pole,
             'delay_samples': fit.delay_samples, 'motion_kp': cfg.motion_controller.kp,
             'transmission_ratio': n,

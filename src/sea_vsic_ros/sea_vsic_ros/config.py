@@ -65,6 +65,17 @@ def output_side_value(name: str, value, n):
     return value
 
 
+def motor_side_value(name: str, value, n):
+    """The inverse of :func:`output_side_value`: an output-side value of ``name`` back at
+    the motor side (e.g. an inertia identified at the pedal)."""
+    power = TRANSMISSION_POWERS.get(name, 0)
+    if power == 2:
+        return value / (n * n)
+    if power == -1:
+        return n * value
+    return value
+
+
 def output_side_flat(values: Mapping[str, Any]) -> dict[str, Any]:
     """Transmission mapping of ch. 8.1 on flat values (floats or numpy arrays that
     broadcast together); ``n`` is ``values['plant.transmission_ratio']`` and the result

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sea_vsic_ros.config import ConfigError, SystemConfig
+from sea_vsic_ros.config import ConfigError, SystemConfig, output_side_value
 from sea_vsic_ros.core.blocks import DiscreteFilter
 from sea_vsic_ros.core.discrete import motion_controller, velocity_estimate
 from sea_vsic_ros.core.plant_model import check_sampled_stability, foh, motor_matrices, zoh
@@ -204,9 +204,10 @@ class PlantSimulator:
                                   f'integer multiple of loop.rate_hz ({cfg.loop.rate_hz})')
             self.nsub = m
             mc = self.out_cfg.motion_controller
-            n2 = n * n
-            kp = mc.kp if options.drive_kp is None else options.drive_kp * n2
-            ki = mc.ki if options.drive_ki is None else options.drive_ki * n2
+            kp = mc.kp if options.drive_kp is None else output_side_value(
+                'motion_controller.kp', options.drive_kp, n)
+            ki = mc.ki if options.drive_ki is None else output_side_value(
+                'motion_controller.ki', options.drive_ki, n)
             typ = 'pi' if ki != 0.0 else 'p'
             from sea_vsic_ros.config import MotionControllerParams
             self._drive_tf = motion_controller(MotionControllerParams(type=typ, kp=kp, ki=ki),
