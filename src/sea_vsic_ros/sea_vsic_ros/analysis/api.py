@@ -13,7 +13,7 @@ from typing import Mapping
 
 import numpy as np
 
-from ..config import ENVIRONMENT_FIELDS, SystemConfig
+from ..config import ENVIRONMENT_FIELDS, SystemConfig, motor_side_value
 from .model import (NUMERIC_PARAMETERS, block_tfs, clean_coefficients, impedance,
                     impedance_coefficients,
                     numeric_values, output_side_values)
@@ -178,7 +178,8 @@ def _reference_scale(cfg: SystemConfig, name: str) -> float:
               'environment.mass': p.inertia, 'plant.stiffness': p.stiffness,
               'plant.inertia': cfg.plant.inertia, 'plant.damping': 0.01,
               'torque_controller.kp': 1.0, 'torque_controller.ki': 1.0,
-              'motion_controller.kp': max(beta / n ** 2, 1e-3),
+              'motion_controller.kp': max(motor_side_value('motion_controller.kp', beta, n),
+                                          1e-3),
               'motion_controller.ki': 1.0, 'torque_controller.eta': 1.0}
     return scales.get(name, 100.0)
 
@@ -187,6 +188,21 @@ DECADES = 6            # search bracket: x_ref * 10^-DECADES ... x_ref * 10^DECA
 _PER_DECADE = 8
 DENSE_DECADES = 2      # finer grid within x_ref * 10^(+-2): 32 points per decade
 _DENSE_PER_DECADE = 32
+
+
+def _passive_run(ok, xs, x0) -> tuple[int, int]:
+    """Grid indices (a, b) of the run of passive points (``ok``, at least one True)
+    that holds the point nearest ``x0``, or else the passive point nearest ``x0``."""
+    i = int(np.argmin(np.abs(xs - x0)))
+    if not ok[i]:
+        cand = np.flatnonzero(ok)
+        i = int(cand[np.argmin(np.abs(xs[cand] - x0))])
+    a = b = i
+    while a > 0 and ok[a - 1]:
+        a -= 1
+    while b < len(xs) - 1 and ok[b + 1]:
+        b += 1
+    return a, b
 
 
 def _sampled_verdicts(cfg, name, values, sample_period, delay_samples):
@@ -242,22 +258,12 @@ def passive_ranges(cfg: SystemConfig, name: str, rtol: float = 1e-7, sections: i
                         **{k: v[:, None] for k, v in flat.items()}).reshape(npts, m)
     lo = np.full(npts, np.nan)
     hi = np.full(npts, np.nan)
-    i0 = int(np.argmin(np.abs(xs - x0)))
     good_lo, bad_lo, good_hi, bad_hi = (np.full(npts, np.nan) for _ in range(4))
     for r in range(npts):
         row = ok[r]
         if not row.any():
             continue
-        i = i0
-        if not row[i]:
-            cand = np.flatnonzero(row)
-            i = int(cand[np.argmin(np.abs(xs[cand] - x0))])
-        a = i
-        while a > 0 and row[a - 1]:
-            a -= 1
-        b = i
-        while b < m - 1 and row[b + 1]:
-            b += 1
+        a, b = _passive_run(row, xs, x0)
         if a == 0:
             lo[r] = -np.inf if lo_dom is None else lo_dom
         else:
@@ -331,16 +337,7 @@ def passive_range(cfg: SystemConfig, name: str, model: str = 'continuous',
     if not np.any(ok):
         raise NoPassiveValue(f'no passive value of {name} in [{xs[0]:.3g}, {xs[-1]:.3g}] '
                              f'(sampled, Ts={ts:g} s)')
-    i0 = int(np.argmin(np.abs(xs - x0)))
-    if not ok[i0]:
-        cand = np.flatnonzero(ok)
-        i0 = int(cand[np.argmin(np.abs(xs[cand] - x0))])
-    a = i0
-    while a > 0 and ok[a - 1]:
-        a -= 1
-    b = i0
-    while b < len(xs) - 1 and ok[b + 1]:
-        b += 1
+    a, b = _passive_run(ok, xs, x0)
 
     atol = 1e-6 * (abs(x0) if x0 != 0 else _reference_scale(cfg, name))
 

@@ -65,18 +65,24 @@ def expm(M) -> np.ndarray:
     return E[0] if single else E
 
 
+def _stacks(A, B):
+    """(A (N, n, n), B (N, n, m), whether the call was batched) from one matrix pair or a
+    stack of them."""
+    A = np.asarray(A, dtype=float)
+    batched = A.ndim == 3
+    if not batched:
+        A = A[None]
+    B = np.asarray(B, dtype=float).reshape(A.shape[0], A.shape[1], -1)
+    return A, B, batched
+
+
 def zoh(A, B, h: float):
     """Exact discretisation for inputs held constant over h: (Phi, Gamma).
 
     ``A`` (n, n) and ``B`` (n, m), or stacks (N, n, n) / (N, n, m) (one batched expm;
     each slice is bit-identical to the unbatched call)."""
-    A = np.asarray(A, dtype=float)
-    batched = A.ndim == 3
-    if not batched:
-        A = A[None]
-    N, n = A.shape[0], A.shape[1]
-    B = np.asarray(B, dtype=float).reshape(N, n, -1)
-    m = B.shape[2]
+    A, B, batched = _stacks(A, B)
+    N, n, m = B.shape
     M = np.zeros((N, n + m, n + m))
     M[:, :n, :n] = A * h
     M[:, :n, n:] = B * h
@@ -89,13 +95,8 @@ def foh(A, B, h: float):
     """Exact discretisation for inputs linear over h:
     x[k+1] = Phi x[k] + G0 u[k] + G1 u[k+1]  (G1 = int_0^h e^{A s} (h - s)/h ds B).
     Unbatched or batched like :func:`zoh`."""
-    A = np.asarray(A, dtype=float)
-    batched = A.ndim == 3
-    if not batched:
-        A = A[None]
-    N, n = A.shape[0], A.shape[1]
-    B = np.asarray(B, dtype=float).reshape(N, n, -1)
-    m = B.shape[2]
+    A, B, batched = _stacks(A, B)
+    N, n, m = B.shape
     M = np.zeros((N, n + 2 * m, n + 2 * m))
     M[:, :n, :n] = A * h
     M[:, :n, n:n + m] = B * h
