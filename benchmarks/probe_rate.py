@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'src' / 'sea_experiments'))
-from sea_experiments import boundary  # noqa: E402
-from sea_experiments.coupled import _series_base  # noqa: E402
+from sea_experiments.runs import boundary  # noqa: E402
+from sea_experiments.runs.coupled import _series_base  # noqa: E402
 from sea_experiments.experiment_spec import load_experiment  # noqa: E402
 
 

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import yaml
 
-from sea_experiments import excitation as X
+from sea_experiments.runs import excitation as X
 from sea_experiments.cli import DEMO_MAP
-from sea_experiments.coupled import run_batch
+from sea_experiments.runs.coupled import run_batch
 from sea_experiments.experiment_spec import load_experiment, parse_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,7 +45,7 @@ def test_chirp_bode_matches_analysis_pedal_spring_and_irp():
             if case.label == 'IR-P' else spec.base_config.with_values(
                 **spec.excitation.cases[1].system)
         from sea_vsic_ros.analysis import sampled_impedance_freqresp
-        from sea_experiments.fitting import bode_error
+        from sea_experiments.analysis.fitting import bode_error
         wrong = bode_error(r.measured, sampled_impedance_freqresp(other, r.omega, 1e-3, 0))
         assert wrong.mean_magnitude_error_pct > 10
 
@@ -73,7 +73,7 @@ def test_batch_map_verdicts_per_environment_are_recorded():
 
 def test_system_id_recovers_the_simulated_plant():
     from dataclasses import replace
-    from sea_experiments.system_identification import identify
+    from sea_experiments.runs.system_identification import identify
     spec = load_experiment(ROOT / 'config/experiments/ch8_1_system_id.yaml')
     sid = replace(spec.system_id, duration=10.0, f_start_hz=0.2)
     ident = identify(sid, spec.base_config)
@@ -126,7 +126,8 @@ def test_coupled_report_shows_the_observed_energy_of_its_least_and_most_stable_p
     """Issue 14: the coupled-stability report carries the run-time monitor's energy
     trace; the growing point generates energy at the port (E < 0), the decaying one
     does not, and a recorded trial (ROS backend) is observed as recorded."""
-    from sea_experiments import coupled, report
+    from sea_experiments.runs import coupled
+    from sea_experiments import report
     from sea_experiments.cli import run_coupled
     spec = parse_experiment(DEMO_MAP, 'demo')
     folder, _ = run_coupled(spec, tmp_path, 'batch', {}, lambda m: None)

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sea_experiments import coupled, excitation as X
+from sea_experiments.runs import coupled, excitation as X
 from sea_experiments.bag import read_bag
 from sea_experiments.experiment_spec import parse_experiment
 from sea_experiments.runs.errors import ExperimentAborted
@@ -190,7 +190,7 @@ def test_chirp_on_an_external_motion_source(ros_env, tmp_path, monkeypatch):
 def test_system_id_on_an_external_plant(ros_env, tmp_path, monkeypatch, capsys):
     """Both steps against a plant the experiment did not start (the operator set the
     drive up for each: a stiff locked-actuator loop, then the Pm velocity loop)."""
-    from sea_experiments import system_identification as S
+    from sea_experiments.runs import system_identification as S
     from sea_experiments.experiment_spec import load_experiment
     monkeypatch.setenv('SEA_VSIC_OPERATOR', 'confirm')
     root = Path(__file__).resolve().parents[1]

@@ -64,7 +64,8 @@ def _fmt(v, nd=2):
 
 def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None,
                 plant='sim', search_on=True, ros_check=0):
-    from . import coupled, report
+    from .runs import coupled
+    from . import report
     if backend == 'batch' and plant != 'sim':
         raise SystemExit('error: --backend batch is the simulator; --plant external needs '
                          '--backend ros')
@@ -100,7 +101,7 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                          f'within half a grid step)')
     search, checks = None, []
     if backend == 'batch' and search_on:
-        from . import boundary
+        from .runs import boundary
         progress('boundary search (batch simulator)')
         search = boundary.run_search(spec, progress=progress)
         lines += report.search_lines(search, spec)
@@ -174,7 +175,7 @@ def coupled_stability_main(argv=None):
 # -- excitation ---------------------------------------------------------------------------
 
 def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='sim'):
-    from . import excitation as X
+    from .runs import excitation as X
     from . import report
     from .runs.operator import enable_drive, operator_step
     from .runs.params_file import write_params_file
@@ -299,7 +300,7 @@ def system_id_main(argv=None):
     spec = _load(a.experiment, 'system_id')
     from . import report
     from .runs.errors import ExperimentSkipped
-    from .system_identification import identify, write_identified_params
+    from .runs.system_identification import identify, write_identified_params
     progress = Progress()
     external = a.plant != 'sim'
     if external and a.backend != 'ros':
@@ -309,7 +310,7 @@ def system_id_main(argv=None):
     progress(f'system identification {spec.name} (plant {a.plant}) -> {folder}')
     bags = {}
     if a.backend == 'ros':
-        from .system_identification import closed_loop_chirp_ros, static_stiffness_ros
+        from .runs.system_identification import closed_loop_chirp_ros, static_stiffness_ros
         env = _env(a.domain)
         try:
             progress('static stiffness (locked actuator, '

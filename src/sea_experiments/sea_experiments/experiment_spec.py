@@ -337,8 +337,8 @@ def _coupled(ck, body, known) -> CoupledStabilitySpec:
     settle = ck.number(f'{p}.settle', body.get('settle', 0.2), nonneg=True)
     record = ck.number(f'{p}.record', body['record'], positive=True)
     crit = body.get('criterion') or {}
-    from .stability import StabilityCriterion
-    from .fitting import AnalysisError
+    from .analysis.stability import StabilityCriterion
+    from .analysis.fitting import AnalysisError
     allowed = set(StabilityCriterion.__dataclass_fields__)
     ck.mapping(f'{p}.criterion', crit, allowed)
     try:

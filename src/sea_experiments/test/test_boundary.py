@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from sea_experiments import boundary as B
+from sea_experiments.runs import boundary as B
 from sea_experiments.experiment_spec import ExperimentSpecError, load_experiment, \
     parse_experiment
 

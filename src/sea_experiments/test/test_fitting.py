@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from sea_experiments.fitting import (AnalysisError, bode_error, chirp_phase_law, chirp_windows,
-                                     estimate_impedance, fit_sine, nrmse, sine_phase_law,
-                                     stepped_sine_windows)
+from sea_experiments.analysis.fitting import (AnalysisError, bode_error, chirp_phase_law,
+                                              chirp_windows, estimate_impedance, fit_sine,
+                                              nrmse, sine_phase_law, stepped_sine_windows)
 
 # Known torque/position transfer function tau_s / th_e = (Kv + Bv s) * wr/(s + wr),
 # i.e. Z(s) = tau_s / (s th_e) = (Kv + Bv s) wr / (s (s + wr)).
@@ -85,7 +85,7 @@ def test_stepped_sine_matches_known_transfer_function():
             out[(tt >= s) & (tt < s + d + 1e-12)] = w
         return out
 
-    from sea_experiments.fitting import PhaseLaw
+    from sea_experiments.analysis.fitting import PhaseLaw
     pts = estimate_impedance(t, tau, theta, PhaseLaw(phase, omega), windows)
     err = bode_error([p.value for p in pts], z_true([p.omega for p in pts]))
     assert err.max_magnitude_error_pct < 0.5

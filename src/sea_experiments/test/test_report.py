@@ -5,9 +5,9 @@ import json
 import numpy as np
 
 from sea_experiments import report
-from sea_experiments.excitation import ExcitationResult
-from sea_experiments.fitting import bode_error
-from sea_experiments.stability import extract_boundaries
+from sea_experiments.runs.excitation import ExcitationResult
+from sea_experiments.analysis.fitting import bode_error
+from sea_experiments.analysis.stability import extract_boundaries
 from sea_vsic_ros.config import SystemConfig
 
 

@@ -5,9 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from sea_experiments.fitting import AnalysisError
-from sea_experiments.stability import (StabilityCriterion, boundary_error, classify_response,
-                                       combine_environments, extract_boundaries)
+from sea_experiments.analysis.fitting import AnalysisError
+from sea_experiments.analysis.stability import (StabilityCriterion, boundary_error,
+                                                classify_response, combine_environments,
+                                                extract_boundaries)
 
 T = np.arange(0, 3.0, 1e-3)
 CRIT = StabilityCriterion(window=0.2, skip=0.05, noise_floor=1e-3, min_decay_rate=0.5)

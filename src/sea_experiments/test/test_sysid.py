@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from sea_experiments.fitting import AnalysisError
-from sea_experiments.sysid import fit_closed_loop_first_order, fit_static_stiffness
+from sea_experiments.analysis.fitting import AnalysisError
+from sea_experiments.analysis.sysid import fit_closed_loop_first_order, fit_static_stiffness
 
 J, B, PM = 0.00052, 0.0111, 0.0576
 TS = 1e-3

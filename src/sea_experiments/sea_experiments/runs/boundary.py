@@ -52,7 +52,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .stability import STABLE, StabilityCriterion, StabilityVerdict, classify_response
+from ..analysis.stability import STABLE, StabilityCriterion, StabilityVerdict, classify_response
 
 ONSET_STEP = 1e-2        # relative step beyond the bound where the band is looked at
 FAMILY = (0.25, 0.5, 1.0, 2.0, 4.0)    # environment factors around the cancelling one
@@ -678,7 +678,7 @@ def ros_check(spec, columns, run_dir, env, *, progress=None, record_bag: bool = 
     """
     from pathlib import Path
     from .coupled import run_ros
-    from .experiment_spec import Axis
+    from ..experiment_spec import Axis
     cs = spec.coupled_stability
     out = []
     for c in columns:

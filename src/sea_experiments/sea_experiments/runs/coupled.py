@@ -28,9 +28,10 @@ import numpy as np
 
 from sea_vsic_ros.config import SystemConfig
 
-from .experiment_spec import ExperimentSpec
-from .stability import (StabilityCriterion, StabilityVerdict, boundary_error, classify_response,
-                        combine_environments, extract_boundaries)
+from ..experiment_spec import ExperimentSpec
+from ..analysis.stability import (StabilityCriterion, StabilityVerdict, boundary_error,
+                                  classify_response, combine_environments,
+                                  extract_boundaries)
 
 WARM_UP = 0.5          # s of sim time after a (re)start before the first trial
 EXTERNAL_SUITE = ('reference_generator', 'vsic_controller')   # the plant is somebody else's
@@ -203,7 +204,7 @@ def _trial(suite, cs, crit, external: bool = False, keep: list | None = None
     if not external or suite.probe.has_impact_service():
         t_imp = suite.probe.impact()
     else:
-        from .runs.operator import hardware_step
+        from .operator import hardware_step
         if not hardware_step(f'strike the pedal once (about {cs.impact_torque:g} Nm for '
                              f'{cs.impact_duration:g} s) right after confirming'):
             suite.abort('the plant has no plant/impact service and no operator is there to '
@@ -222,7 +223,7 @@ ENVIRONMENT_UNITS = {'inertia': 'kg m^2', 'spring': 'Nm/rad'}
 
 def _couple_external(cs, ev) -> None:
     """On a plant that is not the simulator the environment is bolted on by a person."""
-    from .runs.operator import operator_step
+    from .operator import operator_step
     what = (f'couple the {cs.environment_type} of {ev:g} '
             f'{ENVIRONMENT_UNITS[cs.environment_type]} to the pedal')
     operator_step(what, f'coupled stability on an external plant needs an operator to '
@@ -241,9 +242,9 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
     (``runs.operator.hardware_step``); without an operator the run stops before anything
     moves (``ExperimentSkipped``).
     """
-    from .runs.operator import enable_drive
-    from .runs.params_file import write_params_file
-    from .runs.suite import Suite
+    from .operator import enable_drive
+    from .params_file import write_params_file
+    from .suite import Suite
     if plant not in ('sim', 'external'):
         raise ValueError(f"plant is 'sim' or 'external', not {plant!r}")
     external = plant == 'external'
@@ -366,7 +367,7 @@ def energy_traces(spec: ExperimentSpec, result: MapResult, options=None) -> list
     points of the map: the recorded trials of the ROS backend, or (batch backend) the
     same trial re-simulated on ``BatchSimulator`` (fresh state, settle, impact, record).
     [{i, j, x, y, environment, verdict, t, energy}]."""
-    from .report import energy_trace
+    from ..report import energy_trace
     cs = spec.coupled_stability
     points = representative_points(result)
     missing = [p for p in points if (p[0], p[1]) not in result.traces]

@@ -25,8 +25,8 @@ from scipy import signal
 
 from sea_vsic_ros.config import SystemConfig, motor_side_value, output_side_value
 
-from .experiment_spec import SystemIdSpec
-from .sysid import fit_closed_loop_first_order, fit_static_stiffness
+from ..experiment_spec import SystemIdSpec
+from ..analysis.sysid import fit_closed_loop_first_order, fit_static_stiffness
 
 HOLD_TIME = 0.5     # s per static torque
 
@@ -97,8 +97,8 @@ def write_identified_params(path: str | Path, ident: dict, cfg: SystemConfig) ->
 def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
     """The plant alone, answered by the experiment: plant_sim brought up here, or, with
     ``external``, nothing brought up (the operator's plant is already running)."""
-    from .runs.params_file import write_params_file
-    from .runs.suite import Suite
+    from .params_file import write_params_file
+    from .suite import Suite
     pf = write_params_file(Path(folder) / 'params' / f'{tag}.yaml', cfg,
                            plant_sim=None if external else dict(
                                plant, **{'coupling.type': 'free', 'lockstep.timeout': 20.0,
@@ -109,7 +109,7 @@ def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
 
 def _start_external(suite, what: str):
     """Operator steps before the experiment answers an external plant's states."""
-    from .runs.operator import enable_drive, operator_step
+    from .operator import enable_drive, operator_step
     operator_step(f'set the drive up for {what}', f'{what} needs an operator; nothing was moved')
     enable_drive(suite, 'experiment starts commanding velocity')
 
@@ -124,7 +124,7 @@ def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pro
     actuator (a stiff drive velocity loop holding w_ref = 0), enables the drive and
     hangs each torque of the spec on the pedal, confirming once it hangs steady; a
     plant that offers plant/impact (a simulator standing in) gets the torques from it."""
-    from .runs.operator import operator_step
+    from .operator import operator_step
     c = cfg.with_values(command_mode='velocity')
     plant = {'sim.drive_gains': 'own', 'sim.drive_kp': 50 * cfg.motion_controller.kp,
              'sim.drive_ki': 50.0, 'impact.duration': HOLD_TIME}

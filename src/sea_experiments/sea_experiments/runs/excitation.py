@@ -22,9 +22,10 @@ import numpy as np
 
 from sea_vsic_ros.config import SystemConfig
 
-from .experiment_spec import ExcitationSpec
-from .fitting import (AnalysisError, ExcitationWindow, PhaseLaw, bode_error, chirp_windows,
-                      estimate_impedance, nrmse, stepped_sine_windows)
+from ..experiment_spec import ExcitationSpec
+from ..analysis.fitting import (AnalysisError, ExcitationWindow, PhaseLaw, bode_error,
+                                chirp_windows, estimate_impedance, nrmse,
+                                stepped_sine_windows)
 
 RAMP_CYCLES = 1.0      # stepped sine: raised-cosine ramp-in periods per frequency
 
