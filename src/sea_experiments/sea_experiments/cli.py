@@ -125,7 +125,7 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                    f'impact {cs.impact_torque:g} Nm for {cs.impact_duration:g} s; '
                    f'record {cs.record:g} s.\n\nCriterion: oscillation energy of tau_s in '
                    f'windows after the impact; stable if it decays faster than '
-                   f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.stability).'),
+                   f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.analysis.stability).'),
         ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
         ('Boundaries by search', report.search_table(search, spec) if search else
          'not run (--no-search, or the ros backend)'),

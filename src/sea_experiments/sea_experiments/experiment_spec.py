@@ -29,7 +29,7 @@ Schema (``kind`` selects the section that must be present)::
       search: {tolerance:, family: [..], min_decay_rate:, record:, window:,
                rate_hz: {upper: Hz}, rate_window: {upper: s}, thesis_error_pct:,
                thesis_note:}
-                                    # optional: the boundary search (sea_experiments.boundary)
+                                    # optional: the boundary search (sea_experiments.runs.boundary)
 
     excitation:
       signal: chirp | stepped_sine
@@ -147,7 +147,7 @@ class CoupledStabilitySpec:
 
 @dataclass(frozen=True)
 class SearchSpec:
-    """Boundary search of ``sea_experiments.boundary`` (defaults there)."""
+    """Boundary search of ``sea_experiments.runs.boundary`` (defaults there)."""
     tolerance: float = 0.005                 # bracket width / |y_b| at the end
     family: tuple[float, ...] = (0.25, 0.5, 1.0, 2.0, 4.0)    # environment factors
     min_decay_rate: float = 0.005            # 1/s, the search criterion's threshold

@@ -236,7 +236,7 @@ def write_markdown(folder: Path, title: str, sections: Sequence[tuple[str, str]]
     return p
 
 
-# -- boundary search (sea_experiments.boundary) --------------------------------------------
+# -- boundary search (sea_experiments.runs.boundary) ---------------------------------------
 
 def _g(v, nd=4):
     return 'n/a' if v is None or (isinstance(v, float) and not math.isfinite(v)) else f'{v:.{nd}g}'
