@@ -62,12 +62,13 @@ class Probe:
     with its receive time), keeps the diagnostics, calls services.
 
     ``record``: topics kept as JointState message lists; ``domain_id`` None takes
-    ROS_DOMAIN_ID from the environment; ``error``: what a failed service call raises.
+    ROS_DOMAIN_ID from the environment; ``error``: what a failed service call raises;
+    ``start`` False leaves the spinning to :meth:`start` (create entities first).
     """
 
     def __init__(self, name='test_probe', record=LOOP_TOPICS, depth=100000, *,
                  namespace: str = NS, domain_id: int | None = None,
-                 error: type[Exception] = AssertionError):
+                 error: type[Exception] = AssertionError, start: bool = True):
         self.ns = '/' + namespace.strip('/')
         self.error = error
         self.context = rclpy.Context()
@@ -89,7 +90,15 @@ class Probe:
         self.clients = {}
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self._spin = SpinThread(self.executor).start()
+        self._spin = None
+        if start:
+            self.start()
+
+    def start(self) -> 'Probe':
+        """Spin the node on a thread of its own."""
+        if self._spin is None:
+            self._spin = SpinThread(self.executor).start()
+        return self
 
     def _cb(self, topic):
         def cb(msg):
@@ -222,7 +231,8 @@ class Probe:
         self.pubs[topic].publish(msg)
 
     def close(self):
-        self._spin.stop()
+        if self._spin is not None:
+            self._spin.stop()
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -240,8 +250,9 @@ class SuiteProbe:
                  domain_id: int | None = None):
         if domain_id is None:
             domain_id = int(os.environ.get('ROS_DOMAIN_ID', '0'))
+        # every entity exists before the node spins, as for any rclpy node
         self.probe = Probe(name, record=(), namespace=namespace, domain_id=domain_id,
-                           error=ExperimentAborted)
+                           error=ExperimentAborted, start=False)
         self.ns, self.node, self.context = self.probe.ns, self.probe.node, self.probe.context
         self.lock = self.probe.lock
         self.diagnostics = self.probe.latest_diagnostics
@@ -267,6 +278,7 @@ class SuiteProbe:
         self.probe.client(SetBool, f'{self.ns}/{c.ENABLE_SERVICE}')
         self._cmd_pub = None
         self._responder = None
+        self.probe.start()
 
     def command_publisher(self):
         if self._cmd_pub is None:
