@@ -52,7 +52,7 @@ def _load(path: str, kind: str):
 
 
 def _env(domain):
-    from .ros_runner import suite_env
+    from .runs.domains import suite_env
     return suite_env(domain)
 
 
@@ -64,7 +64,8 @@ def _fmt(v, nd=2):
 
 def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, folder=None,
                 plant='sim', search_on=True, ros_check=0):
-    from . import coupled, report
+    from .runs import coupled
+    from . import report
     if backend == 'batch' and plant != 'sim':
         raise SystemExit('error: --backend batch is the simulator; --plant external needs '
                          '--backend ros')
@@ -100,7 +101,7 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                          f'within half a grid step)')
     search, checks = None, []
     if backend == 'batch' and search_on:
-        from . import boundary
+        from .runs import boundary
         progress('boundary search (batch simulator)')
         search = boundary.run_search(spec, progress=progress)
         lines += report.search_lines(search, spec)
@@ -124,7 +125,7 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                    f'impact {cs.impact_torque:g} Nm for {cs.impact_duration:g} s; '
                    f'record {cs.record:g} s.\n\nCriterion: oscillation energy of tau_s in '
                    f'windows after the impact; stable if it decays faster than '
-                   f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.stability).'),
+                   f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.analysis.stability).'),
         ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
         ('Boundaries by search', report.search_table(search, spec) if search else
          'not run (--no-search, or the ros backend)'),
@@ -156,7 +157,7 @@ def coupled_stability_main(argv=None):
                          'strikes the pedal where there is no plant/impact service')
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'coupled_stability')
-    from .ros_runner import ExperimentSkipped
+    from .runs.errors import ExperimentSkipped
     backend = a.backend or spec.backend
     if a.plant != 'sim' and a.backend is None:
         backend = 'ros'
@@ -174,9 +175,11 @@ def coupled_stability_main(argv=None):
 # -- excitation ---------------------------------------------------------------------------
 
 def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='sim'):
-    from . import excitation as X
+    from .runs import excitation as X
     from . import report
-    from .ros_runner import Suite, enable_drive, operator_step, write_params_file
+    from .runs.operator import enable_drive, operator_step
+    from .runs.params_file import write_params_file
+    from .runs.suite import Suite
     folder = folder or report.run_folder(out_root, spec.name)
     ex = spec.excitation
     cases = ex.cases or ()
@@ -270,7 +273,7 @@ def chirp_excitation_main(argv=None):
     if a.plant != 'sim' and a.backend != 'ros':
         print('error: --plant external needs --backend ros', file=sys.stderr)
         return 2
-    from .ros_runner import ExperimentSkipped
+    from .runs.errors import ExperimentSkipped
     try:
         folder, _ = run_excitation(spec, a.out, a.backend, _env(a.domain), Progress(),
                                    plant=a.plant)
@@ -296,8 +299,8 @@ def system_id_main(argv=None):
     a = ap.parse_args(argv)
     spec = _load(a.experiment, 'system_id')
     from . import report
-    from .ros_runner import ExperimentSkipped
-    from .system_identification import identify, write_identified_params
+    from .runs.errors import ExperimentSkipped
+    from .runs.system_identification import identify, write_identified_params
     progress = Progress()
     external = a.plant != 'sim'
     if external and a.backend != 'ros':
@@ -307,7 +310,7 @@ def system_id_main(argv=None):
     progress(f'system identification {spec.name} (plant {a.plant}) -> {folder}')
     bags = {}
     if a.backend == 'ros':
-        from .system_identification import closed_loop_chirp_ros, static_stiffness_ros
+        from .runs.system_identification import closed_loop_chirp_ros, static_stiffness_ros
         env = _env(a.domain)
         try:
             progress('static stiffness (locked actuator, '

@@ -17,7 +17,7 @@ Names (declared in ``sea_vsic_ros/parameters.yaml``; all read-only at run time e
 * ``excitation.*`` (motion_source only): ``excitation.type`` = hold | sine |
   stepped_sine | chirp; amplitude [rad], frequency [rad/s], phase [rad], offset [rad],
   ramp_time [s], frequencies [rad/s list], cycles, ramp_cycles, f0/f1 [rad/s],
-  duration [s], method (linear | exponential), angle [rad] (hold).
+  duration [s], method (linear | logarithmic), angle [rad] (hold).
 * ``impact.torque`` [Nm], ``impact.duration`` [s]: the disturbance ``plant/impact``
   applies (``PlantSimulator.impact``).
 """

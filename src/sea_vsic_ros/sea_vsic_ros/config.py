@@ -1,4 +1,4 @@
-"""The shared parameter model of sea_vsic (ARCHITECTURE.md section 4), ROS-free.
+"""The shared parameter model of sea_vsic (docs/architecture.md section 4), ROS-free.
 
 Every node, the analysis library, the simulator and the experiments read the same
 parameter names. This module is the one place that knows them:
@@ -39,6 +39,60 @@ LOOP_MODES = _schema.choices('loop.mode')
 GUARD_MODES = _schema.choices('passivity_guard')
 PASSIVITY_MODELS = _schema.choices('passivity_model')
 _D = _schema.default
+
+#: Environment type -> the ``environment.*`` fields its Z_d uses (thesis Table 5.1 /
+#: eqn. 5.1: spring Kref, damper Bref s, mass Mref s^2 G^2, and their sums); the fields
+#: a type does not use are zero in ``EnvironmentParams.effective``.
+ENVIRONMENT_FIELDS = {
+    'null': (), 'spring': ('stiffness',), 'damper': ('damping',), 'mass': ('mass',),
+    'voigt': ('stiffness', 'damping'), 'mass_damper': ('mass', 'damping'),
+    'mass_spring_damper': ('stiffness', 'damping', 'mass'),
+}
+
+#: Transmission mapping of thesis ch. 8.1: the output-side equivalent of a motor-side
+#: value is ``n**power * value`` (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
+#: Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); names not listed are the same on both
+#: sides.
+#: thesis ch. 8.1: the power of n that takes each motor-side value to the output side
+#: (parameters.yaml ``n_power``; output_side_value computes n^2 and 1/n as always)
+TRANSMISSION_POWERS = {e.name: e.n_power for e in _schema.load().values() if e.n_power}
+assert set(TRANSMISSION_POWERS.values()) <= {2, -1}, TRANSMISSION_POWERS
+
+
+def output_side_value(name: str, value, n):
+    """One motor-side value (float or numpy array) at the output side, thesis ch. 8.1
+    (:data:`TRANSMISSION_POWERS`; ``n`` = ``plant.transmission_ratio``)."""
+    power = TRANSMISSION_POWERS.get(name, 0)
+    if power == 2:
+        return (n * n) * value
+    if power == -1:
+        return value / n
+    return value
+
+
+def motor_side_value(name: str, value, n):
+    """The inverse of :func:`output_side_value`: an output-side value of ``name`` back at
+    the motor side (e.g. an inertia identified at the pedal)."""
+    power = TRANSMISSION_POWERS.get(name, 0)
+    if power == 2:
+        return value / (n * n)
+    if power == -1:
+        return n * value
+    return value
+
+
+def output_side_flat(values: Mapping[str, Any]) -> dict[str, Any]:
+    """Transmission mapping of ch. 8.1 on flat values (floats or numpy arrays that
+    broadcast together); ``n`` is ``values['plant.transmission_ratio']`` and the result
+    has ``plant.transmission_ratio`` = 1 (same shape as n)."""
+    import numpy as np      # local: config stays importable without numpy loaded
+    n = values['plant.transmission_ratio']
+    out = dict(values)
+    for name in TRANSMISSION_POWERS:
+        if name in out:
+            out[name] = output_side_value(name, out[name], n)
+    out['plant.transmission_ratio'] = np.ones_like(n) if isinstance(n, np.ndarray) else 1.0
+    return out
 
 
 class ConfigError(ValueError):
@@ -155,19 +209,14 @@ class EnvironmentParams:
 
     def __post_init__(self):
         _check_fields(self, 'environment')
-        if self.type in ('mass', 'mass_damper', 'mass_spring_damper') and self.mass != 0.0 \
+        if 'mass' in ENVIRONMENT_FIELDS[self.type] and self.mass != 0.0 \
                 and self.cutoff == 0.0:
             raise ConfigError('environment.cutoff: a virtual mass needs a roll-off '
                               '(cutoff > 0); s^2 alone is not causal')
 
     def effective(self) -> 'EnvironmentParams':
         """The values that the type actually uses (others zeroed)."""
-        used = {
-            'null': (), 'spring': ('stiffness',), 'damper': ('damping',),
-            'mass': ('mass',), 'voigt': ('stiffness', 'damping'),
-            'mass_damper': ('mass', 'damping'),
-            'mass_spring_damper': ('mass', 'stiffness', 'damping'),
-        }[self.type]
+        used = ENVIRONMENT_FIELDS[self.type]
         return dataclasses.replace(self, **{k: (getattr(self, k) if k in used else 0.0)
                                             for k in ('stiffness', 'damping', 'mass')})
 
@@ -273,16 +322,19 @@ class SystemConfig:
         return self.from_flat(flat, base=self, ignore_unknown=False)
 
     def output_side(self) -> 'SystemConfig':
-        """Transmission mapping of ch. 8.1 (Jeq = n^2 J, Beq = n^2 B, Pm_eq = n^2 Pm,
-        Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the result has n = 1. The powers
-        of n are the schema's ``n_power`` (``param_schema.to_output_side``)."""
+        """Transmission mapping of ch. 8.1 (:func:`output_side_value`: Jeq = n^2 J,
+        Beq = n^2 B, Pm_eq = n^2 Pm, Im_eq = n^2 Im, Pt_eq = Pt/n, It_eq = It/n); the
+        result has n = 1."""
         n = self.plant.transmission_ratio
         if n == 1.0:
             return self
-        scaled = {k: _schema.to_output_side(k, v, n) for k, v in self.to_flat().items()
-                  if _schema.entry(k).n_power}
-        scaled['plant.transmission_ratio'] = 1.0
-        return self.with_values(**scaled)
+        changes: dict[str, dict[str, Any]] = {'plant': {'transmission_ratio': 1.0}}
+        for name in TRANSMISSION_POWERS:
+            group, key = name.split('.')
+            changes.setdefault(group, {})[key] = output_side_value(
+                name, getattr(getattr(self, group), key), n)
+        return dataclasses.replace(self, **{g: dataclasses.replace(getattr(self, g), **kw)
+                                            for g, kw in changes.items()})
 
 
 # -- ROS 2 params YAML ------------------------------------------------------------------
@@ -392,11 +444,13 @@ def _section_regex(key: str):
 
 
 #: renamed parameters (old -> new), named in the refusal of a params file that still
-#: uses the old name: the plant side's (nodes/supervisor.RENAMED)
+#: uses the old name (the plant side's supervisor names, the chirp's units in its names)
 RENAMED = {'ethercat.command_timeout': 'watchdog.timeout',
            'limits.torque': 'safety.max_torque',
            'limits.velocity': 'safety.max_velocity',
-           'limits.deflection': 'safety.max_deflection'}
+           'limits.deflection': 'safety.max_deflection',
+           'excitation.f0': 'excitation.omega_start',
+           'excitation.f1': 'excitation.omega_end'}
 
 
 def check_params_files(paths: Iterable[str], node_fqn: str, known: Iterable[str],

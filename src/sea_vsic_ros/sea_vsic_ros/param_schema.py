@@ -12,7 +12,8 @@ used to write by hand:
   of ``ControllerLimits``, ``MonitorParams``, ``PlantOptions`` and ``BridgeParams``
   (with the one meaning of "no limit": ``none`` in the ROS value, inf in the model);
 * ``check(name, value)``: the per-field validation of the ``config`` dataclasses;
-* ``to_output_side(name, value, n)``: the n-power of the ch. 8.1 transmission mapping;
+* ``Entry.n_power``: the power of n of the ch. 8.1 transmission mapping
+  (``config.output_side_value`` applies it);
 * ``sections()``: which flat names a generated params file puts under ``/**`` and which
   under each node;
 * ``markdown()``: the tables of ``docs/parameters.md``.
@@ -296,19 +297,6 @@ def _bool_rule(error, name, value):
     return value
 
 
-def to_output_side(name: str, value: float, n: float) -> float:
-    """``value`` of ``name`` on the output side of a gear of ratio ``n`` (thesis ch. 8.1):
-    value * n**n_power, with the power as repeated products (n * n, exactly as the
-    mapping was always computed)."""
-    p = entry(name).n_power
-    if p == 0:
-        return value
-    f = float(n)
-    for _ in range(abs(p) - 1):
-        f *= n
-    return f * value if p > 0 else value / f
-
-
 # -- documentation ------------------------------------------------------------------------
 _SHORT = {'vsic_controller': 'C', 'reference_generator': 'R', 'plant_sim': 'P',
           'ethercat_bridge': 'E', 'bag_recorder': 'B'}
@@ -380,5 +368,5 @@ def markdown() -> str:
 
 __all__ = ['Entry', 'SchemaError', 'SCHEMA_FILE', 'LOOP_NODES', 'NODES', 'SIM_SUITE', 'load', 'entry',
            'default', 'choices', 'node_entries', 'node_names', 'tunable', 'guarded',
-           'peer_names', 'sections', 'fields', 'model_kwargs', 'check', 'to_output_side',
+           'peer_names', 'sections', 'fields', 'model_kwargs', 'check',
            'markdown', 'doc_row', 'doc_group']

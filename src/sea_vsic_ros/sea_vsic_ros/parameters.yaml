@@ -908,23 +908,23 @@ excitation.ramp_cycles:
   nodes: [plant_sim]
   fields: {SteppedSine: ramp_cycles}
   description: 'stepped sine: ramp-in periods per frequency'
-excitation.f0:
+excitation.omega_start:
   type: double
   default: 0.5
   unit: rad/s
   range: [1.0e-09, null]
   read_only: true
   nodes: [plant_sim]
-  fields: {Chirp: f0}
+  fields: {Chirp: omega_start}
   description: chirp start frequency
-excitation.f1:
+excitation.omega_end:
   type: double
   default: 30.0
   unit: rad/s
   range: [1.0e-09, null]
   read_only: true
   nodes: [plant_sim]
-  fields: {Chirp: f1}
+  fields: {Chirp: omega_end}
   description: chirp end frequency
 excitation.duration:
   type: double
@@ -937,8 +937,8 @@ excitation.duration:
   description: chirp duration
 excitation.method:
   type: string
-  default: exponential
-  choices: [linear, exponential]
+  default: logarithmic
+  choices: [linear, logarithmic]
   read_only: true
   nodes: [plant_sim]
   fields: {Chirp: method}

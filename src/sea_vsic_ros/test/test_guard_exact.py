@@ -199,7 +199,7 @@ def test_overrides_other_nodes_declare_still_start(tmp_path, ros_env):
 
 
 def test_the_shipped_params_files_are_clean():
-    from sea_vsic_ros.nodes.offline import _specs
+    from sea_plant_sim.offline import _specs
     from sea_vsic_ros.param_schema import suite_names as suite_parameter_names
     for name in ('brake_pedal.yaml', 'table_3_1.yaml', 'table_7_1.yaml'):
         for node in ('vsic_controller', 'reference_generator', 'plant_sim'):

@@ -1,6 +1,6 @@
 """ROS 2 node ``ethercat_bridge``: the plant side of the contract on real hardware.
 
-Same topics/services as the simulator plant (ARCHITECTURE.md sections 3-5): publishes
+Same topics/services as the simulator plant (docs/architecture.md sections 3-5): publishes
 ``plant/state`` (output side), subscribes ``controller/command``, serves ``plant/enable``
 (SetBool) and ``plant/estop`` (Trigger), publishes ``/diagnostics`` at 1 Hz with what
 the cycle measures. The cycle (EtherCAT exchange, safety) runs in its own thread at
@@ -157,8 +157,8 @@ class EthercatBridgeNode(LoopNode):
         # keep-last 1 best-effort, as the real-time simulator: a reliable deep queue lets
         # a slow executor build a backlog of old commands, which the arrival-time
         # watchdog alone would apply as fresh. The bridge also refuses answers to states
-        # older than the timeout (the simulator's pipeline, under host CPU steal, saw
-        # commands answering states up to 1.2 s old)
+        # older than the timeout (under host CPU steal a pipeline can answer states
+        # that are over a second old)
         self.pub = self.state_pub
         self.create_service(SetBool, c.ENABLE_SERVICE, self._on_enable)
         self.create_service(Trigger, c.ESTOP_SERVICE, self._on_estop)

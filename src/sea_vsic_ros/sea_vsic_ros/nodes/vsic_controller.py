@@ -1,7 +1,7 @@
 """``vsic_controller``: the VSIC loop as a ROS 2 node (thin shell over the core).
 
 Subscribes ``plant/state`` and ``reference/torque``, publishes ``controller/command``
-(ARCHITECTURE.md section 3). Every state is answered with one command stamped with the
+(docs/architecture.md section 3). Every state is answered with one command stamped with the
 state's stamp:
 
 * lockstep: the command for state k is computed once state k AND tau_d(k) are both in;
@@ -138,7 +138,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
         limits = controller_limits(flat)
         # dry run: discretisation checks, in the guard worker at run time (milliseconds
         # of numpy that would hold this process's GIL); the result is kept for the cycle
-        # boundary, which then only swaps (apply): discretising there took 1-9 ms
+        # boundary, which then only swaps (apply): discretising there would take
+        # milliseconds of a 1 ms cycle
         from . import guard_worker
         built = guard_worker.call(prepare_controller, cfg, limits,
                                   local=not self.params_ready())

@@ -23,10 +23,10 @@ from pathlib import Path
 import numpy as np
 from scipy import signal
 
-from sea_vsic_ros.config import SystemConfig
+from sea_vsic_ros.config import SystemConfig, motor_side_value, output_side_value
 
-from .experiment_spec import SystemIdSpec
-from .sysid import fit_closed_loop_first_order, fit_static_stiffness
+from ..experiment_spec import SystemIdSpec
+from ..analysis.sysid import fit_closed_loop_first_order, fit_static_stiffness
 
 HOLD_TIME = 0.5     # s per static torque
 
@@ -70,10 +70,11 @@ def identify(spec: SystemIdSpec, cfg: SystemConfig, static=None, chirp=None) -> 
     kfit = fit_static_stiffness(tau, defl)
     t, w_ref, w_m = chirp if chirp is not None else closed_loop_chirp_sim(spec, cfg)
     n = cfg.plant.transmission_ratio
-    pm_eq = n * n * cfg.motion_controller.kp
+    pm_eq = output_side_value('motion_controller.kp', cfg.motion_controller.kp, n)
     fit = fit_closed_loop_first_order(w_ref, w_m, cfg.loop.period, pm_eq)
     return {'stiffness': kfit.stiffness, 'stiffness_r2': kfit.r2,
-            'inertia': fit.inertia / n ** 2, 'damping': fit.damping / n ** 2,
+            'inertia': motor_side_value('plant.inertia', fit.inertia, n),
+            'damping': motor_side_value('plant.damping', fit.damping, n),
             'closed_loop_r2': fit.r2, 'closed_loop_pole': fit.pole,
             'delay_samples': fit.delay_samples, 'motion_kp': cfg.motion_controller.kp,
             'transmission_ratio': n,
@@ -96,7 +97,8 @@ def write_identified_params(path: str | Path, ident: dict, cfg: SystemConfig) ->
 def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
     """The plant alone, answered by the experiment: plant_sim brought up here, or, with
     ``external``, nothing brought up (the operator's plant is already running)."""
-    from .ros_runner import Suite, write_params_file
+    from .params_file import write_params_file
+    from .suite import Suite
     pf = write_params_file(Path(folder) / 'params' / f'{tag}.yaml', cfg,
                            plant_sim=None if external else dict(
                                plant, **{'coupling.type': 'free', 'lockstep.timeout': 20.0,
@@ -107,7 +109,7 @@ def _plant_only(folder, tag, cfg, plant, env, external: bool = False):
 
 def _start_external(suite, what: str):
     """Operator steps before the experiment answers an external plant's states."""
-    from .ros_runner import enable_drive, operator_step
+    from .operator import enable_drive, operator_step
     operator_step(f'set the drive up for {what}', f'{what} needs an operator; nothing was moved')
     enable_drive(suite, 'experiment starts commanding velocity')
 
@@ -122,7 +124,7 @@ def static_stiffness_ros(spec: SystemIdSpec, cfg: SystemConfig, folder, env, pro
     actuator (a stiff drive velocity loop holding w_ref = 0), enables the drive and
     hangs each torque of the spec on the pedal, confirming once it hangs steady; a
     plant that offers plant/impact (a simulator standing in) gets the torques from it."""
-    from .ros_runner import operator_step
+    from .operator import operator_step
     c = cfg.with_values(command_mode='velocity')
     plant = {'sim.drive_gains': 'own', 'sim.drive_kp': 50 * cfg.motion_controller.kp,
              'sim.drive_ki': 50.0, 'impact.duration': HOLD_TIME}

@@ -22,9 +22,10 @@ import numpy as np
 
 from sea_vsic_ros.config import SystemConfig
 
-from .experiment_spec import ExcitationSpec
-from .fitting import (AnalysisError, ExcitationWindow, PhaseLaw, bode_error, chirp_windows,
-                      estimate_impedance, nrmse, stepped_sine_windows)
+from ..experiment_spec import ExcitationSpec
+from ..analysis.fitting import (AnalysisError, ExcitationWindow, PhaseLaw, bode_error,
+                                chirp_windows, estimate_impedance, nrmse,
+                                stepped_sine_windows)
 
 RAMP_CYCLES = 1.0      # stepped sine: raised-cosine ramp-in periods per frequency
 
@@ -33,9 +34,8 @@ def trajectory(ex: ExcitationSpec):
     """The simulator trajectory object for an excitation spec."""
     from sea_plant_sim.model import Chirp, SteppedSine
     if ex.signal == 'chirp':
-        return Chirp(amplitude=ex.amplitude, f0=ex.omega_start, f1=ex.omega_end,
-                     duration=ex.duration,
-                     method='exponential' if ex.method == 'logarithmic' else 'linear',
+        return Chirp(amplitude=ex.amplitude, omega_start=ex.omega_start,
+                     omega_end=ex.omega_end, duration=ex.duration, method=ex.method,
                      ramp_time=ramp_time(ex))
     return SteppedSine(frequencies=tuple(ex.omegas), amplitude=ex.amplitude,
                        cycles=ex.periods, ramp_cycles=RAMP_CYCLES)
@@ -52,10 +52,9 @@ def excitation_parameters(ex: ExcitationSpec) -> dict:
          # controller + reference generator + experiment probe + bag recorder
          'lockstep.wait_subscribers': 4}
     if ex.signal == 'chirp':
-        p.update({'excitation.type': 'chirp', 'excitation.f0': ex.omega_start,
-                  'excitation.f1': ex.omega_end, 'excitation.duration': ex.duration,
-                  'excitation.method': 'exponential' if ex.method == 'logarithmic'
-                  else 'linear', 'excitation.ramp_time': ramp_time(ex)})
+        p.update({'excitation.type': 'chirp', 'excitation.omega_start': ex.omega_start,
+                  'excitation.omega_end': ex.omega_end, 'excitation.duration': ex.duration,
+                  'excitation.method': ex.method, 'excitation.ramp_time': ramp_time(ex)})
     else:
         p.update({'excitation.type': 'stepped_sine',
                   'excitation.frequencies': [float(w) for w in ex.omegas],
