@@ -123,16 +123,21 @@ COUPLED_W0 = 0.5
 
 def coupled(mode: str, seconds: float = 3.0, max_conductance: float = 1.0,
             values: dict | None = None, inertia: float = COUPLED_INERTIA,
-            w0: float = COUPLED_W0, reaction: str = 'warn') -> dict:
+            w0: float = COUPLED_W0, reaction: str = 'warn',
+            params: MonitorParams | None = None) -> dict:
     """One coupled run; arrays t, tau_s, th_e, w_e, energy (observer), energy_true
-    (energy that left the inertia, from the simulator's true state), pc_conductance,
-    pc_energy, command; and the monitor."""
+    (energy that left the inertia, from the simulator's true state), spring_true /
+    actuator_true (its split: the SEA spring's stored energy change and the energy into
+    the actuator, true state), actuator_energy (the monitor's, measured), pc_floor,
+    pc_conductance, pc_energy, command; and the monitor. ``params`` overrides the
+    MonitorParams built from mode / max_conductance / reaction."""
     from sea_plant_sim.model import ClosedLoop, Inertia, PlantOptions
     from sea_vsic_ros.config import load_params_yaml
     flat = load_params_yaml(os.path.join(ROOT, 'config', 'brake_pedal.yaml'))
     flat.update(COUPLED if values is None else values)
     cfg = SystemConfig.from_flat(flat)
-    p = MonitorParams(mode=mode, max_conductance=max_conductance, osc_reaction=reaction)
+    p = params if params is not None else MonitorParams(
+        mode=mode, max_conductance=max_conductance, osc_reaction=reaction)
     x0 = np.array([0.0, 0.0, 0.0, w0])
     cl = ClosedLoop(cfg, ControllerLimits(), PlantOptions(), Inertia(inertia),
                     initial_state=x0, monitor=p)
@@ -141,18 +146,27 @@ def coupled(mode: str, seconds: float = 3.0, max_conductance: float = 1.0,
     n = int(round(seconds * cfg.loop.rate_hz))
     Me = inertia + cl.plant.options.end_effector_inertia
     ke0 = 0.5 * Me * w0 * w0
-    keys = ('t', 'tau_s', 'th_e', 'w_e', 'energy', 'energy_true', 'pc_conductance',
+    K = cfg.plant.stiffness
+    keys = ('t', 'tau_s', 'th_e', 'w_e', 'energy', 'energy_true', 'spring_true',
+            'actuator_true', 'actuator_energy', 'pc_floor', 'pc_conductance',
             'pc_energy', 'command', 'torque_rms')
     rec = {k: np.empty(n) for k in keys}
+    spring0 = None
     for k in range(n):
-        w_true = cl.plant.true_outputs()[3]
+        th_m_t, _, _, w_true, tau_true = cl.plant.true_outputs()[:5]
         m, _, out = cl.step()
+        spring = 0.5 * tau_true * tau_true / K
+        spring0 = spring if spring0 is None else spring0
         rec['t'][k] = m.t
         rec['tau_s'][k] = m.tau_s
         rec['th_e'][k] = m.th_e
         rec['w_e'][k] = w_true
         rec['energy_true'][k] = ke0 - 0.5 * Me * w_true * w_true
+        rec['spring_true'][k] = spring - spring0
+        rec['actuator_true'][k] = rec['energy_true'][k] - (spring - spring0)
         rec['energy'][k] = mon.observer.energy
+        rec['actuator_energy'][k] = mon.actuator_energy
+        rec['pc_floor'][k] = mon.pc_floor
         rec['pc_conductance'][k] = mon.pc_conductance
         rec['pc_energy'][k] = mon.pc_energy
         rec['command'][k] = out.command

@@ -72,6 +72,30 @@ def test_control_keeps_it_bounded_and_closes_the_energy_balance(coupled_runs):
     assert m.observer.energy >= -0.01 * e0
 
 
+def test_control_makes_the_coupled_response_decay_with_the_energy_accounted(coupled_runs):
+    """The PC's dissipative margin (armed floor) makes the response decay, not circle;
+    the energy that left the inertia (simulator's true state) is what the observer saw,
+    and its split into the SEA spring and the actuator matches the true split."""
+    r = coupled_runs['control']
+    m = r['monitor']
+    t, tau = r['t'], np.abs(r['tau_s'])
+    assert mr.growth_rate(r['t'], r['tau_s']) < -2.0
+    assert tau[-500:].max() < 0.05 * tau[200:700].max()
+    assert tau.max() < 3.0 and m.pc_conductance <= m.params.max_conductance
+    e0 = r['initial_energy']
+    # the inertia gave up (nearly) all its energy: the oscillation ended in the actuator
+    assert r['energy_true'][-1] > 0.98 * e0
+    # energy balance over the whole run, each sample, to 1 % of the initial energy
+    assert np.abs(r['energy'] - r['energy_true']).max() <= 0.01 * e0
+    assert np.abs(r['actuator_energy'] - r['actuator_true']).max() <= 0.01 * e0
+    # the floor is the energy the PC made the port keep: armed within 0.1 s, it rose to
+    # the inertia's energy; the bounded conductance pays the deficit E < F over time
+    # (saturated samples), and by the end E is back at the floor
+    assert t[np.nonzero(r['pc_floor'] > 0)[0][0]] < 0.1
+    assert m.pc_floor > 0.95 * e0 and m.pc_saturated > 0
+    assert r['energy'][-1] >= r['pc_floor'][-1] - 0.01 * e0
+
+
 def test_safe_state_reaction_zeroes_the_command():
     r = mr.coupled('monitor', 1.0, reaction='safe_state')
     m = r['monitor']

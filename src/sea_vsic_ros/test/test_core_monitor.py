@@ -147,3 +147,92 @@ def test_non_finite_samples_are_skipped():
     m.pre(0.0, 0.0, 0.0)
     assert m.pre(math.nan, 0.0, 1.0) == 1.0 and m.skipped == 1 and m.k == 1
     assert math.isfinite(m.observer.energy)
+
+
+@pytest.mark.parametrize('kw', [{'return_energy': -1e-6}, {'return_energy': math.nan},
+                                {'hold_time': -0.1}, {'hold_time': math.inf}])
+def test_bad_margin_and_hold_are_refused(kw):
+    with pytest.raises(ConfigError):
+        MonitorParams(**kw)
+
+
+def _generate_then_spring(m, n=400):
+    """Open loop (the PC's action does not reach these signals): 20 samples of a
+    negative damper (the port gives energy: E < 0), then one cycle of a passive
+    100 Nm/rad spring; returns (E, F, PC active) per sample (tau_s != 0)."""
+    K = m.K
+    E, F, act = [], [], []
+    for j in range(20):
+        x = 1e-4 * j
+        tau = -0.5                                          # pushes along the motion
+        m.pre(x - tau / K, x, 0.0)
+    x0 = 19e-4
+    for j in range(n):
+        x = x0 + 0.01 * math.sin(2 * math.pi * j / n)
+        tau = 100.0 * (x - x0)
+        m.pre(x - tau / K, x, 0.0)
+        if tau != 0.0:
+            E.append(m.observer.energy)
+            F.append(m.pc_floor)
+            act.append(m.pc_conductance > 0)
+    return np.array(E), np.array(F), np.array(act)
+
+
+def test_armed_floor_follows_the_energy_up_and_cuts_every_return():
+    p = MonitorParams(mode='control', max_conductance=1e9, hold_time=10.0)
+    m = RuntimeMonitor(p, 1e-3, 252.0, 0.25)
+    E, F, act = _generate_then_spring(m)
+    # the generation armed it; the floor then followed the spring's storage up
+    assert m.pc_armed and m.observer.events >= 1 and m.observer.first_event_sample < 20
+    assert m.pc_floor == pytest.approx(E.max(), abs=1e-12) and m.pc_floor > 4e-3
+    assert np.all(np.diff(F) >= 0)
+    # the PC acts exactly where E < F: every sample of the spring's return
+    assert np.array_equal(act, E < F)
+    ret = np.diff(E, prepend=E[0]) < 0
+    assert act[ret & (E > 0)].all() and (ret & (E > 0)).sum() > 100
+    # return_energy: the port may give back that much of what it absorbed
+    m2 = RuntimeMonitor(MonitorParams(mode='control', max_conductance=1e9, hold_time=10.0,
+                                      return_energy=1e-3), 1e-3, 252.0, 0.25)
+    E2, F2, act2 = _generate_then_spring(m2)
+    assert m2.pc_floor == pytest.approx(E2.max() - 1e-3, abs=1e-12)
+    assert np.array_equal(act2, E2 < F2) and 0 < act2.sum() < act.sum()
+    # monitor mode: flags, never arms
+    m3 = RuntimeMonitor(MonitorParams(mode='monitor'), 1e-3, 252.0, 0.25)
+    _generate_then_spring(m3)
+    assert m3.observer.events >= 1 and m3.pc_floor == 0 and m3.pc_active == 0
+
+
+def test_hold_time_disarms_and_the_floor_stays_until_reset():
+    p = MonitorParams(mode='control', max_conductance=1e9, hold_time=0.05)
+    m = RuntimeMonitor(p, 1e-3, 252.0, 0.25)
+    _generate_then_spring(m)
+    x0 = 19e-4
+
+    def press(x):                             # the spring, pressed to x0 + x
+        m.pre(x0 + x - 100.0 * x / m.K, x0 + x, 0.0)
+    for j in range(100):                      # store beyond the floor: E >= F again
+        press(2e-4 * j)
+    last = m.pc_armed_until
+    f = m.pc_floor
+    assert m.observer.energy >= f > 0.01 and m.pc_armed
+    for _ in range(60):                       # held still: nothing to cut
+        press(0.0198)
+    assert not m.pc_armed and m.pc_armed_until == last
+    for j in range(100):                      # disarmed: the floor no longer follows E up
+        press(0.0198 + 1e-4 * j)
+    assert m.pc_floor == f and m.observer.energy > f + 1e-3
+    m.reset()
+    assert m.pc_floor == 0.0 and not m.pc_armed and m.actuator_energy == 0.0
+
+
+def test_the_observer_splits_exactly_into_spring_and_actuator_energy():
+    rng = np.random.default_rng(7)
+    m = RuntimeMonitor(MonitorParams(mode='monitor', initial_energy=0.2), 1e-3, 252.0, 0.25)
+    th_e = np.cumsum(1e-4 * rng.standard_normal(3000))
+    th_m = th_e - np.cumsum(2e-5 * rng.standard_normal(3000))
+    for a, e in zip(th_m, th_e):
+        m.pre(a, e, 0.0)
+    lhs = m.observer.energy - 0.2
+    rhs = m.spring_energy - m.spring_energy0 + m.actuator_energy
+    assert abs(m.actuator_energy) > 1e-4 and abs(m.spring_energy - m.spring_energy0) > 1e-6
+    assert lhs == pytest.approx(rhs, rel=1e-9, abs=1e-12)

@@ -20,12 +20,13 @@ Energy observer (Hannaford & Ryu, IEEE T-RO 18(1) 2002), from measured signals o
 (the trapezoidal form of sum(tau_s w_e Ts): exact for a pure spring, so a lossless
 stiffness and the encoder's own noise on th_e telescope instead of drifting).
 
-Passivity controller (``passivity_observer.mode: control``): when E[k] < 0 the sample's
-generated energy is dissipated by a variable CONDUCTANCE added to the motor velocity
+Passivity controller (``passivity_observer.mode: control``): it keeps E[k] >= F, a
+floor that is 0 (the papers' PC) until the port has generated energy. The sample's
+deficit F - E[k] is dissipated by a variable CONDUCTANCE added to the motor velocity
 reference, the admittance-type PC of Hannaford & Ryu (2002; Ryu, Kwon & Hannaford,
 IEEE T-RA 20(2) 2004)::
 
-    beta[k] = min(-E[k] / (Ts tau_s[k]^2), max_conductance)   (beta tau_s^2 Ts = -E)
+    beta[k] = min((F - E[k]) / (Ts tau_s[k]^2), max_conductance)   (beta tau_s^2 Ts = F - E)
     w_ref'  = w_ref + beta[k] tau_s[k]
 
 i.e. the motor yields to the spring torque and absorbs the energy at the spring. The
@@ -37,11 +38,26 @@ VSIC that damping reaches the port only through the torque loop, and an unfilter
 damper on the reference is itself non-passive (thesis Cor. 5.4 with wa -> inf, bound
 -> 0); in the simulator it made growing oscillations grow faster (docs/monitor.md).
 
-The observer runs on the MEASURED port signals, which already contain whatever part of
-the added conductance the loop has rendered, so the PC keeps acting until the measured
-energy is back at >= 0 (it never credits energy it only commanded).
-``E_pc = sum(beta tau_s^2 Ts)`` is the commanded dissipation. While E >= 0 the
-reference is passed through unchanged (bit for bit).
+Dissipative margin and hold (why the response decays, not only stays bounded): with
+F = 0 a non-passive loop coupled with a lossless environment circles at E = 0 (the
+energy shuttles, the PC only stops its growth). So a sample with E < F ARMS the PC
+for ``passivity_observer.hold_time`` after its latest action; while armed the floor
+follows the energy up, F <- max(F, E - E_ret) (``passivity_observer.return_energy``),
+so every swing that gives back more than E_ret of what the port absorbed is cut, and
+the oscillation's energy ends in the actuator. Disarmed, F stays where it is. A set that
+never generates (E >= 0 throughout) never arms: its reference is passed through bit
+for bit. F is the energy the PC has made the port keep: E - F >= 0 is what the pedal
+may still return.
+
+Energy balance: with tau_s = K (th_e - th_m), each trapezoid of the observer splits
+exactly into the SEA spring's stored energy and the energy into the actuator::
+
+    E[k] - E0 = (1/2 tau_s[k]^2 - 1/2 tau_s[0]^2) / K + E_act[k],
+    E_act[k] = sum 1/2 (tau_s[j] + tau_s[j-1]) (th_m[j] - th_m[j-1])
+
+(``actuator_energy``: where the motor's damping, the controller and the PC dissipate);
+the simulator checks E and E_act against its true state. ``pc_energy`` =
+sum(beta tau_s^2 Ts) is what the PC COMMANDED, more than the loop realises.
 
 Oscillation detector: tau_s and th_e are band-passed (2nd-order high-pass at
 ``oscillation.cutoff``) and their mean square is averaged over ``oscillation.window``;
@@ -94,6 +110,8 @@ class MonitorParams:
     mode: str = 'off'                  # off | monitor | control
     initial_energy: float = 0.0        # E0 [J]
     max_conductance: float = 1.0       # beta_max [rad/(s Nm)]
+    return_energy: float = 0.0         # E_ret: what an armed PC lets the port give back [J]
+    hold_time: float = 0.5             # T_hold: armed this long after the PC's last action [s]
     osc_reaction: str = 'warn'         # warn | safe_state
     osc_cutoff: float = 60.0           # high-pass corner of the detector [rad/s]
     osc_window: float = 0.1            # mean-square averaging time [s]
@@ -107,6 +125,8 @@ class MonitorParams:
         'passivity_observer.mode': 'mode',
         'passivity_observer.initial_energy': 'initial_energy',
         'passivity_observer.max_conductance': 'max_conductance',
+        'passivity_observer.return_energy': 'return_energy',
+        'passivity_observer.hold_time': 'hold_time',
         'oscillation.reaction': 'osc_reaction',
         'oscillation.cutoff': 'osc_cutoff',
         'oscillation.window': 'osc_window',
@@ -127,6 +147,8 @@ class MonitorParams:
         flat = {a: f for f, a in self.FLAT_NAMES.items()}
         _num(flat['initial_energy'], self.initial_energy, 0.0)
         _num(flat['max_conductance'], self.max_conductance, 0.0)
+        _num(flat['return_energy'], self.return_energy, 0.0)
+        _num(flat['hold_time'], self.hold_time, 0.0)
         for a in ('osc_cutoff', 'osc_window', 'osc_torque_threshold',
                   'osc_angle_threshold', 'rls_cutoff'):
             _num(flat[a], getattr(self, a), 0.0, lo_open=True)
@@ -416,6 +438,12 @@ class RuntimeMonitor:
         self.pc_conductance = 0.0  # beta of the latest sample [rad/(s Nm)]
         self.pc_active = 0         # samples with beta > 0
         self.pc_saturated = 0      # samples with beta = max_conductance
+        self.pc_floor = 0.0        # F: the PC keeps E >= F (0 until a generation event) [J]
+        self.pc_armed_until = -1   # last sample index of the armed hold, -1 = never armed
+        self.actuator_energy = 0.0  # E_act = sum 1/2 (tau_s[k] + tau_s[k-1]) dth_m [J]
+        self.spring_energy0 = 0.0  # 1/2 tau_s^2 / K at the first observed sample [J]
+        self._th_m = 0.0
+        self._tau = 0.0
         self.skipped = 0           # non-finite samples not observed
         self.latched: str | None = None
 
@@ -430,6 +458,8 @@ class RuntimeMonitor:
         self.control = p.mode == 'control'
         self.safe_reaction = p.osc_reaction == 'safe_state'
         self._bmax = p.max_conductance
+        self._eret = p.return_energy
+        self._hold_n = int(round(p.hold_time / Ts))
         if old is None or any(getattr(p, a) != getattr(old, a) for a in self._OSC):
             self.oscillation = OscillationDetector(p, Ts)
         if old is None or any(getattr(p, a) != getattr(old, a) for a in self._RLS):
@@ -452,6 +482,9 @@ class RuntimeMonitor:
         self.rls.reset()
         self.pc_energy = 0.0
         self.pc_conductance = 0.0
+        self.pc_floor = 0.0
+        self.pc_armed_until = -1
+        self.actuator_energy = 0.0
         self.latched = None
 
     @property
@@ -468,7 +501,15 @@ class RuntimeMonitor:
         self.k = k + 1
         tau_s = self.K * (th_e - th_m)
         obs = self.observer
-        dth = obs.update(tau_s, th_e, k)
+        if obs._started:
+            # the power tau_s w_e splits exactly into the spring's stored energy and
+            # tau_s w_m, the energy into the actuator (where any dissipation happens)
+            self.actuator_energy += 0.5 * (tau_s + self._tau) * (th_m - self._th_m)
+        else:
+            self.spring_energy0 = 0.5 * tau_s * tau_s / self.K
+        self._th_m = th_m
+        self._tau = tau_s
+        obs.update(tau_s, th_e, k)
         if self.oscillation.update(tau_s, th_e, k) and self.safe_reaction \
                 and self.latched is None:
             self.latched = (f'oscillation: band-passed RMS tau_s '
@@ -476,16 +517,27 @@ class RuntimeMonitor:
                             f'{self.oscillation.angle_rms:.3g} rad sustained above '
                             'threshold (latched until reset)')
         self.rls.update(tau_s, th_e)
+        if not self.control:
+            return tau_d
         e = obs.energy
-        if e >= 0.0 or not self.control:
+        if k <= self.pc_armed_until:
+            # armed: the floor follows the energy up, less what the port may give back,
+            # so each swing that returns more than E_ret is cut and the oscillation
+            # decays instead of circling at E = F
+            f = e - self._eret
+            if f > self.pc_floor:
+                self.pc_floor = f
+        if e >= self.pc_floor:
             self.pc_conductance = 0.0
             return tau_d
+        # below the floor (at first: E < 0, the port generated): (re)arm for T_hold
+        self.pc_armed_until = k + self._hold_n
         b0 = self.b0
         if tau_s == 0.0 or b0 <= 0.0:
             self.pc_conductance = 0.0
             return tau_d
         Ts = self.sample_period
-        beta = -e / (Ts * tau_s * tau_s)
+        beta = (self.pc_floor - e) / (Ts * tau_s * tau_s)
         if beta >= self._bmax:
             beta = self._bmax
             self.pc_saturated += 1
@@ -495,6 +547,15 @@ class RuntimeMonitor:
         # w_ref = C_t(tau_s - tau_d): lowering tau_d by (beta / b0) tau_s adds beta tau_s
         # to this sample's velocity reference (b0 = C_t's instantaneous gain)
         return tau_d - (beta / b0) * tau_s
+
+    @property
+    def spring_energy(self) -> float:
+        """1/2 tau_s^2 / K of the latest sample [J] (the SEA spring's stored energy)."""
+        return 0.5 * self._tau * self._tau / self.K
+
+    @property
+    def pc_armed(self) -> bool:
+        return self.k - 1 <= self.pc_armed_until
 
     def snapshot(self) -> dict:
         """The values a node publishes / puts in diagnostics."""
@@ -510,6 +571,8 @@ class RuntimeMonitor:
                                      if obs.last_event_sample >= 0 else math.nan),
             'pc_conductance': self.pc_conductance, 'pc_energy': self.pc_energy,
             'pc_active_samples': self.pc_active,
+            'pc_floor': self.pc_floor, 'pc_armed': self.pc_armed,
+            'actuator_energy': self.actuator_energy, 'spring_energy': self.spring_energy,
             'oscillation_alarm': osc.alarm, 'oscillation_alarms': osc.alarms,
             'oscillation_torque_rms': osc.torque_rms, 'oscillation_angle_rms': osc.angle_rms,
             'oscillation_frequency': osc.frequency,

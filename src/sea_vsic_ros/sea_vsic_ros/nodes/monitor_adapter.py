@@ -29,7 +29,8 @@ MONITOR_FIELDS = ('samples', 'energy', 'energy_min', 'pc_conductance', 'pc_energ
                   'oscillation_torque_rms', 'oscillation_angle_rms', 'oscillation_frequency',
                   'oscillation_alarm', 'generation_events',
                   'kvir_estimate', 'bvir_estimate', 'mvir_estimate',
-                  'kvir_predicted', 'bvir_predicted', 'mvir_predicted')
+                  'kvir_predicted', 'bvir_predicted', 'mvir_predicted',
+                  'pc_floor', 'actuator_energy')
 
 
 def monitor_specs() -> list[ParamSpec]:
@@ -48,6 +49,14 @@ def monitor_specs() -> list[ParamSpec]:
                   'bound of the passivity controller\'s conductance beta added to the '
                   'velocity reference (w_ref += beta tau_s while E < 0)', 'rad/(s Nm)',
                   0.0, BIG),
+        ParamSpec('passivity_observer.return_energy', d.return_energy, 'double',
+                  'after a generation event, the energy the port may give back of what it '
+                  'absorbed while the passivity controller is armed (the floor it keeps E '
+                  'above follows E up, less this); 0 = the oscillation decays to rest', 'J',
+                  0.0, BIG),
+        ParamSpec('passivity_observer.hold_time', d.hold_time, 'double', 'the passivity '
+                  'controller stays armed this long after its last action (then its '
+                  'floor stays where it is)', 's', 0.0, BIG),
         ParamSpec('passivity_observer.publish_decimation', 100, 'int', 'publish '
                   'controller/monitor every this many cycles', 'cycles', 1, 10**6),
         ParamSpec('oscillation.reaction', d.osc_reaction, 'string', 'on a sustained '
@@ -124,6 +133,9 @@ def diagnostics(monitor, pred: dict, last_generation_stamp_ns) -> dict:
         'monitor_energy': s['energy'], 'monitor_energy_min': s['energy_min'],
         'monitor_generation_events': s['generation_events'],
         'monitor_pc_energy': s['pc_energy'], 'monitor_pc_active_samples': s['pc_active_samples'],
+        'monitor_pc_floor': s['pc_floor'],
+        'monitor_pc_armed': 'true' if s['pc_armed'] else 'false',
+        'monitor_actuator_energy': s['actuator_energy'],
         'monitor_oscillation_alarms': s['oscillation_alarms'],
         'monitor_oscillation_torque_rms': s['oscillation_torque_rms'],
         'monitor_oscillation_frequency': s['oscillation_frequency'],
