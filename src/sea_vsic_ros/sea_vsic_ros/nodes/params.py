@@ -87,6 +87,20 @@ class ParamSpec:
         return d
 
 
+#: the bare words YAML 1.1 reads as a bool. ros2param parses every value it sets or
+#: loads as YAML, and rcl a params file's values, so ``mode off`` (or the dump's
+#: quoted ``'off'``, loaded back) reaches the node as the bool false
+_YAML_BOOL_WORDS = {False: ('off', 'no', 'false', 'n'), True: ('on', 'yes', 'true', 'y')}
+
+
+def yaml_bool_choice(spec: ParamSpec, value: Any) -> str | None:
+    """The one choice of a string parameter that a YAML bool stands for, else None."""
+    if spec.kind != 'string' or not isinstance(value, bool):
+        return None
+    words = [c for c in spec.choices if c.lower() in _YAML_BOOL_WORDS[value]]
+    return words[0] if len(words) == 1 else None
+
+
 def replace_spec(specs: Sequence[ParamSpec], name: str, **changes) -> list[ParamSpec]:
     import dataclasses
     return [dataclasses.replace(s, **changes) if s.name == name else s for s in specs]
@@ -126,12 +140,17 @@ class ParameterManager:
         self.joint_lock = contextlib.nullcontext()
         # 1. callback first, so file values cannot bypass it
         node.add_on_set_parameters_callback(self._on_set)
-        # 2. ints in files for doubles
+        node.add_pre_set_parameters_callback(self._yaml_words)
+        # 2. ints in files for doubles; a bare off / on for a choice of that name
         overrides = getattr(node, '_parameter_overrides', {})
         for name, spec in self.specs.items():
             p = overrides.get(name)
             if p is not None and spec.kind == 'double' and p.type_ == Parameter.Type.INTEGER:
                 overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(p.value))
+            elif p is not None and p.type_ == Parameter.Type.BOOL:
+                word = yaml_bool_choice(spec, p.value)
+                if word is not None:
+                    overrides[name] = Parameter(name, Parameter.Type.STRING, word)
         # 3. declare; then the params files must not say anything this node cannot take
         node.declare_parameters('', [(s.name, s.default, s.descriptor())
                                      for s in self.specs.values()])
@@ -209,6 +228,17 @@ class ParameterManager:
         return None
 
     # -- callback ----------------------------------------------------------------------
+    def _yaml_words(self, params: list[Parameter]) -> list[Parameter]:
+        """Before rclpy's type check: a bool for a string parameter whose choices hold
+        the word YAML read as that bool is that word (``ros2 param set ... mode off``)."""
+        out = []
+        for p in params:
+            spec = self.specs.get(p.name)
+            word = yaml_bool_choice(spec, p.value) \
+                if spec is not None and p.type_ == Parameter.Type.BOOL else None
+            out.append(p if word is None else Parameter(p.name, Parameter.Type.STRING, word))
+        return out
+
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
         if self._declaring:
             # per-name checks are the descriptors' (already applied by rclpy);

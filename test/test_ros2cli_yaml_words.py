@@ -1,0 +1,96 @@
+"""A bare ``off`` from the real ``ros2`` command line and in params files (issue 14).
+
+YAML 1.1 reads a bare ``off`` as the bool false: ``ros2 param set`` and ``ros2 param
+load`` parse every value as YAML (the dump's quoted ``'off'`` too), and rcl parses a
+params file's values the same way. ``passivity_observer.mode`` (off | monitor | control)
+and ``passivity_guard`` (enforce | warn | off) are strings, so each of these reached the
+node as a bool and was refused for its type (the params file: the node did not start).
+The node takes the bool for the one choice YAML read it from; a read-only parameter
+stays read-only, and a bool that is no choice's word is still refused.
+
+The CLI comes from the same place as test_ros2cli.py's (skips, saying why, without it).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from test_ros2cli import Cli, ros2_bin  # noqa: E402,F401 - the fixture, by name
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+CTRL = '/vsic_controller'
+
+
+def _get(cli, name) -> str:
+    return cli.param('get', CTRL, name).stdout.strip()
+
+
+def test_bare_off_from_ros2_param_set_load_and_a_params_file(ros2_bin, ros_env, tmp_path):
+    cli = Cli(ros2_bin, ros_env)
+    params = tmp_path / 'off.yaml'
+    # unquoted, as a user types it
+    params.write_text('/**:\n  ros__parameters:\n    passivity_guard: off\n'
+                      '/**/vsic_controller:\n  ros__parameters:\n'
+                      '    passivity_observer: {mode: off}\n')
+    log = open(tmp_path / 'node.log', 'wb')
+    proc = subprocess.Popen(['ros2', 'run', 'sea_vsic_ros', 'vsic_controller', '--ros-args',
+                             '--params-file', str(params)], env=cli.env, stdout=log,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        t_end = time.monotonic() + 60.0
+        while b'waiting for a subscriber' not in (tmp_path / 'node.log').read_bytes():
+            assert proc.poll() is None, (tmp_path / 'node.log').read_text()
+            assert time.monotonic() < t_end, (tmp_path / 'node.log').read_text()
+            time.sleep(0.2)
+        assert 'guard=off' in (tmp_path / 'node.log').read_text()
+        assert _get(cli, 'passivity_guard') == 'String value is: off'
+        assert _get(cli, 'passivity_observer.mode') == 'String value is: off'
+
+        # ros2 param set ... off (bare), after another mode
+        for value in ('monitor', 'off'):
+            r = cli.param('set', CTRL, 'passivity_observer.mode', value)
+            assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
+        assert _get(cli, 'passivity_observer.mode') == 'String value is: off'
+        # the documented quoted form still works
+        r = cli.param('set', CTRL, 'passivity_observer.mode', "'off'")
+        assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
+
+        # dump / load round trip of off
+        dump = tmp_path / 'dump.yaml'
+        dump.write_text(cli.param('dump', CTRL).stdout)
+        cli.param('set', CTRL, 'passivity_observer.mode', 'control')
+        assert _get(cli, 'passivity_observer.mode') == 'String value is: control'
+        loaded = cli.param('load', CTRL, str(dump))
+        said = loaded.stdout + loaded.stderr
+        assert 'Set parameter passivity_observer.mode successful' in said, said
+        # the only lines that fail are the read-only ones (passivity_guard among them)
+        failed = [ln for ln in said.splitlines() if 'failed' in ln]
+        assert failed and all('read-only' in ln for ln in failed), failed
+        assert any('passivity_guard' in ln for ln in failed), failed
+        assert _get(cli, 'passivity_observer.mode') == 'String value is: off'
+
+        # passivity_guard off at run time: refused as read-only (not as a wrong type)
+        r = cli.param('set', CTRL, 'passivity_guard', 'off', check=False)
+        said = r.stdout + r.stderr
+        assert 'read-only' in said and 'Wrong parameter type' not in said, said
+        # a bool that is no choice's word is still refused, and changes nothing
+        r = cli.param('set', CTRL, 'passivity_observer.mode', 'on', check=False)
+        said = r.stdout + r.stderr
+        assert 'failed' in said and 'successful' not in said, said
+        assert _get(cli, 'passivity_observer.mode') == 'String value is: off'
+    finally:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(20)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+        log.close()
