@@ -321,6 +321,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self._monitor_pub = self.loop.create_publisher(JointState, mon.MONITOR_TOPIC,
                                                        c.loop_qos(depth))
         self._monitor_decimation = self.params.values['passivity_observer.publish_decimation']
+        self._monitor_published_k = -1
         self._monitor_reset = False
         self._monitor_events = 0
         self._monitor_event_stamp_ns = None
@@ -344,7 +345,10 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if ev != self._monitor_events:
             self._monitor_events = ev
             self._monitor_event_stamp_ns = stamp_ns
-        if m.k % self._monitor_decimation == 0:
+        if m.k % self._monitor_decimation == 0 and m.k != self._monitor_published_k:
+            # once per observed sample: a cycle that observed nothing (a refused,
+            # non-finite sample) does not publish the same sample again
+            self._monitor_published_k = m.k
             self._monitor_pub.publish(
                 mon.monitor_message(stamp_ns, m.snapshot(), self._monitor_pred))
 
