@@ -90,7 +90,11 @@ def run(loop: str, mode: str, seconds: float) -> dict:
             time.sleep(0.3)
             n0 = probe.count(c.STATE_TOPIC)
             m0 = probe.count(mon.MONITOR_TOPIC)
-            res = probe.trigger(c.IMPACT_SERVICE)
+            from std_srvs.srv import Trigger
+            # never re-sent (a second kick); generous: the plant's services share a
+            # loaded 2-core box with its 1 kHz loop
+            res = probe.call(Trigger, f'/sea/{c.IMPACT_SERVICE}', Trigger.Request(),
+                             timeout=60.0, idempotent=False)
             assert res.success, res.message
             t_end = time.monotonic() + seconds * (1.0 if loop == 'realtime' else 60.0)
             # lockstep: until `seconds` of samples after the kick (wall time is slower)
