@@ -333,6 +333,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self._monitor_reset = True           # applied by the loop at the next cycle
         response.success = True
         response.message = 'observer energy back to passivity_observer.initial_energy ' \
+                           'and the passivity controller\'s floor to 0 ' \
                            'at the next cycle; oscillation latch cleared'
         return response
 
