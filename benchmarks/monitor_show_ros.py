@@ -76,7 +76,10 @@ def overrides(loop: str, mode: str) -> dict:
 
 
 def run(loop: str, mode: str, seconds: float) -> dict:
-    probe = Probe(record=(c.STATE_TOPIC, mon.MONITOR_TOPIC))
+    # real time: controller/monitor only (a Python probe on a loaded box cannot keep up
+    # with 1 kHz plant/state, and its backlog would delay the monitor messages too)
+    probe = Probe(record=(c.STATE_TOPIC, mon.MONITOR_TOPIC) if loop == 'lockstep'
+                  else (mon.MONITOR_TOPIC,))
     try:
         with tempfile.TemporaryDirectory() as d, \
                 Bringup(FILES, overrides=overrides(loop, mode), env=dict(os.environ),
@@ -88,7 +91,7 @@ def run(loop: str, mode: str, seconds: float) -> dict:
                 from test_nodes_faults import running_unlatched
                 running_unlatched(probe)
             time.sleep(0.3)
-            n0 = probe.count(c.STATE_TOPIC)
+            n0 = probe.count(c.STATE_TOPIC) if loop == 'lockstep' else 0
             m0 = probe.count(mon.MONITOR_TOPIC)
             from std_srvs.srv import Trigger
             # never re-sent (a second kick); generous: the plant's services share a
@@ -96,24 +99,35 @@ def run(loop: str, mode: str, seconds: float) -> dict:
             res = probe.call(Trigger, f'/sea/{c.IMPACT_SERVICE}', Trigger.Request(),
                              timeout=60.0, idempotent=False)
             assert res.success, res.message
-            t_end = time.monotonic() + seconds * (1.0 if loop == 'realtime' else 60.0)
-            # lockstep: until `seconds` of samples after the kick (wall time is slower)
-            while time.monotonic() < t_end:
-                if probe.count(c.STATE_TOPIC) - n0 >= seconds * 1000 + 50:
-                    break
-                time.sleep(0.05)
-            states = probe.snapshot(c.STATE_TOPIC)[n0:]
+            # the kick acts from the newest published state's stamp (the reply says it);
+            # until `seconds` of samples after it have arrived (lockstep: wall time is
+            # slower; real time: what is still in the probe's queue)
+            kick_ns = int(res.message.rsplit('stamp_ns=', 1)[1].split()[0].rstrip(';,'))
+            topic = c.STATE_TOPIC if loop == 'lockstep' else mon.MONITOR_TOPIC
+            t_end = time.monotonic() + 60.0 * seconds
+
+            def newest_ns():
+                last = probe.snapshot(topic)[-1:]
+                return c.stamp_to_ns(last[0].header.stamp) if last else 0
+            while time.monotonic() < t_end and newest_ns() < kick_ns + seconds * 1e9:
+                time.sleep(0.1)
+            states = probe.snapshot(c.STATE_TOPIC)[n0:] if loop == 'lockstep' else []
             msgs = probe.snapshot(mon.MONITOR_TOPIC)[m0:]
             plant = probe.last_diagnostics('plant_sim')
     finally:
         probe.close()
+    if loop == 'realtime':
+        return realtime_summary(mode, [m for m in msgs if c.stamp_to_ns(m.header.stamp)
+                                       > kick_ns], plant, kick_ns)
     t = np.array([c.stamp_to_ns(s.header.stamp) for s in states]) * 1e-9
     th_m = np.array([s.position[0] for s in states])
     th_e = np.array([s.position[1] for s in states])
     w_e = np.array([s.velocity[1] for s in states])
     tau = K * (th_e - th_m)
     moved = np.nonzero(np.abs(th_e - th_e[0]) > 1e-6)[0]
-    assert len(moved), 'the kick did not move the pedal'
+    assert len(moved), (f'the kick did not move the pedal: {len(states)} states, th_e '
+                        f'{th_e.min() if len(th_e) else None}..'
+                        f'{th_e.max() if len(th_e) else None}, plant {plant}')
     k0 = moved[0]
     t, th_e, w_e, tau = t[k0:] - t[k0], th_e[k0:], w_e[k0:], tau[k0:]
     # until the plant's own limits latch (the growing case) or the window ends
@@ -157,16 +171,60 @@ def run(loop: str, mode: str, seconds: float) -> dict:
     return out
 
 
+def log_rate(t, x, t0: float) -> float:
+    """Least-squares slope of log(x) over t >= t0 [1/s]."""
+    sel = (np.asarray(t) >= t0) & (np.asarray(x) > 0)
+    if sel.sum() < 3:
+        return math.nan
+    return float(np.polyfit(np.asarray(t)[sel], np.log(np.asarray(x)[sel]), 1)[0])
+
+
+def realtime_summary(mode: str, msgs: list, plant: dict, kick_ns: int) -> dict:
+    """Real time: the probe's best-effort plant/state subscription drops most samples on
+    a loaded machine, so the figures come from controller/monitor (reliable, every
+    DECIMATION samples of the controller's own observation): the envelope of the
+    band-passed tau_s RMS (oscillation.* detector) after the kick, the first message
+    counting a generation event, the energy and the floor."""
+    f = {name: i for i, name in enumerate(mon.MONITOR_FIELDS)}
+    assert len(msgs) > 20, f'{len(msgs)} monitor messages after the kick; plant {plant}'
+    mt = np.array([c.stamp_to_ns(m.header.stamp) - kick_ns for m in msgs]) * 1e-9
+    t = mt
+    rms = np.array([m.position[f['oscillation_torque_rms']] for m in msgs])
+    stop = np.nonzero(rms > 5.0)[0]          # below the controller's saturation
+    n = stop[0] if len(stop) else len(t)
+    early = rms[(t >= 0.2) & (t < 0.7)]
+    late = rms[:n][t[:n] >= t[n - 1] - 0.5]
+    ev = [i for i, m in enumerate(msgs) if m.position[f['generation_events']] >= 1]
+    smp = [int(m.position[f['samples']]) for m in msgs]
+    return {'loop': 'realtime', 'mode': mode, 'monitor_messages': len(msgs),
+            'monitor_samples_first_last_distinct': [smp[0], smp[-1], len(set(smp))],
+            'seconds_used': float(t[n - 1]),
+            # the RMS is already an envelope (smooth): a log-linear fit from 0.1 s
+            'growth_rate_per_s_of_torque_rms': log_rate(t[:n], rms[:n], 0.1),
+            'max_torque_rms': float(rms[:n].max()),
+            'late_over_early_torque_rms': float(late.max() / max(early.max(), 1e-12))
+            if len(early) and len(late) else None,
+            'first_generation_ms_after_kick': float(mt[ev[0]] * 1e3) if ev else None,
+            'energy_end_J': float(msgs[-1].position[f['energy']]),
+            'pc_floor_end_J': float(msgs[-1].position[f['pc_floor']]),
+            'plant_latched': plant.get('latched', '?'),
+            'plant_rate_hz': plant.get('rate_hz'), 'plant_late_cycles': plant.get('late_cycles')}
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--loops', default='lockstep,realtime')
-    ap.add_argument('--modes', default='off,monitor,control')
+    ap.add_argument('--modes', default='off,monitor,control',
+                    help='real time skips off: its figures come from controller/monitor, '
+                    'and monitor mode commands what off does, bit for bit')
     ap.add_argument('--seconds', type=float, default=3.0)
     ap.add_argument('--out', default=None)
     a = ap.parse_args()
     results = []
     for loop in a.loops.split(','):
         for mode in a.modes.split(','):
+            if loop == 'realtime' and mode == 'off':
+                continue
             t0 = time.monotonic()
             r = run(loop, mode, a.seconds)
             r['wall_s'] = time.monotonic() - t0
