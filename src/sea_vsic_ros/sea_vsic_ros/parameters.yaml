@@ -310,7 +310,30 @@ passivity_observer.max_conductance:
   fields: {MonitorParams: max_conductance}
   description:
     'bound of the passivity controller''s conductance beta added to the velocity reference
-    (w_ref += beta tau_s while E < 0)'
+    (w_ref += beta tau_s while E is below its floor)'
+passivity_observer.return_energy:
+  type: double
+  default: 0.0
+  unit: J
+  range: [0.0, null]
+  symbol: E_ret
+  nodes: [vsic_controller]
+  fields: {MonitorParams: return_energy}
+  description:
+    'after a generation event, the energy the port may give back of what it absorbed while
+    the passivity controller is armed (the floor it keeps E above follows E up, less this);
+    0 = the oscillation decays to rest'
+passivity_observer.hold_time:
+  type: double
+  default: 0.5
+  unit: s
+  range: [0.0, null]
+  symbol: T_hold
+  nodes: [vsic_controller]
+  fields: {MonitorParams: hold_time}
+  description:
+    'the passivity controller stays armed this long after its last action (then its floor
+    stays where it is)'
 passivity_observer.publish_decimation:
   type: int
   default: 100

@@ -177,7 +177,7 @@ def test_ownership_lists_come_from_the_schema():
 
 
 def test_params_file_sections_follow_ownership():
-    from sea_experiments.ros_runner import node_parameters
+    from sea_experiments.runs.params_file import node_parameters
     sec = node_parameters(SystemConfig())
     assert set(sec['/**']) == {n for n in SystemConfig.parameter_names()
                                if n.startswith(('plant.', 'loop.'))} | {'command_mode'}

@@ -29,7 +29,8 @@ MONITOR_FIELDS = ('samples', 'energy', 'energy_min', 'pc_conductance', 'pc_energ
                   'oscillation_torque_rms', 'oscillation_angle_rms', 'oscillation_frequency',
                   'oscillation_alarm', 'generation_events',
                   'kvir_estimate', 'bvir_estimate', 'mvir_estimate',
-                  'kvir_predicted', 'bvir_predicted', 'mvir_predicted')
+                  'kvir_predicted', 'bvir_predicted', 'mvir_predicted',
+                  'pc_floor', 'actuator_energy')
 
 
 #: the monitor's parameter groups (parameters.yaml; the fields of ``MonitorParams`` plus
@@ -96,6 +97,9 @@ def diagnostics(monitor, pred: dict, last_generation_stamp_ns) -> dict:
         'monitor_energy': s['energy'], 'monitor_energy_min': s['energy_min'],
         'monitor_generation_events': s['generation_events'],
         'monitor_pc_energy': s['pc_energy'], 'monitor_pc_active_samples': s['pc_active_samples'],
+        'monitor_pc_floor': s['pc_floor'],
+        'monitor_pc_armed': 'true' if s['pc_armed'] else 'false',
+        'monitor_actuator_energy': s['actuator_energy'],
         'monitor_oscillation_alarms': s['oscillation_alarms'],
         'monitor_oscillation_torque_rms': s['oscillation_torque_rms'],
         'monitor_oscillation_frequency': s['oscillation_frequency'],
