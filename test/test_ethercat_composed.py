@@ -78,8 +78,10 @@ def test_composed_ethercat_loop_holds_1khz_and_renders_the_spring(ros_env):
     assert cycles > 3 * RATE, diag
     assert int(diag['wkc_misses']) <= miss_bound(cycles, res['host_steal_fraction']), diag
     # every cycle ran reference -> controller -> supervisor on a sample of its own (its
-    # record queued for plant/state; the counters are read a few cycles apart)
-    records = int(diag['published_records']) + int(diag['unpublished_records'])
+    # record published, dropped by a full outbox, or not queued while the loop topics had
+    # no reader; the counters are read a few cycles apart)
+    records = int(diag['published_records']) + int(diag['unpublished_records']) + \
+        int(diag['unread_records'])
     assert records >= cycles - 50, diag
     assert int(diag['cycles_without_sample']) <= int(diag['wkc_misses']), diag
     # the spring Kref = 100 Nm/rad of config/brake_pedal.yaml rendered at the pedal

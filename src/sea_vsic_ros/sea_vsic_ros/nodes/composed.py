@@ -54,6 +54,13 @@ from .timing import RealtimeLoop, make_executor, set_realtime_priority, spin_unt
 _NO_WAIT = Duration(nanoseconds=0)
 
 
+
+#: lockstep: the cycle thread sleeps LOCKSTEP_YIELD_S after every LOCKSTEP_YIELD_NS of
+#: running, so the node's services get the GIL (about 10 % of the lockstep rate)
+LOCKSTEP_YIELD_NS = 2_000_000
+LOCKSTEP_YIELD_S = 2e-4
+
+
 class Outbox:
     """The publisher thread: publishes each cycle's state, tau_d and command."""
 
@@ -349,8 +356,16 @@ class ComposedSuite:
         p._t_start = time.monotonic_ns()
         k = 0
         held_since = None      # no command for state k since (monotonic ns)
+        # A lockstep cycle never blocks, so it would keep the GIL for ~98 % of the time:
+        # the executor thread (parameter services, the guard worker's answers) then waits
+        # one switch interval for every GIL hand-back and a guarded change took seconds.
+        # A short sleep every LOCKSTEP_YIELD_NS gives the other threads the GIL.
+        yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
         try:
             while not self._stop.is_set():
+                if time.monotonic_ns() >= yield_at:
+                    time.sleep(LOCKSTEP_YIELD_S)
+                    yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
                 rec = self.cycle.step(k, c.step_stamp_ns(k, self.period_ns))
                 if rec.applied is None:
                     # refused: state k waits for its command as in the three-process
