@@ -283,7 +283,7 @@ def test_authenticated_lockstep_is_bit_exact_under_forgery(ros_env, tmp_path):
     forged message enters), and every loop message on the wire carries its MAC."""
     import numpy as np
     from test_nodes_lockstep import OVERRIDES as LOCKSTEP, STEPS, dedupe
-    from sea_vsic_ros.nodes.offline import run_lockstep
+    from sea_plant_sim.offline import run_lockstep
     probe = Probe()
     try:
         with Bringup(FILES, overrides=LOCKSTEP, env=ros_env, log_dir=str(tmp_path),

@@ -59,7 +59,7 @@ def test_cycle_watchdog_trips_within_two_periods_every_run():
     from sea_vsic_ros.nodes.core_adapter import (build_controller, build_reference,
                                                  controller_limits)
     from sea_vsic_ros.nodes.cycle import Cycle, realtime_step
-    from sea_vsic_ros.nodes.offline import node_parameters
+    from sea_plant_sim.offline import node_parameters
     from sea_vsic_ros.nodes.timing import RealtimeLoop
     prio = 11 if _can_fifo() else 0
     fp = node_parameters('plant_sim', FILES, {**MOVING, 'watchdog.timeout': WATCHDOG})
@@ -121,11 +121,11 @@ def test_sigkill_controller_trip_bounded_every_kill(ros_env, tmp_path):
                 t_end = time.monotonic() + 60
                 while True:
                     d = probe.wait_diagnostics('plant_sim', lambda x: 'latched' in x, 20)
-                    if d['latched'] == 'no' and float(d['last_applied_command']) != 0.0:
+                    if d['latched'] == 'false' and float(d['last_applied_command']) != 0.0:
                         c0 = int(d['commands'])
                         d = probe.wait_diagnostics('plant_sim', lambda x: int(
-                            x['commands']) > c0 + 300 or x['latched'] != 'no', 20)
-                        if d['latched'] == 'no':
+                            x['commands']) > c0 + 300 or x['latched'] != 'false', 20)
+                        if d['latched'] == 'false':
                             break
                     assert time.monotonic() < t_end, f'kill {i}: never running: {d}'
                     assert probe.enable(True).success
@@ -135,7 +135,7 @@ def test_sigkill_controller_trip_bounded_every_kill(ros_env, tmp_path):
                 b.procs['vsic_controller'].wait(10)
                 d = probe.wait_diagnostics('plant_sim', lambda x: int(
                     x['watchdog_trips']) > trips, 10.0)
-                assert 'watchdog' in d['latched'], d['latched']
+                assert 'watchdog' in d['latch_reason'], d['latch_reason']
                 delays.append(float(d['watchdog_trip_delay_ms']) * 1e-3)
                 if i < 3:                   # the next controller
                     log = open(os.path.join(str(tmp_path), f'vsic_controller.{i}.log'), 'wb')

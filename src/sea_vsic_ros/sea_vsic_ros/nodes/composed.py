@@ -197,15 +197,16 @@ class Outbox:
         try:
             if t0 - self._readers_checked > 100_000_000:
                 self.refresh_readers(t0)
-            to_state, to_ref, to_cmd = self._readers
-            if to_state:
-                self.plant.pub.publish(c.serialize_state(rec.sample))
+            # all three topics whenever any has a reader: a reader count read as 0 for a
+            # moment (discovery traffic) would otherwise cost an observer up to 0.1 s of
+            # one topic while the others go on
+            self.plant.pub.publish(c.serialize_state(rec.sample))
             if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
                 from rosgraph_msgs.msg import Clock
                 self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
-            if rec.tau_d is not None and to_ref:
+            if rec.tau_d is not None:
                 self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
-            if rec.command is not None and to_cmd:
+            if rec.command is not None:
                 self.ctrl.pub.publish(c.serialize_command(
                     c.Command(rec.stamp_ns, mode, rec.command)))
         except Exception:          # context shut down under us: the run is over
