@@ -103,7 +103,9 @@ class Outbox:
         self.idle = not (any(self._readers) or clock)
 
     def put(self, rec: CycleRecord):
-        if self.idle:
+        # lockstep queues every record: a reader count read as 0 for a moment would
+        # otherwise lose an observer the samples the loop runs meanwhile (17k steps/s)
+        if self.idle and not self.lockstep:
             self.unread += 1
             return
         if self.lockstep:
