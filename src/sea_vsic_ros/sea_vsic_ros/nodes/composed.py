@@ -39,7 +39,6 @@ from __future__ import annotations
 import collections
 import os
 import queue
-import signal
 import sys
 import threading
 import time
@@ -49,7 +48,8 @@ from rclpy.duration import Duration
 
 from . import contract as c
 from .cycle import Cycle, CycleRecord
-from .timing import RealtimeLoop, make_executor, set_realtime_priority, spin_until_stopped
+from .timing import (RealtimeLoop, install_stop_handler, make_executor,
+                     set_realtime_priority, spin_until_stopped)
 
 _NO_WAIT = Duration(nanoseconds=0)
 
@@ -480,18 +480,11 @@ def main(args=None):
     suite = None
     spinning = threading.Event()
 
-    def _handler(signum, frame):
-        stop.set()
+    def _stop_suite():
         if suite is not None:
             suite.stop()
-        if spinning.is_set():
-            try:
-                rclpy.try_shutdown()
-            except Exception:  # pragma: no cover
-                pass
 
-    signal.signal(signal.SIGINT, _handler)
-    signal.signal(signal.SIGTERM, _handler)
+    install_stop_handler(stop, spinning, _stop_suite)
     try:
         with exit_on_startup_error():
             if plant == 'ethercat':

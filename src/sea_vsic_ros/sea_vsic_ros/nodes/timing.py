@@ -195,6 +195,26 @@ def spin_until_stopped(ex, stop: threading.Event) -> None:
         pass
 
 
+def install_stop_handler(stop: threading.Event, spinning: threading.Event,
+                         on_stop: Callable[[], None]) -> None:
+    """SIGINT / SIGTERM: set ``stop``, call ``on_stop()`` (end the loop threads before the
+    context goes away), then shut rclpy down if the executor is spinning (during
+    construction only the flag is set). Shared by ``run_node`` and ``sea_suite``."""
+    import rclpy
+
+    def _handler(signum, frame):
+        stop.set()
+        on_stop()
+        if spinning.is_set():
+            try:
+                rclpy.try_shutdown()
+            except Exception:  # pragma: no cover
+                pass
+
+    signal.signal(signal.SIGINT, _handler)
+    signal.signal(signal.SIGTERM, _handler)
+
+
 def run_node(node_factory: Callable[[], object], args=None, executor: str | None = None):
     """Entry point body shared by the node executables.
 
@@ -217,20 +237,13 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
 
     spinning = threading.Event()
 
-    def _handler(signum, frame):
-        stop.set()
+    def _stop_node():
         if node is not None and hasattr(node, 'stop_loops'):
             node.stop_loops()          # loop threads end before the context goes away
             if hasattr(node, 'final_report'):
                 node.final_report()    # last published counts, for the recorder
-        if spinning.is_set():          # during construction: just flag it
-            try:
-                rclpy.try_shutdown()
-            except Exception:  # pragma: no cover
-                pass
 
-    signal.signal(signal.SIGINT, _handler)
-    signal.signal(signal.SIGTERM, _handler)
+    install_stop_handler(stop, spinning, _stop_node)
     try:
         with exit_on_startup_error():
             node = node_factory()
