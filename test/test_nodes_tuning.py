@@ -111,9 +111,23 @@ def test_run_time_tuning_from_a_fourth_process(ros_env, tmp_path, layout):
             assert now == {'torque_controller.kp': 10.0, 'torque_controller.eta': 0.2,
                            'torque_controller.type': 'lead_lag',
                            'velocity_filter.cutoff': 0.0}
-            n = probe.count(c.STATE_TOPIC)
-            probe.wait_for(lambda: probe.count(c.STATE_TOPIC) > n + 300, 30, '300 more states')
-            ref_log, ctrl_log = b.log('reference_generator'), b.log('vsic_controller')
+            # the probe is an observer behind the loop (lockstep runs ahead by up to the
+            # outbox queue + the writers' history): wait for 300 ms of every topic past
+            # the later of the two applied stamps, as the loop saw them
+            def logs():
+                return b.log('reference_generator'), b.log('vsic_controller')
+            probe.wait_for(lambda: all(applied_stamps(log) for log in logs()), 30,
+                           'both changes applied')
+            ref_log, ctrl_log = logs()
+            after = max(applied_stamps(ref_log) + applied_stamps(ctrl_log)) \
+                + 300 * c.period_ns(1000.0)
+
+            def newest(topic):
+                msgs = probe.snapshot(topic)
+                return c.stamp_to_ns(msgs[-1].header.stamp) if msgs else -1
+            probe.wait_for(lambda: all(newest(t) > after for t in (
+                c.STATE_TOPIC, c.REFERENCE_TOPIC, c.COMMAND_TOPIC)), 30,
+                '300 ms of every topic past both changes')
     finally:
         probe.close()
 

@@ -48,6 +48,7 @@ from rclpy.duration import Duration
 
 from . import contract as c
 from .cycle import Cycle, CycleRecord
+from .dds_profile import use_loop_profile
 from .timing import (RealtimeLoop, install_stop_handler, make_executor,
                      set_realtime_priority, spin_until_stopped)
 
@@ -59,6 +60,12 @@ _NO_WAIT = Duration(nanoseconds=0)
 #: running, so the node's services get the GIL (about 10 % of the lockstep rate)
 LOCKSTEP_YIELD_NS = 2_000_000
 LOCKSTEP_YIELD_S = 2e-4
+#: lockstep: an acknowledgement wait longer than this is told once (a heartbeat setting)
+SLOW_ACK_S = 0.5
+#: lockstep: the outbox publishes on after this long without every reader's ack (a reader
+#: that died stays matched until its lease ends). Longer than the Fast DDS default writer
+#: heartbeat (3 s), so that a user's own profile costs speed, not samples
+ACK_GIVE_UP_S = 5.0
 
 
 class Outbox:
@@ -81,6 +88,8 @@ class Outbox:
         #: record (queueing and taking it cost the cycle ~15 % of a lockstep step)
         self.idle = False
         self.unread = 0             # records nobody would have read (not queued)
+        self.ack_wait_s_max = 0.0   # lockstep: longest wait for the readers' acks
+        self._slow_acks_told = False
         self._thread = threading.Thread(target=self._run, name='outbox', daemon=True)
 
     def start(self):
@@ -181,6 +190,8 @@ class Outbox:
                 rec = self.q.get(timeout=0.1)
             except queue.Empty:
                 if time.monotonic_ns() - self._readers_checked > 100_000_000:
+                    if not rclpy.ok(context=self.plant.context):
+                        return                  # shut down under us: the run is over
                     self.refresh_readers()
                 continue
             try:
@@ -192,7 +203,22 @@ class Outbox:
                 # keep-last writers drop their oldest unacknowledged sample when the
                 # history is full: let the readers catch up before this thread publishes
                 # more (the cycle meanwhile fills the queue, then waits on it)
-                self._wait_acked(time.monotonic() + 2.0)
+                t0 = time.monotonic()
+                acked = self._wait_acked(t0 + ACK_GIVE_UP_S)
+                self._note_ack_wait(time.monotonic() - t0, acked)
+
+    def _note_ack_wait(self, waited_s: float, acked: bool):
+        self.ack_wait_s_max = max(self.ack_wait_s_max, waited_s)
+        if (waited_s > SLOW_ACK_S or not acked) and not self._slow_acks_told:
+            self._slow_acks_told = True
+            self.log(self.plant.get_logger().warning,
+                     f'lockstep: the loop topics\' readers took {waited_s:.2f} s to '
+                     f'acknowledge{"" if acked else " (published on without them)"}; the '
+                     f'loop waits for them every {self.ack_every} states. Either an observer '
+                     'is slow (it paces the loop), or, with a Fast DDS profiles file of your '
+                     'own, the writers\' <heartbeatPeriod> is long: sea_vsic_ros/'
+                     'fastdds_loop.xml sets 10 ms (Fast DDS default 3 s)')
+        self._flush_logs()
 
     def _publish(self, rec: CycleRecord, mode: str):
         t0 = time.monotonic_ns()
@@ -321,6 +347,7 @@ class ComposedSuite:
         o = self.outbox
         return {'unpublished_records': o.dropped, 'published_records': o.published,
                 'unread_records': o.unread,
+                'ack_wait_ms_max': 1e3 * o.ack_wait_s_max,
                 'publish_ms_mean': 1e3 * o.publish_s / o.published if o.published else 0.0,
                 'boundaries_deferred': self.boundaries_deferred,
                 'apply_ms_max': self.apply_ms_max}
@@ -472,6 +499,7 @@ def main(args=None):
     exit_if_help(__name__, args)
     with exit_on_startup_error():
         plant = plant_choice(args)
+        dds = use_loop_profile()
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     # GIL hand-over 0.1 ms (default 5 ms): the executor thread's Python (parameter
     # services) must yield to the 1 ms cycle well inside its period, not after 5 ms
@@ -494,6 +522,7 @@ def main(args=None):
                 suite = ComposedSuite()
         if stop.is_set():
             return 0
+        suite.plant.get_logger().info(dds)
         kind = suite.plant.get_parameter('executor').value
         ex = make_executor(kind)
         for node in suite.nodes:

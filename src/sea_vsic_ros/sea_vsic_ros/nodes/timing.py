@@ -227,6 +227,8 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
     from .cli_help import exit_if_help   # --help answers before anything starts
     exit_if_help(getattr(node_factory, '__module__', ''), args)
+    from .dds_profile import use_loop_profile
+    use_loop_profile()                 # before the first participant
     with exit_on_startup_error():
         rclpy.init(args=args, signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
     node = None

@@ -1,0 +1,33 @@
+"""The Fast DDS profile of the sea_vsic processes (``sea_vsic_ros/fastdds_loop.xml``).
+
+Every node executable calls :func:`use_loop_profile` before ``rclpy.init``: Fast DDS reads
+``FASTRTPS_DEFAULT_PROFILES_FILE`` when the process creates its first participant. The
+profile shortens a reliable writer's heartbeat period from 3 s to 10 ms, so that readers
+acknowledge within milliseconds; the composed lockstep loop waits for those
+acknowledgements (``composed.Outbox``). A profiles file the user has named is left in
+force (their transports, their QoS), and so is any other RMW; the outbox then warns when
+acknowledgements are slow.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import MutableMapping
+
+PROFILE_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))),
+                            'fastdds_loop.xml')
+#: Fast DDS 2.x reads the first, 3.x the second; either set by the user wins
+PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
+
+
+def use_loop_profile(environ: MutableMapping[str, str] = os.environ) -> str:
+    """Point Fast DDS at the sea_vsic profile unless the user chose a profile or another
+    RMW. Returns what is in force, one line for a startup log."""
+    rmw = environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'   # Jazzy's default
+    if not rmw.startswith('rmw_fastrtps'):
+        return f'{rmw}: no Fast DDS profile (acknowledgement timing is the RMW default)'
+    for var in PROFILE_VARS:
+        if environ.get(var):
+            return f'Fast DDS profiles of the user ({var}={environ[var]})'
+    environ[PROFILE_VARS[0]] = PROFILE_FILE
+    return f'Fast DDS profile {PROFILE_FILE} (writer heartbeat 10 ms)'

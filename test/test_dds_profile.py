@@ -1,0 +1,130 @@
+"""The sea_vsic Fast DDS profile (``sea_vsic_ros/fastdds_loop.xml``, writer heartbeat
+10 ms) and what it is for.
+
+* ``use_loop_profile`` points Fast DDS at the profile, and leaves a user's own profiles
+  file (either variable) or another RMW alone;
+* Fast DDS 2.14 parses the file without an error, in a real rclpy process;
+* the composed lockstep loop with one observer (the case in which Fast DDS piggybacks no
+  heartbeat: one reader, keep-last history) runs 4,000 steps with every sample reaching
+  the observer and its acknowledgement waits short; the same run with a profiles file of
+  the user's own (the Fast DDS defaults: heartbeat 3 s) is measured beside it, loses no
+  sample either (the outbox waits up to 5 s), and warns.
+"""
+
+import os
+import subprocess
+import sys
+import time
+
+import pytest
+
+sys.path.insert(0, os.path.dirname(__file__))
+from nodes_support import Probe  # noqa: E402
+
+from sea_vsic_ros.bringup import Bringup  # noqa: E402
+from sea_vsic_ros.nodes import contract as c  # noqa: E402
+from sea_vsic_ros.nodes.dds_profile import PROFILE_FILE, PROFILE_VARS, use_loop_profile  # noqa: E402,E501
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
+STEPS = 4000
+OVERRIDES = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 'sine',
+                           'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
+                           'max_steps': STEPS, 'exit_when_done': True,
+                           'lockstep.wait_subscribers': 3, 'lockstep.autostart': False}}
+SLOW_ACKS = 'to acknowledge'
+
+
+def test_profile_is_used_unless_the_user_chose_one():
+    env = {'RMW_IMPLEMENTATION': 'rmw_fastrtps_cpp'}
+    assert 'heartbeat 10 ms' in use_loop_profile(env)
+    assert env[PROFILE_VARS[0]] == PROFILE_FILE and os.path.isfile(PROFILE_FILE)
+    env = {}                                        # Jazzy's default RMW is Fast DDS
+    use_loop_profile(env)
+    assert env[PROFILE_VARS[0]] == PROFILE_FILE
+    for var in PROFILE_VARS:
+        env = {var: '/home/lab/my_profiles.xml'}
+        assert 'of the user' in use_loop_profile(env)
+        assert env == {var: '/home/lab/my_profiles.xml'}
+    env = {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}
+    assert 'no Fast DDS profile' in use_loop_profile(env)
+    assert env == {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}
+
+
+@pytest.mark.ros
+def test_fast_dds_parses_the_profile(ros_env):
+    env = dict(ros_env)
+    for var in PROFILE_VARS:
+        env.pop(var, None)
+    code = ('import os; from sea_vsic_ros.nodes.dds_profile import use_loop_profile; '
+            'print(use_loop_profile()); import rclpy; rclpy.init(); '
+            'n = rclpy.create_node("profile_check"); '
+            'p = n.create_publisher(__import__("std_msgs.msg").msg.String, "x", 10); '
+            'print("publisher", p.topic_name); n.destroy_node(); rclpy.shutdown()')
+    r = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True,
+                       text=True, timeout=60)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    assert 'heartbeat 10 ms' in out and 'publisher /x' in out, out
+    assert 'XMLPARSER' not in out and 'Error' not in out, out
+
+
+def run_composed_lockstep(ros_env, log_dir, own_profile=None):
+    """Wall time of STEPS composed lockstep steps with the probe recording, the stamps it
+    got of each topic, and the composed process's log."""
+    env = dict(ros_env)
+    for var in PROFILE_VARS:
+        env.pop(var, None)
+    if own_profile:
+        env[PROFILE_VARS[0]] = own_profile
+    probe = Probe()
+    try:
+        with Bringup(FILES, overrides=OVERRIDES, env=env, log_dir=str(log_dir),
+                     layout='composed') as b:
+            b.wait_connected(timeout=40)
+            t0 = time.monotonic()
+            probe.start_lockstep()
+            assert b.wait_exit('plant_sim', timeout=120) == 0, b.log('plant_sim')
+            wall = time.monotonic() - t0
+            log = b.log('plant_sim')
+        got = {}
+        for topic, n in ((c.STATE_TOPIC, STEPS + 1), (c.REFERENCE_TOPIC, STEPS),
+                         (c.COMMAND_TOPIC, STEPS)):
+            def stamps():
+                return sorted({c.stamp_to_ns(m.header.stamp) for m in probe.snapshot(topic)})
+            try:
+                probe.wait_for(lambda: len(stamps()) >= n, 20, topic)
+            except AssertionError as exc:
+                s = stamps()
+                missing = sorted(set(range(0, n * 10**6, 10**6)) - set(s))
+                raise AssertionError(f'{exc}: {len(s)} of {n} stamps, missing (ms) '
+                                     f'{[k // 10**6 for k in missing[:10]]}, wall {wall:.1f} s'
+                                     f'\n{log[-2000:]}') from None
+            got[topic] = stamps()
+        return wall, got, log
+    finally:
+        probe.close()
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_composed_lockstep_observer_acks_are_prompt(ros_env, tmp_path):
+    default = tmp_path / 'default_profile.xml'      # the Fast DDS defaults (3 s heartbeat)
+    default.write_text('<?xml version="1.0" encoding="UTF-8" ?>\n<profiles xmlns='
+                       '"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
+    wall, got, log = run_composed_lockstep(ros_env, tmp_path / 'sea_profile')
+    wall_default, got_default, log_default = run_composed_lockstep(
+        ros_env, tmp_path / 'user_default', str(default))
+    print(f'\n{STEPS} composed lockstep steps with one observer: {wall:.1f} s with the '
+          f'sea_vsic profile, {wall_default:.1f} s with the Fast DDS default heartbeat')
+    period = c.period_ns(1000.0)
+    for g in (got, got_default):                    # no observer sample lost, either way
+        assert g[c.STATE_TOPIC] == [k * period for k in range(STEPS + 1)]
+        for topic in (c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
+            assert g[topic] == [k * period for k in range(STEPS)], topic
+    assert 'heartbeat 10 ms' in log
+    # STEPS/500 acknowledgement waits of up to 3 s each (the default heartbeat period)
+    # against ~10 ms each (measured: 1.8 s against 26.9 s): the sea_vsic profile must be
+    # at least 3x faster, and the default case must say why it is slow
+    assert 'of the user' in log_default and SLOW_ACKS in log_default, log_default[-3000:]
+    assert wall * 3 < wall_default, (wall, wall_default)
