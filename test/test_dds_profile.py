@@ -5,9 +5,10 @@
   file (either variable) or another RMW alone;
 * Fast DDS 2.14 parses the file without an error, in a real rclpy process;
 * the composed lockstep loop with one observer (the case in which Fast DDS piggybacks no
-  heartbeat: one reader, keep-last history) runs 4,000 steps with every sample reaching
-  the observer and its acknowledgement waits short; the same run with a profiles file of
-  the user's own (the Fast DDS defaults: heartbeat 3 s) is measured beside it, loses no
+  heartbeat: one reader, keep-last history) runs 20,000 steps with every sample reaching
+  the observer, whose Python falls behind (the outbox's adaptive acknowledgement batches
+  keep it from collapsing to ~300 samples/s); the same loop with a profiles file of the
+  user's own (the Fast DDS defaults: heartbeat 3 s) is measured beside it, loses no
   sample either (the outbox waits up to 5 s), and warns.
 """
 
@@ -27,11 +28,11 @@ from sea_vsic_ros.nodes.dds_profile import PROFILE_FILE, PROFILE_VARS, use_loop_
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
-STEPS = 4000
-OVERRIDES = {'plant_sim': {'coupling.type': 'motion_source', 'excitation.type': 'sine',
-                           'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
-                           'max_steps': STEPS, 'exit_when_done': True,
-                           'lockstep.wait_subscribers': 3, 'lockstep.autostart': False}}
+STEPS = 20000             # with the sea_vsic profile: the probe falls behind (saturates)
+STEPS_DEFAULT = 3000      # with the Fast DDS defaults: 6 waits of up to 3 s
+PLANT = {'coupling.type': 'motion_source', 'excitation.type': 'sine',
+         'excitation.amplitude': 0.02, 'excitation.frequency': 12.566,
+         'exit_when_done': True, 'lockstep.wait_subscribers': 3, 'lockstep.autostart': False}
 SLOW_ACKS = 'to acknowledge'
 
 
@@ -46,6 +47,8 @@ def test_profile_is_used_unless_the_user_chose_one():
         env = {var: '/home/lab/my_profiles.xml'}
         assert 'of the user' in use_loop_profile(env)
         assert env == {var: '/home/lab/my_profiles.xml'}
+    env = {PROFILE_VARS[0]: PROFILE_FILE}           # a parent sea_vsic process set it
+    assert 'heartbeat 10 ms' in use_loop_profile(env)
     env = {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}
     assert 'no Fast DDS profile' in use_loop_profile(env)
     assert env == {'RMW_IMPLEMENTATION': 'rmw_cyclonedds_cpp'}
@@ -69,9 +72,9 @@ def test_fast_dds_parses_the_profile(ros_env):
     assert 'XMLPARSER' not in out and 'Error' not in out, out
 
 
-def run_composed_lockstep(ros_env, log_dir, own_profile=None):
-    """Wall time of STEPS composed lockstep steps with the probe recording, the stamps it
-    got of each topic, and the composed process's log."""
+def run_composed_lockstep(ros_env, log_dir, steps, own_profile=None):
+    """Wall time of ``steps`` composed lockstep steps with the probe recording, the
+    stamps it got of each topic, and the composed process's log."""
     env = dict(ros_env)
     for var in PROFILE_VARS:
         env.pop(var, None)
@@ -79,7 +82,7 @@ def run_composed_lockstep(ros_env, log_dir, own_profile=None):
         env[PROFILE_VARS[0]] = own_profile
     probe = Probe()
     try:
-        with Bringup(FILES, overrides=OVERRIDES, env=env, log_dir=str(log_dir),
+        with Bringup(FILES, overrides={'plant_sim': {**PLANT, 'max_steps': steps}}, env=env, log_dir=str(log_dir),
                      layout='composed') as b:
             b.wait_connected(timeout=40)
             t0 = time.monotonic()
@@ -88,8 +91,8 @@ def run_composed_lockstep(ros_env, log_dir, own_profile=None):
             wall = time.monotonic() - t0
             log = b.log('plant_sim')
         got = {}
-        for topic, n in ((c.STATE_TOPIC, STEPS + 1), (c.REFERENCE_TOPIC, STEPS),
-                         (c.COMMAND_TOPIC, STEPS)):
+        for topic, n in ((c.STATE_TOPIC, steps + 1), (c.REFERENCE_TOPIC, steps),
+                         (c.COMMAND_TOPIC, steps)):
             def stamps():
                 return sorted({c.stamp_to_ns(m.header.stamp) for m in probe.snapshot(topic)})
             try:
@@ -112,19 +115,21 @@ def test_composed_lockstep_observer_acks_are_prompt(ros_env, tmp_path):
     default = tmp_path / 'default_profile.xml'      # the Fast DDS defaults (3 s heartbeat)
     default.write_text('<?xml version="1.0" encoding="UTF-8" ?>\n<profiles xmlns='
                        '"http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles"/>\n')
-    wall, got, log = run_composed_lockstep(ros_env, tmp_path / 'sea_profile')
+    wall, got, log = run_composed_lockstep(ros_env, tmp_path / 'sea_profile', STEPS)
     wall_default, got_default, log_default = run_composed_lockstep(
-        ros_env, tmp_path / 'user_default', str(default))
-    print(f'\n{STEPS} composed lockstep steps with one observer: {wall:.1f} s with the '
-          f'sea_vsic profile, {wall_default:.1f} s with the Fast DDS default heartbeat')
+        ros_env, tmp_path / 'user_default', STEPS_DEFAULT, str(default))
+    rate, rate_default = STEPS / wall, STEPS_DEFAULT / wall_default
+    print(f'\ncomposed lockstep with one observer (all three topics): {STEPS} steps in '
+          f'{wall:.1f} s ({rate:.0f}/s) with the sea_vsic profile, {STEPS_DEFAULT} in '
+          f'{wall_default:.1f} s ({rate_default:.0f}/s) with the Fast DDS defaults')
     period = c.period_ns(1000.0)
-    for g in (got, got_default):                    # no observer sample lost, either way
-        assert g[c.STATE_TOPIC] == [k * period for k in range(STEPS + 1)]
+    for g, n in ((got, STEPS), (got_default, STEPS_DEFAULT)):   # no observer sample lost
+        assert g[c.STATE_TOPIC] == [k * period for k in range(n + 1)]
         for topic in (c.REFERENCE_TOPIC, c.COMMAND_TOPIC):
-            assert g[topic] == [k * period for k in range(STEPS)], topic
+            assert g[topic] == [k * period for k in range(n)], topic
     assert 'heartbeat 10 ms' in log
-    # STEPS/500 acknowledgement waits of up to 3 s each (the default heartbeat period)
-    # against ~10 ms each (measured: 1.8 s against 26.9 s): the sea_vsic profile must be
-    # at least 3x faster, and the default case must say why it is slow
+    # the default case is bound by its heartbeat: 500 states per up to 3 s (~200/s);
+    # the sea_vsic profile by the probe's Python (measured ~1,500-3,000/s, of which
+    # the 20,000 steps spend most saturated); at least 3x is asked
     assert 'of the user' in log_default and SLOW_ACKS in log_default, log_default[-3000:]
-    assert wall * 3 < wall_default, (wall, wall_default)
+    assert rate > 3 * rate_default, (rate, rate_default)

@@ -48,7 +48,7 @@ from rclpy.duration import Duration
 
 from . import contract as c
 from .cycle import Cycle, CycleRecord
-from .dds_profile import use_loop_profile
+from .dds_profile import loop_profile_in_force, use_loop_profile
 from .timing import (RealtimeLoop, install_stop_handler, make_executor,
                      set_realtime_priority, spin_until_stopped)
 
@@ -66,18 +66,31 @@ SLOW_ACK_S = 0.5
 #: that died stays matched until its lease ends). Longer than the Fast DDS default writer
 #: heartbeat (3 s), so that a user's own profile costs speed, not samples
 ACK_GIVE_UP_S = 5.0
+#: lockstep, sea_vsic DDS profile (heartbeat 10 ms): the acknowledgement batch halves
+#: after a wait longer than ACK_SATURATED_S and grows by ACK_BATCH_MIN after a shorter one.
+#: A reader whose application is behind by its resource limit (5,000 samples) refuses new
+#: samples, and every heartbeat brings back all the refused ones: with batches of 500 a
+#: Python observer fell from ~10,000 to ~300 samples/s (batches of 50: ~4,900 steady).
+#: A wait of 3 heartbeats means the reader refused, not that the heartbeat was late.
+ACK_BATCH_MIN = 50
+ACK_SATURATED_S = 0.03
 
 
 class Outbox:
     """The publisher thread: publishes each cycle's state, tau_d and command."""
 
-    def __init__(self, plant, ref, ctrl, lockstep: bool, depth: int, priority: int = 0):
+    def __init__(self, plant, ref, ctrl, lockstep: bool, depth: int, priority: int = 0,
+                 adaptive_acks: bool = False):
         self.plant, self.ref, self.ctrl = plant, ref, ctrl
         self.priority = priority
         self._logs: collections.deque = collections.deque(maxlen=1000)
         self.lockstep = lockstep
         self.q: queue.Queue = queue.Queue(maxsize=max(2, depth // 2))
-        self.ack_every = max(1, depth // 2)
+        #: lockstep: samples published between two waits for the readers' acks, at most
+        #: half the writers' keep-last history (adaptive_acks: see ACK_BATCH_MIN)
+        self.ack_batch_max = max(1, depth // 2)
+        self.ack_every = self.ack_batch_max
+        self.adaptive_acks = adaptive_acks
         self.dropped = 0            # real time: records not published (queue full)
         self.published = 0
         self.publish_s = 0.0        # time spent publishing (measured)
@@ -112,9 +125,7 @@ class Outbox:
         self.idle = not (any(self._readers) or clock)
 
     def put(self, rec: CycleRecord):
-        # lockstep queues every record: a reader count read as 0 for a moment would
-        # otherwise lose an observer the samples the loop runs meanwhile (17k steps/s)
-        if self.idle and not self.lockstep:
+        if self.idle:
             self.unread += 1
             return
         if self.lockstep:
@@ -138,7 +149,19 @@ class Outbox:
     def _flush_logs(self):
         while self._logs:
             fn, message = self._logs.popleft()
-            fn(message)
+            # rclpy binds each call site of a logger to one severity (a second severity
+            # from the same line raises ValueError), so each has a line of its own
+            severity = getattr(fn, '__name__', '')
+            if severity == 'info':
+                fn(message)
+            elif severity in ('warning', 'warn'):
+                fn(message)
+            elif severity == 'error':
+                fn(message)
+            elif severity == 'fatal':
+                fn(message)
+            else:
+                fn(message)     # debug
 
     def stop(self, timeout=1.0):
         self._stop.set()
@@ -182,7 +205,7 @@ class Outbox:
             except OSError:
                 pass
         mode = self.ctrl.command_mode
-        n = 0
+        since_ack = 0
         while not self._stop.is_set():
             if self._logs:
                 self._flush_logs()
@@ -198,8 +221,9 @@ class Outbox:
                 self._publish(rec, mode)
             finally:
                 self.q.task_done()
-            n += 1
-            if self.lockstep and n % self.ack_every == 0:
+            since_ack += 1
+            if self.lockstep and since_ack >= self.ack_every:
+                since_ack = 0
                 # keep-last writers drop their oldest unacknowledged sample when the
                 # history is full: let the readers catch up before this thread publishes
                 # more (the cycle meanwhile fills the queue, then waits on it)
@@ -209,6 +233,12 @@ class Outbox:
 
     def _note_ack_wait(self, waited_s: float, acked: bool):
         self.ack_wait_s_max = max(self.ack_wait_s_max, waited_s)
+        if self.adaptive_acks:
+            lo = min(ACK_BATCH_MIN, self.ack_batch_max)
+            if waited_s > ACK_SATURATED_S:
+                self.ack_every = max(lo, self.ack_every // 2)
+            else:
+                self.ack_every = min(self.ack_batch_max, self.ack_every + lo)
         if (waited_s > SLOW_ACK_S or not acked) and not self._slow_acks_told:
             self._slow_acks_told = True
             self.log(self.plant.get_logger().warning,
@@ -225,16 +255,15 @@ class Outbox:
         try:
             if t0 - self._readers_checked > 100_000_000:
                 self.refresh_readers(t0)
-            # all three topics whenever any has a reader: a reader count read as 0 for a
-            # moment (discovery traffic) would otherwise cost an observer up to 0.1 s of
-            # one topic while the others go on
-            self.plant.pub.publish(c.serialize_state(rec.sample))
+            to_state, to_ref, to_cmd = self._readers
+            if to_state:
+                self.plant.pub.publish(c.serialize_state(rec.sample))
             if self.plant.clock_pub is not None and self.plant._clock_wanted(t0):
                 from rosgraph_msgs.msg import Clock
                 self.plant.clock_pub.publish(Clock(clock=c.ns_to_stamp(rec.stamp_ns)))
-            if rec.tau_d is not None:
+            if rec.tau_d is not None and to_ref:
                 self.ref.pub.publish(c.serialize_reference(rec.stamp_ns, rec.tau_d))
-            if rec.command is not None:
+            if rec.command is not None and to_cmd:
                 self.ctrl.pub.publish(c.serialize_command(
                     c.Command(rec.stamp_ns, mode, rec.command)))
         except Exception:          # context shut down under us: the run is over
@@ -271,7 +300,8 @@ class ComposedSuite:
         v = p.params.values
         self.priority = int(v['rt_priority'])
         self.outbox = Outbox(p, self.ref, self.ctrl, self.mode == 'lockstep',
-                             int(v['qos_depth']), self.priority)
+                             int(v['qos_depth']), self.priority,
+                             adaptive_acks=loop_profile_in_force())
         for node in (self.ref, self.ctrl):
             node.log_applied = lambda m, log=node.get_logger().info: self.outbox.log(log, m)
         p.supervisor._log_error = lambda m, log=p.get_logger().error: self.outbox.log(log, m)
@@ -347,7 +377,7 @@ class ComposedSuite:
         o = self.outbox
         return {'unpublished_records': o.dropped, 'published_records': o.published,
                 'unread_records': o.unread,
-                'ack_wait_ms_max': 1e3 * o.ack_wait_s_max,
+                'ack_wait_ms_max': 1e3 * o.ack_wait_s_max, 'ack_batch': o.ack_every,
                 'publish_ms_mean': 1e3 * o.publish_s / o.published if o.published else 0.0,
                 'boundaries_deferred': self.boundaries_deferred,
                 'apply_ms_max': self.apply_ms_max}

@@ -5,8 +5,8 @@ Every node executable calls :func:`use_loop_profile` before ``rclpy.init``: Fast
 profile shortens a reliable writer's heartbeat period from 3 s to 10 ms, so that readers
 acknowledge within milliseconds; the composed lockstep loop waits for those
 acknowledgements (``composed.Outbox``). A profiles file the user has named is left in
-force (their transports, their QoS), and so is any other RMW; the outbox then warns when
-acknowledgements are slow.
+force (their transports, their QoS), and so is any other RMW; the outbox then keeps its
+acknowledgement batches fixed and warns when acknowledgements are slow.
 """
 
 from __future__ import annotations
@@ -26,8 +26,18 @@ def use_loop_profile(environ: MutableMapping[str, str] = os.environ) -> str:
     rmw = environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'   # Jazzy's default
     if not rmw.startswith('rmw_fastrtps'):
         return f'{rmw}: no Fast DDS profile (acknowledgement timing is the RMW default)'
+    ours = f'Fast DDS profile {PROFILE_FILE} (writer heartbeat 10 ms)'
     for var in PROFILE_VARS:
         if environ.get(var):
+            if environ[var] == PROFILE_FILE:        # set by a parent sea_vsic process
+                return ours
             return f'Fast DDS profiles of the user ({var}={environ[var]})'
     environ[PROFILE_VARS[0]] = PROFILE_FILE
-    return f'Fast DDS profile {PROFILE_FILE} (writer heartbeat 10 ms)'
+    return ours
+
+
+def loop_profile_in_force(environ: MutableMapping[str, str] = os.environ) -> bool:
+    """Whether this process runs Fast DDS with the sea_vsic profile (after
+    :func:`use_loop_profile`): writer heartbeats every 10 ms."""
+    rmw = environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'
+    return rmw.startswith('rmw_fastrtps') and environ.get(PROFILE_VARS[0]) == PROFILE_FILE
