@@ -193,7 +193,8 @@ def test_soft_slave_veth_without_address_starts(segment, tmp_path, ros_env):
             ''.join(lines)[-3000:]
         assert not any('WARN' in ln and 'allow_addressed' in ln for ln in lines)
         p.send_signal(signal.SIGINT)
-        assert p.wait(20) == 0
+        rest, _ = p.communicate(timeout=20)
+        assert p.returncode == 0, ''.join(lines)[-2000:] + rest[-3000:]
     finally:
         if p is not None and p.poll() is None:
             p.kill()

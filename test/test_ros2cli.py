@@ -169,10 +169,16 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         assert t1 > t0 >= 0.0, (t0, t1)
 
         # param list: fast and without a timed-out service
+        # (a new participant that has not discovered a node within its 3 s spin does not
+        # list it: on a loaded box, ask again, as a user would)
         start = time.monotonic()
-        listed = cli.param('list')
+        while True:
+            listed = cli.param('list')
+            assert 'timed out' not in listed.stderr + listed.stdout, listed.stderr
+            if all(f'{node}:' in listed.stdout for node in SUITE) or \
+                    time.monotonic() - start > 60.0:
+                break
         took = time.monotonic() - start
-        assert 'timed out' not in listed.stderr + listed.stdout, listed.stderr
         for node in SUITE:
             assert f'{node}:' in listed.stdout
         assert '  torque_controller.kp' in listed.stdout

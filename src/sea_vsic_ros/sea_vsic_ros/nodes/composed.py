@@ -248,7 +248,6 @@ class Outbox:
                      'is slow (it paces the loop), or, with a Fast DDS profiles file of your '
                      'own, the writers\' <heartbeatPeriod> is long: sea_vsic_ros/'
                      'fastdds_loop.xml sets 10 ms (Fast DDS default 3 s)')
-        self._flush_logs()
 
     def _publish(self, rec: CycleRecord, mode: str):
         t0 = time.monotonic_ns()
