@@ -83,8 +83,17 @@ def test_impact_then_estop_latches_until_enable(ros_env, tmp_path, layout):
             probe.wait_diagnostics('plant_sim', lambda d: d.get('latched') == 'false', 10.0)
             after = impact_response(probe, 0.2)          # the controller must answer it
             assert any(abs(m.effort[0]) > 1e-3 for m in after), 'no command after enable'
-            stamps = [stamp(m) for m in probe.snapshot(c.STATE_TOPIC)]
-            assert stamps == sorted(stamps) and len(set(stamps)) == len(stamps)
+            # one integration per stamp: stamps never go back, and a stamp seen twice is a
+            # re-send of the same state (an unanswered state is re-sent every
+            # lockstep.resend, which a loaded machine reaches), never a second step
+            msgs = probe.snapshot(c.STATE_TOPIC)
+            stamps = [stamp(m) for m in msgs]
+            assert stamps == sorted(stamps)
+            first = {}
+            for m in msgs:
+                seen = first.setdefault(stamp(m), m)
+                assert (seen.position, seen.velocity, seen.effort) == \
+                    (m.position, m.velocity, m.effort), f'two states stamped {stamp(m)}'
             assert d['latch_reason'].startswith('estop')
     finally:
         probe.close()
