@@ -99,7 +99,7 @@ def test_cycle_watchdog_trips_within_two_periods_every_run():
 
 @pytest.mark.ros
 @pytest.mark.slow
-@pytest.mark.flaky(reruns=1)     # a 2 s stall of the shared VM once left no controller running
+@pytest.mark.flaky(reruns=1)     # a shared VM's multi-second stalls, not the watchdog's
 def test_sigkill_controller_trip_bounded_every_kill(ros_env, tmp_path):
     """Three processes, real time, 1 kHz, SCHED_FIFO: 4 SIGKILLs of the controller
     in one bring-up; every trip <= timeout + 2 periods + MARGIN."""

@@ -55,7 +55,6 @@ from .timing import (RealtimeLoop, install_stop_handler, make_executor,
 _NO_WAIT = Duration(nanoseconds=0)
 
 
-
 #: lockstep: the cycle thread sleeps LOCKSTEP_YIELD_S after every LOCKSTEP_YIELD_NS of
 #: running, so the node's services get the GIL (about 10 % of the lockstep rate)
 LOCKSTEP_YIELD_NS = 2_000_000
@@ -69,9 +68,9 @@ ACK_GIVE_UP_S = 5.0
 #: lockstep, sea_vsic DDS profile (heartbeat 10 ms): the acknowledgement batch halves
 #: after a wait longer than ACK_SATURATED_S and grows by ACK_BATCH_MIN after a shorter one.
 #: A reader whose application is behind by its resource limit (5,000 samples) refuses new
-#: samples, and every heartbeat brings back all the refused ones: with batches of 500 a
-#: Python observer fell from ~10,000 to ~300 samples/s (batches of 50: ~4,900 steady).
-#: A wait of 3 heartbeats means the reader refused, not that the heartbeat was late.
+#: samples, and every heartbeat brings back all the refused ones, so a large batch buries
+#: a slow observer in retransmissions; a small one keeps them few. A wait of 3 heartbeats
+#: means the reader refused, not that the heartbeat was late.
 ACK_BATCH_MIN = 50
 ACK_SATURATED_S = 0.03
 

@@ -20,10 +20,14 @@ PROFILE_FILE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fi
 PROFILE_VARS = ('FASTRTPS_DEFAULT_PROFILES_FILE', 'FASTDDS_DEFAULT_PROFILES_FILE')
 
 
+def _rmw(environ: MutableMapping[str, str]) -> str:
+    return environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'   # Jazzy's default
+
+
 def use_loop_profile(environ: MutableMapping[str, str] = os.environ) -> str:
     """Point Fast DDS at the sea_vsic profile unless the user chose a profile or another
     RMW. Returns what is in force, one line for a startup log."""
-    rmw = environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'   # Jazzy's default
+    rmw = _rmw(environ)
     if not rmw.startswith('rmw_fastrtps'):
         return f'{rmw}: no Fast DDS profile (acknowledgement timing is the RMW default)'
     ours = f'Fast DDS profile {PROFILE_FILE} (writer heartbeat 10 ms)'
@@ -39,5 +43,5 @@ def use_loop_profile(environ: MutableMapping[str, str] = os.environ) -> str:
 def loop_profile_in_force(environ: MutableMapping[str, str] = os.environ) -> bool:
     """Whether this process runs Fast DDS with the sea_vsic profile (after
     :func:`use_loop_profile`): writer heartbeats every 10 ms."""
-    rmw = environ.get('RMW_IMPLEMENTATION') or 'rmw_fastrtps_cpp'
-    return rmw.startswith('rmw_fastrtps') and environ.get(PROFILE_VARS[0]) == PROFILE_FILE
+    return _rmw(environ).startswith('rmw_fastrtps') and \
+        environ.get(PROFILE_VARS[0]) == PROFILE_FILE
