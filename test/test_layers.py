@@ -51,14 +51,10 @@ ROS_NAMES = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'builtin_interfaces', '
 ROS_SUFFIXES = ('_msgs', '_srvs', '_interfaces')
 
 #: Edges that still break the rules and live in files another change is rewriting (the
-#: composed suite's entry point and the guard's decision leave these files there). Each
+#: guard's decision leaves these files there). Each
 #: is named exactly; any edge not listed fails, and a listed edge that no longer exists
 #: fails too, so the list only shrinks.
 ALLOWED_CIRCLE_EDGES = {
-    # composed.main builds the EtherCAT suite; composed_ethercat's suite derives from
-    # ComposedSuite: the entry point is to move to a module of its own
-    ('sea_vsic_ros.nodes.composed', 'sea_vsic_ros.nodes.composed_ethercat'),
-    ('sea_vsic_ros.nodes.composed_ethercat', 'sea_vsic_ros.nodes.composed'),
     # the guard's worker process runs PassivityGuard's decision, which lives in the node
     # mixin's file: the decision is to move to runtime/
     ('sea_vsic_ros.nodes.guard', 'sea_vsic_ros.nodes.guard_worker'),
@@ -69,11 +65,10 @@ ALLOWED_CIRCLE_EDGES = {
 #: guard's decision moves to runtime/)
 ALLOWED_UPWARD_EDGES: set[tuple[str, str]] = set()
 #: imports inside functions that do not yet say why, in files other changes are
-#: rewriting (the guard's split, the composed entry point, run_node, the bring-up and
-#: the trust module); the counts may only go down
+#: rewriting (the guard's split, run_node, the bring-up and the trust module); the
+#: counts may only go down
 UNEXPLAINED_FUNCTION_IMPORTS = {
     'sea_vsic_ros.bringup': 5,
-    'sea_vsic_ros.nodes.composed': 10,
     'sea_vsic_ros.nodes.guard': 10,
     'sea_vsic_ros.nodes.guard_worker': 7,
     'sea_vsic_ros.nodes.reference_generator': 1,   # guard_worker: the guard's split

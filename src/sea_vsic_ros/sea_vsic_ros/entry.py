@@ -74,7 +74,7 @@ def _run(module: str, func: str = 'main'):
 
 
 def sea_suite():
-    return _run('sea_vsic_ros.nodes.composed')
+    return _run('sea_vsic_ros.nodes.sea_suite')
 
 
 def vsic_controller():

@@ -4,7 +4,7 @@
   sea_vsic_ros/nodes/dds_profile.py points FASTRTPS_DEFAULT_PROFILES_FILE here unless the
   user has named a profiles file.
 
-  The composed lockstep loop waits for its readers' acknowledgements (composed.Outbox),
+  The composed lockstep loop waits for its readers' acknowledgements (outbox.Outbox),
   so that no observer loses a sample. A reader acknowledges only when the writer's
   heartbeat asks, and with one matched reader and a keep-last history Fast DDS
   piggybacks no heartbeat on the data, so every wait would last up to the default period

@@ -12,6 +12,9 @@ machinery they run is ``runtime/``).
 * :mod:`.loopnode` - LoopNode, the base class of the loop nodes;
 * :mod:`.core_adapter` - flat parameters -> core objects;
 * :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables;
-* :mod:`.composed` - ``sea_suite``: the three nodes in one process, one cycle thread;
+* :mod:`.composed` - the composed suite: the three nodes in one process, one cycle thread;
+* :mod:`.outbox` - the composed suite's publisher thread;
+* :mod:`.composed_ethercat` - the composed suite with the EtherCAT bridge as the plant;
+* :mod:`.sea_suite` - the ``sea_suite`` executable's entry point (``--plant sim|ethercat``);
 * :mod:`.guard_worker` - the passivity guard's exact test in a worker process.
 """

@@ -10,7 +10,7 @@ by ``runtime.loop.RealtimeLoop``, the same driver as the standalone bridge's cyc
 The three nodes keep their names (``/sea/ethercat_bridge``, ``/sea/reference_generator``,
 ``/sea/vsic_controller``), parameters, services (``plant/enable``, ``plant/estop``) and
 diagnostics; ``plant/state``, ``reference/torque`` and ``controller/command`` are still
-published every cycle, from the publisher thread (``composed.Outbox``). Everything else
+published every cycle, from the publisher thread (``outbox.Outbox``). Everything else
 (the pair's one staging point, the guard worker, the publisher thread) is
 ``composed.ComposedSuite``'s.
 

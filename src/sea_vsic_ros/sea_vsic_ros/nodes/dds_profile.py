@@ -4,7 +4,7 @@ Every node executable calls :func:`use_loop_profile` before ``rclpy.init``: Fast
 ``FASTRTPS_DEFAULT_PROFILES_FILE`` when the process creates its first participant. Both
 profiles shorten a reliable writer's heartbeat period from 3 s to 10 ms, so that readers
 acknowledge within milliseconds; the composed lockstep loop waits for those
-acknowledgements (``composed.Outbox``).
+acknowledgements (``outbox.Outbox``).
 
 With ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (what env.sh, the tests and CI export) the
 process takes ``fastdds_loop_localhost.xml`` and runs with the range ``SYSTEM_DEFAULT``:
