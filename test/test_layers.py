@@ -64,16 +64,12 @@ ALLOWED_CIRCLE_EDGES = {
 #: the node file's rcl_interfaces through PassivityGuard, stays in nodes/ until the
 #: guard's decision moves to runtime/)
 ALLOWED_UPWARD_EDGES: set[tuple[str, str]] = set()
-#: imports inside functions that do not yet say why, in files other changes are
-#: rewriting (the guard's split, run_node, the bring-up and the trust module); the
-#: counts may only go down
+#: imports inside functions that do not yet say why, in files another change is
+#: rewriting (the guard's split); the counts may only go down
 UNEXPLAINED_FUNCTION_IMPORTS = {
-    'sea_vsic_ros.bringup': 5,
     'sea_vsic_ros.nodes.guard': 10,
     'sea_vsic_ros.nodes.guard_worker': 7,
     'sea_vsic_ros.nodes.reference_generator': 1,   # guard_worker: the guard's split
-    'sea_vsic_ros.nodes.timing': 8,                # run_node
-    'sea_vsic_ros.nodes.trust': 1,
     'sea_vsic_ros.nodes.vsic_controller': 2,       # guard_worker: the guard's split
 }
 

@@ -73,6 +73,8 @@ import tempfile
 import time
 from typing import Iterable, Mapping
 
+import yaml
+
 from .nodes.dds_profile import LOCALHOST_PROFILE_FILE, PROFILE_VARS
 
 NODES = {
@@ -107,6 +109,7 @@ def _repo_root() -> str:
 def executable(package: str, exe: str) -> str:
     """``<prefix>/lib/<package>/<exe>`` as ``ros2 run`` resolves it (ament index)."""
     try:
+        # lazy: ament_index_python is optional (without it the install/ space answers)
         from ament_index_python.packages import get_package_prefix
         prefix = get_package_prefix(package)
     except Exception:
@@ -185,6 +188,7 @@ class Bringup:
     def _session_key(self) -> tuple[str, str]:
         """A new session key (0600 file) and the params file that gives it to every
         node."""
+        # lazy: trust loads rclpy, which the bring-up (it only starts processes) does not
         from .nodes.trust import create_key_file
         fd, key = tempfile.mkstemp(prefix='session-', suffix='.key', dir=self.log_dir)
         os.close(fd)
@@ -194,7 +198,6 @@ class Bringup:
 
     def _trust_params(self, mode: str, key: str) -> str:
         """The params file that gives every node ``trust.authenticate`` / ``key_file``."""
-        import yaml
         path = os.path.join(self.log_dir, 'trust.yaml')
         with open(path, 'w', encoding='utf-8') as fh:
             yaml.safe_dump({'/**': {'ros__parameters': {'trust': {
@@ -216,7 +219,6 @@ class Bringup:
         return args + self.extra_ros_args
 
     def _override_file(self, node: str) -> str:
-        import yaml
         path = os.path.join(self.log_dir, f'{node}.overrides.yaml')
         hosted = self.nodes if node == COMPOSED_PROCESS else [node]
         doc = {f'/**/{n}': {'ros__parameters': {
@@ -398,7 +400,6 @@ def main(argv=None):
         name, _, value = kv.partition('=')
         if not (node and name and _):
             ap.error(f'--set {item!r}: expected NODE:NAME=VALUE')
-        import yaml
         overrides.setdefault(node, {})[name] = yaml.safe_load(value)
     b = Bringup(a.params_files, nodes=a.nodes.split(','), namespace=a.namespace,
                 overrides=overrides, log_dir=a.log_dir, layout=a.layout,

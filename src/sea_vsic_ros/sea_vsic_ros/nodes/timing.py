@@ -7,7 +7,9 @@ live in ``runtime.loop``.
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
 from typing import Callable
 
@@ -17,8 +19,11 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 
 from ..runtime.loop import set_realtime_priority
+from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
 from . import guard_worker
-from .heap import freeze_for_exit
+from .cli_help import exit_if_help
+from .dds_profile import use_loop_profile
+from .heap import freeze_for_exit, freeze_startup_heap
 
 EXECUTORS = ('events', 'single')
 
@@ -132,14 +137,9 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
     ``executor`` parameter (or ``executor``), and on SIGINT/SIGTERM calls the node's
     ``shutdown()`` (which puts a plant into its safe state) before destroying it.
     """
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-    from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
-    from .cli_help import exit_if_help   # --help answers before anything starts
     exit_if_help(getattr(node_factory, '__module__', ''), args)
     stop = StopRequest(starting=True)
     install_stop_handler(stop)         # before anything slow (see StopRequest)
-    from .dds_profile import use_loop_profile
     try:
         use_loop_profile()             # before the first participant
         with exit_on_startup_error():
@@ -150,7 +150,6 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         return
     node = None
     loop_thread = None
-    import sys
     sys.setswitchinterval(0.0005)      # GIL hand-over 0.5 ms (default 5 ms) for the loop
     try:
         with exit_on_startup_error():
@@ -169,7 +168,6 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
 
             def spin_loop():
                 if prio:
-                    import os
                     try:                   # above the parameter/diagnostics thread
                         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio + 1))
                     except OSError:
@@ -190,7 +188,6 @@ def run_node(node_factory: Callable[[], object], args=None, executor: str | None
         if prio:
             n = set_realtime_priority(prio, node.get_logger())   # the loop thread then raises its own
             node.get_logger().info(f'SCHED_FIFO {prio} on {n} threads')
-        from .heap import freeze_startup_heap
         freeze_startup_heap()          # no full collection of start-up objects at run time
         if loop_node is not None:
             loop_thread.start()

@@ -59,6 +59,7 @@ import struct
 from typing import Callable, Iterable
 
 from .. import param_schema as _schema
+from . import contract as c
 from .loopnode import loop_node_name
 
 
@@ -447,7 +448,6 @@ def guard_command_input(node, ahead_ns: int, max_age_ns: int | None,
     newest state stamp the plant published, or its stamp clock). ``ordered=False`` leaves
     old commands to the receiver's own check (the bridge counts them as
     ``old_commands`` and its stale-command watchdog trips)."""
-    from . import contract as c
     MessageAuth.of(node)                   # a bad trust.key_file stops the start here
     PublisherWatch(node, {c.COMMAND_TOPIC: (c.CONTROLLER_NODE,)})
     return StampGate(c.COMMAND_TOPIC, ahead_ns, max_age_ns, node.rejected_msgs, ordered)
