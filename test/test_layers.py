@@ -344,7 +344,7 @@ def test_the_module_graph_is_read():
     graph = module_graph()
     # known edges: a missing one would be a parsing failure, not a pass
     assert 'sea_vsic_ros.runtime.supervisor' in graph['sea_vsic_ros.runtime.cycle']
-    assert 'sea_vsic_ros.runtime.loop' in graph['sea_vsic_ros.ethercat.bridge']
+    assert 'sea_vsic_ros.runtime.loop' in graph['sea_vsic_ros.ethercat.cycle_thread']
     assert len(graph) > 100 and sum(map(len, graph.values())) > 200
 
 

@@ -6,8 +6,8 @@ from pathlib import Path
 import pytest
 
 from sea_vsic_ros.ethercat import cia402
-from sea_vsic_ros.ethercat.bridge import (BridgeError, BridgeParams, EthercatBridge,
-                                        MappingSizeError)
+from sea_vsic_ros.ethercat.bridge import BridgeParams, EthercatBridge
+from sea_vsic_ros.ethercat.bus_lifecycle import BridgeError, MappingSizeError
 from sea_vsic_ros.ethercat.fake_transport import FakeTransport
 from sea_vsic_ros.ethercat.slave_config import load_slave_config
 from sea_vsic_ros.ethercat.transport import OP, SAFEOP, ProcessDataLengthError

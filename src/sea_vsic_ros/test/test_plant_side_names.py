@@ -101,7 +101,8 @@ def test_the_bridge_cycle_and_the_loop_driver_import_without_ros():
     """The bridge's cycle stays ROS-free: its supervisor, loop driver and period
     statistics come from runtime/, which the ROS nodes share."""
     import subprocess
-    code = ('import sys, sea_vsic_ros.ethercat.bridge, sea_vsic_ros.runtime.loop, '
+    code = ('import sys, sea_vsic_ros.ethercat.bridge, sea_vsic_ros.ethercat.cycle_thread, '
+            'sea_vsic_ros.runtime.loop, '
             'sea_vsic_ros.runtime.cycle, sea_vsic_ros.runtime.stats; '
             'print([m for m in sys.modules if m.split(".")[0] in '
             '("rclpy", "diagnostic_msgs", "rcl_interfaces", "std_srvs")])')

@@ -32,7 +32,9 @@ from std_srvs.srv import SetBool, Trigger
 from . import contract as c
 from .. import param_schema as schema
 from ..config import SystemConfig
-from ..ethercat.bridge import BridgeError, BridgeParams, CycleThread, EthercatBridge
+from ..ethercat.bridge import BridgeParams, EthercatBridge
+from ..ethercat.bus_lifecycle import BridgeError
+from ..ethercat.cycle_thread import CycleThread
 from ..ethercat.port_check import FIND_PORT, check_port, check_raw_socket
 from ..ethercat.slave_config import load_slave_config
 from ..ethercat.transport import PysoemTransport, TransportError

@@ -3,7 +3,7 @@ overrun accounting (ROS-free).
 
 ``RealtimeLoop`` drives every periodic loop: the simulator's real-time cycle, the
 composed loop's cycle (simulator or EtherCAT bridge), the standalone EtherCAT bridge's
-cycle thread (``ethercat.bridge.CycleThread``) and the synthetic traffic generator of
+cycle thread (``ethercat.cycle_thread.CycleThread``) and the synthetic traffic generator of
 the recorder tests (``sea_experiments.traffic``).
 
 Why a thread with absolute deadlines rather than an rclpy timer: on a loaded 2-core
