@@ -6,6 +6,9 @@ as a negative inertia environment, frequencies above Nyquist, a parameter the sh
 model does not know, a grid point the parameter model rejects) raise
 ``ExperimentSpecError`` naming the file and the key path.
 
+One idea, one file: the experiment file's schema, as the spec types it is read into and
+the checks of each section (the length is the schema's: one parser per ``kind``).
+
 Schema (``kind`` selects the section that must be present)::
 
     name: fig4_6_kvir_eta           # [a-z0-9_]+, names the run folder

@@ -4,7 +4,8 @@ Implements the plant side of the contract (``sea_vsic_ros.nodes.contract``): pub
 ``plant/state`` (and ``/clock`` in lockstep), consumes ``controller/command``, serves
 ``plant/enable`` (SetBool), ``plant/estop`` (Trigger) and ``plant/impact`` (Trigger), and
 publishes ``/diagnostics`` at 1 Hz. The physics is ``sea_plant_sim.model``;
-this node only owns timing, messages, parameters and the safety logic.
+this node only owns timing, messages, parameters and the safety logic: one idea, the
+simulator as the plant node (its supervisor is ``sea_vsic_ros.runtime.supervisor``).
 
 Timing (``loop.mode``, docs/architecture.md section 5)
 -------------------------------------------------
