@@ -27,7 +27,8 @@ from pathlib import Path
 from ...config import SystemConfig
 from ...core.controller import ControllerLimits, VSICController
 from ...core.reference import ReferenceGenerator
-from ..bridge import BridgeParams, CycleThread, EthercatBridge
+from ..bridge import BridgeParams, EthercatBridge
+from ..cycle_thread import CycleThread
 from ..slave_config import load_slave_config
 from ..transport import PysoemTransport
 from .netns import MASTER_IF, SLAVE_IF
