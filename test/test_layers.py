@@ -51,9 +51,9 @@ ROS_NAMES = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'builtin_interfaces', '
 ROS_SUFFIXES = ('_msgs', '_srvs', '_interfaces')
 
 #: Edges that still break the rules and live in files another change is rewriting (the
-#: guard's decision leaves these files there). Each
-#: is named exactly; any edge not listed fails, and a listed edge that no longer exists
-#: fails too, so the list only shrinks.
+#: guard's decision leaves these files there). Each is named exactly; any edge not
+#: listed fails, and a listed edge that no longer exists fails too, so the list only
+#: shrinks.
 ALLOWED_CIRCLE_EDGES = {
     # the guard's worker process runs PassivityGuard's decision, which lives in the node
     # mixin's file: the decision is to move to runtime/
