@@ -48,3 +48,24 @@ def test_the_chirp_velocity_is_the_derivative_of_its_position():
     num = np.gradient(ch.position(t), t)
     np.testing.assert_allclose(ch.velocity(t)[1:-1], num[1:-1], rtol=0, atol=2e-5)
 
+
+
+@pytest.mark.parametrize('traj', [
+    Chirp(amplitude=0.05, omega_start=2.0, omega_end=300.0, duration=10.0, ramp_time=1.0),
+    Chirp(amplitude=0.02, omega_start=300.0, omega_end=2.0, duration=10.0, ramp_time=0.0),
+    Chirp(amplitude=0.02, omega_start=5.0, omega_end=50.0, duration=4.0, method='linear',
+          ramp_time=0.5),
+    Chirp(amplitude=0.02, omega_start=7.0, omega_end=7.0, duration=4.0, ramp_time=0.5),
+    Sine(amplitude=0.03, frequency=12.0, phase=0.3, offset=0.01, ramp_time=0.4),
+], ids=['log-chirp', 'log-chirp-down-no-ramp', 'linear-chirp', 'flat-chirp', 'sine'])
+def test_the_sub_step_grid_takes_the_array_paths_values(traj):
+    """The simulator's per-period grid (nsub + 1 sub-step boundaries) through every
+    region: before the start, the ramps, the middle (the log chirp's power-table path),
+    the end and after it."""
+    h, n = 1e-3 / 10, 11
+    for k in range(-20, 10_600, 7):
+        t0 = k * 1e-3
+        want = traj.position(t0 + h * np.arange(n))
+        got = traj.position_grid(t0, h, n)
+        assert got.shape == (n,)
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-13, err_msg=f't0 {t0}')

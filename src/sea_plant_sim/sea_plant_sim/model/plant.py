@@ -367,11 +367,9 @@ class PlantSimulator:
 
     def _motion_at_substeps(self) -> np.ndarray:
         """The motion source at the nsub + 1 sub-step boundaries of the current period,
-        in one vectorised call (the trajectories are numpy/scipy functions: ~60 us per
-        scalar call)."""
-        t0 = self.k * self.Ts
-        return np.asarray(self.environment.trajectory.position(
-            t0 + self.h * np.arange(self.nsub + 1)), dtype=float)
+        in one call (``position_grid``: a trajectory's cheapest way to give them)."""
+        return self.environment.trajectory.position_grid(self.k * self.Ts, self.h,
+                                                         self.nsub + 1)
 
     def _substep_composition(self):
         """(A, B, W): the ``nsub`` FOH sub-steps of one period with tau held, composed:

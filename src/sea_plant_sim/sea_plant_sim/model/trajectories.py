@@ -12,6 +12,7 @@ twice per velocity, cost ~40 us per call, three calls per lockstep step.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -46,6 +47,14 @@ def _ramp(t, t_in, t_out=None, t_end=None):
     return env, denv
 
 
+@functools.lru_cache(maxsize=8)
+def _power_table(base: float, step: float, n: int) -> np.ndarray:
+    """``base ** (step * arange(n))``, read-only (shared between calls)."""
+    out = base ** (step * np.arange(n))
+    out.flags.writeable = False
+    return out
+
+
 def _ramp_scalar(t: float, t_in: float, t_out: float | None = None,
                  t_end: float | None = None):
     """``_ramp`` at one time."""
@@ -68,6 +77,11 @@ def _ramp_scalar(t: float, t_in: float, t_out: float | None = None,
 class Trajectory:
     def position(self, t):  # pragma: no cover - interface
         raise NotImplementedError
+
+    def position_grid(self, t0: float, h: float, n: int) -> np.ndarray:
+        """``position`` at the ``n`` times ``t0 + h * arange(n)`` (the simulator's sub-step
+        boundaries of one period). A trajectory may answer it faster than the array path."""
+        return np.asarray(self.position(t0 + h * np.arange(n)), dtype=float)
 
     def velocity(self, t):  # pragma: no cover - interface
         raise NotImplementedError
@@ -213,6 +227,20 @@ class Chirp(Trajectory):
         env, _ = _ramp(t, self.ramp_time, self.ramp_time, self.duration)
         s, _, _ = self._phase_freq(t)
         return self.amplitude * env * s
+
+    def position_grid(self, t0: float, h: float, n: int) -> np.ndarray:
+        # Between the ramps the envelope is 1, and the logarithmic sweep's
+        # ratio^(t/T) at t0 + h j is ratio^(t0/T) times a per-(h, n) power table: two
+        # numpy calls where the array path needs about fifteen (the lockstep cycle
+        # evaluates this once per period; ~5 us against ~37 us).
+        T, r = self.duration, self.ramp_time
+        t1 = t0 + h * (n - 1)
+        if self.method != 'logarithmic' or self.omega_end == self.omega_start or \
+                not (t0 >= r and t1 <= T - r and t0 >= 0.0 and t1 <= T):
+            return super().position_grid(t0, h, n)
+        w0, ratio = self.omega_start, self.omega_end / self.omega_start
+        x = ratio ** (t0 / T) * _power_table(ratio, h / T, n)
+        return self.amplitude * np.sin(w0 * T / math.log(ratio) * (x - 1.0))
 
     def velocity(self, t):
         if isinstance(t, float):
