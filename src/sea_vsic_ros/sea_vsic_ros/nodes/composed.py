@@ -60,10 +60,12 @@ from .loopnode import wait_all_acked
 from .timing import (StartupInterrupted, StopRequest, ignore_late_signals,
                      install_stop_handler, make_executor, spin_until_stopped)
 
-#: lockstep: the cycle thread sleeps LOCKSTEP_YIELD_S after every LOCKSTEP_YIELD_NS of
-#: running, so the node's services get the GIL (about 10 % of the lockstep rate)
+#: lockstep: while another thread of the suite has work (the executor handled a callback
+#: within LOCKSTEP_BUSY_NS, or the outbox publishes to readers), the cycle thread sleeps
+#: LOCKSTEP_YIELD_S after every LOCKSTEP_YIELD_NS of running, so that thread gets the GIL
 LOCKSTEP_YIELD_NS = 2_000_000
 LOCKSTEP_YIELD_S = 2e-4
+LOCKSTEP_BUSY_NS = 10_000_000
 #: lockstep: an acknowledgement wait longer than this is told once (a heartbeat setting)
 SLOW_ACK_S = 0.5
 #: lockstep: the outbox publishes on after this long without every reader's ack (a reader
@@ -306,6 +308,8 @@ class ComposedSuite:
         self.nodes = (self.plant, self.ref, self.ctrl)
         for node in (self.ref, self.ctrl):       # this process knows its plant
             node.guard.set_layout(self.LAYOUT)
+        #: monotonic ns of the executor's last callback (``executor_worked``)
+        self.executor_worked_ns = -10**18
         self.joint_lock = threading.Lock()
         self.ref.params.joint_lock = self.joint_lock
         self.ctrl.params.joint_lock = self.joint_lock
@@ -420,6 +424,10 @@ class ComposedSuite:
                                             daemon=True)
             self._thread.start()
 
+    def executor_worked(self):
+        """The executor handled a callback (``spin_until_stopped``'s ``on_work``)."""
+        self.executor_worked_ns = time.monotonic_ns()
+
     def _ready(self) -> bool:
         return all(n.connected for n in self.nodes)
 
@@ -445,12 +453,17 @@ class ComposedSuite:
         # A lockstep cycle never blocks, so it would keep the GIL for ~98 % of the time:
         # the executor thread (parameter services, the guard worker's answers) then waits
         # one switch interval for every GIL hand-back and a guarded change took seconds.
-        # A short sleep every LOCKSTEP_YIELD_NS gives the other threads the GIL.
+        # A short sleep every LOCKSTEP_YIELD_NS gives the other threads the GIL, but only
+        # while one of them has work: each sleep costs ~0.26 ms (timer slack, wake-up),
+        # about a fifth of an unobserved run whose executor is idle.
         yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
+        outbox = self.outbox
         try:
             while not self._stop.is_set():
-                if time.monotonic_ns() >= yield_at:
-                    time.sleep(LOCKSTEP_YIELD_S)
+                now = time.monotonic_ns()
+                if now >= yield_at:
+                    if not outbox.idle or now - self.executor_worked_ns < LOCKSTEP_BUSY_NS:
+                        time.sleep(LOCKSTEP_YIELD_S)
                     yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
                 rec = self.cycle.step(k, c.step_stamp_ns(k, self.period_ns))
                 if rec.applied is None:
@@ -595,7 +608,7 @@ def main(args=None):
             # too: any thread that holds the GIL must not be preempted by normal load
             suite.plant.create_timer(1.0, lambda: set_realtime_priority(prio))
         stop.starting = False
-        spin_until_stopped(ex, stop)
+        spin_until_stopped(ex, stop, on_work=suite.executor_worked)
     except StartupInterrupted:
         pass                           # stopped while starting: the finally below
     finally:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from typing import Callable
 
 import rclpy
@@ -32,14 +33,24 @@ def make_executor(kind: str, context=None):
     raise ValueError(f'executor: expected one of {EXECUTORS}, got {kind!r}')
 
 
-def spin_until_stopped(ex, stop) -> None:
-    """Spin ``ex`` until ``stop`` is set or the context shuts down (SIGINT/SIGTERM)."""
+#: spin_until_stopped: a spin_once that returned this much before its timeout handled work
+_SPIN_TIMEOUT_S = 0.1
+_SPIN_WORKED_S = 0.09
+
+
+def spin_until_stopped(ex, stop, on_work=None) -> None:
+    """Spin ``ex`` until ``stop`` is set or the context shuts down (SIGINT/SIGTERM).
+    ``on_work()`` is called after each ``spin_once`` that handled a callback (one that
+    returned before its timeout)."""
     try:
         # spin_once in a loop: EventsExecutor.spin() of these Jazzy wheels never fires
         # timers and ignores shutdown (spin_once works)
         while rclpy.ok() and not stop.is_set():
             try:
-                ex.spin_once(timeout_sec=0.1)
+                t0 = time.monotonic()
+                ex.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
+                if on_work is not None and time.monotonic() - t0 < _SPIN_WORKED_S:
+                    on_work()
             except Exception:
                 # A callback that raced the signal handler's shutdown sees an invalid
                 # context: that is the requested stop, not a failure.
