@@ -93,7 +93,7 @@ def main(args=None):
             # too: any thread that holds the GIL must not be preempted by normal load
             suite.plant.create_timer(1.0, lambda: set_realtime_priority(prio))
         stop.starting = False
-        spin_until_stopped(ex, stop)
+        spin_until_stopped(ex, stop, on_work=suite.executor_worked)
     except StartupInterrupted:
         pass                           # stopped while starting: the finally below
     finally:
