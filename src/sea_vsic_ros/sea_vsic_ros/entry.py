@@ -29,6 +29,8 @@ import sys
 import threading
 import traceback
 
+from .runtime import spare_writer     # the standard library only: nothing slow yet
+
 
 def _nothing_started_yet(signum, frame):
     raise SystemExit(0)
@@ -74,6 +76,9 @@ def _run(module: str, func: str = 'main'):
 
 
 def sea_suite():
+    # a suite that records from sample 0 finds its bag writer's process started beside
+    # its own imports, not after them
+    spare_writer.start_if_recording(sys.argv)
     return _run('sea_vsic_ros.nodes.sea_suite')
 
 

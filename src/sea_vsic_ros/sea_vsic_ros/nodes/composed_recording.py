@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 from .contract import RECORD_START_SERVICE as START_SERVICE
 from .contract import RECORD_STOP_SERVICE as STOP_SERVICE
 from .loop_recorder import LoopRecorder, WriterProcess
+from ..runtime.bag_format import BagError
 
 
 class SuiteRecording:
@@ -102,7 +103,6 @@ class SuiteRecording:
 
     # -- services -----------------------------------------------------------------------
     def _on_start(self, req, res):
-        from ..runtime.bag_writer import BagError  # lazy: rosbags only in a process that writes
         with self._lock:
             path = self.plant.get_parameter('record.path').value
             if self.recorder is not None:

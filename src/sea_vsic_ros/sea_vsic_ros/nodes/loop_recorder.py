@@ -51,7 +51,8 @@ from pathlib import Path
 
 from rclpy.serialization import serialize_message
 
-from ..runtime import bounded_queue
+from ..runtime import bounded_queue, spare_writer
+from ..runtime.bag_format import STORAGE_NAMES, BagError, bag_counts_path
 from . import contract as c
 from .guard_worker import _children_at_normal_priority
 
@@ -81,10 +82,9 @@ class LoopRecorder:
                  *, lockstep: bool, capacity: int = DEFAULT_CAPACITY, qos_depth: int = 100,
                  monitor_topic: str | None = None, start_timeout: float = 60.0,
                  writer: 'WriterProcess | None' = None):
-        from ..runtime.bag_writer import STORAGES, BagError  # lazy: rosbags only in a process that writes
         self.path = Path(path).absolute()
-        if storage not in STORAGES:
-            raise BagError(f'storage must be one of {list(STORAGES)}, got {storage!r}')
+        if storage not in STORAGE_NAMES:
+            raise BagError(f'storage must be one of {list(STORAGE_NAMES)}, got {storage!r}')
         if self.path.exists():
             raise BagError(f'{self.path} exists; rosbag2 bags are written to a new directory')
         self.storage = storage
@@ -209,10 +209,9 @@ class WriterProcess:
     def __init__(self):
         _children_at_normal_priority()    # the writer never runs at real-time priority
         self._lock = threading.Lock()
-        self.proc = subprocess.Popen(
-            [sys.executable, '-m', __name__], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE, start_new_session=True)   # Ctrl-C of the suite's
-        # process group does not reach it: it closes its bag when its pipe closes
+        # the one the entry point started before the suite's imports, if it guessed
+        # that this suite records (``runtime.spare_writer``), else a new one
+        self.proc = spare_writer.take() or spare_writer.spawn()
 
     def _readline(self, timeout: float) -> bytes:
         out = []
@@ -228,7 +227,6 @@ class WriterProcess:
 
     def open_bag(self, spec: dict, timeout: float):
         """Open a bag; the pipe to send its record frames down."""
-        from ..runtime.bag_writer import BagError  # lazy: rosbags only in a process that writes
         try:
             self._frame(b'O', json.dumps(spec).encode())
         except (BrokenPipeError, OSError, ValueError):
@@ -299,7 +297,6 @@ def _open(spec: dict):
 
 
 def _close(sink, topics, info) -> dict:
-    from ..runtime.bag_writer import bag_counts_path  # lazy: rosbags only in a process that writes
     if info is not None:
         for i, topic in enumerate(topics):
             if topic is None or (i == 3 and not info['produced'][3]):
@@ -323,6 +320,9 @@ def writer_main(argv) -> int:
     ``error ...``, ``summary {...}``); at the end of stdin it closes an open bag."""
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, signal.SIG_IGN)      # the suite decides when a bag ends
+    # rosbags now, before the first bag is asked for, so that a spare writer
+    # (runtime.spare_writer) is ready when the suite's first recording starts
+    from ..runtime import bag_writer  # noqa: F401 - lazy: not in the suite's process
     stdin = sys.stdin.buffer
     sink = topics = None
 

@@ -50,17 +50,14 @@ from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
 from . import bounded_queue
+from .bag_format import STORAGE_NAMES, BagError, bag_counts_path  # noqa: F401 - re-exported
 
 TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-STORAGES = {'mcap': StoragePlugin.MCAP, 'sqlite3': StoragePlugin.SQLITE3}
+STORAGES = dict(zip(STORAGE_NAMES, (StoragePlugin.MCAP, StoragePlugin.SQLITE3)))
 #: custom_data key of the counts in metadata.yaml
 COUNTS_KEY = 'sea_vsic.recording_counts'
 #: the writer thread's nap when its queue is empty (it then takes everything queued)
 IDLE_S = 0.002
-
-
-class BagError(RuntimeError):
-    pass
 
 
 @dataclass
@@ -83,12 +80,6 @@ def qos_from_rclpy(profile) -> Qos:
                liveliness=QosLiveliness(int(profile.liveliness)),
                liveliness_lease_duration=t(profile.liveliness_lease_duration),
                avoid_ros_namespace_conventions=bool(profile.avoid_ros_namespace_conventions))
-
-
-def bag_counts_path(path: str | Path) -> Path:
-    """``<bag>.counts.json`` beside the bag directory."""
-    path = Path(path)
-    return path.parent / f'{path.name}.counts.json'
 
 
 class BagSink:
