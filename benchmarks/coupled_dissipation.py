@@ -1,4 +1,4 @@
-"""Issue 24, item 4: is the declared-dissipation allowance sound and tight? Coupled
+"""Is the declared-dissipation allowance sound and tight? Coupled
 simulation of the sampled loop at its rate and delay (``BatchSimulator``, 1 kHz, d = 0
 and 1) against the most destabilising environments, each with a damper b added.
 

@@ -1,5 +1,5 @@
 """The harmonic (lifted) test's shortage against the number of aliases M, and its time
-per check (issue 24, item 5): brake pedal P-P spring at 1 kHz, Kref 0/100/200, delay 0
+per check: brake pedal P-P spring at 1 kHz, Kref 0/100/200, delay 0
 and 1 (docs/passivity_analysis.md prints this table).
 
     python benchmarks/harmonic_convergence.py

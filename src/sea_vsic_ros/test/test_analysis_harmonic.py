@@ -1,4 +1,4 @@
-"""Issue #24, item 5: the harmonic (lifted) test of the sampled-data port. Its matrices
+"""The harmonic (lifted) test of the sampled-data port. Its matrices
 are checked against a hybrid time-domain simulation (an input at one alias, the output
 read at another), its shortage converges as the number of aliases M grows, and for the
 shipped pedal set it confirms the fundamental-harmonic verdict under the declared
@@ -6,7 +6,6 @@ dissipation."""
 
 import os
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -73,14 +72,3 @@ def test_harmonic_shortage_converges_and_confirms_the_shipped_verdict(kref, d):
     # lifted test agrees with its verdicts: non-passive at b = 0, admitted at b = 0.1
     assert fund.shortage <= limit < 1.3 * fund.shortage
     assert limit > 0 and limit < PEDAL.passivity_dissipation
-
-
-def test_time_per_harmonic_check():
-    t0 = time.perf_counter()
-    harmonic_shortage(PEDAL, TS, 1, 8)
-    t8 = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    harmonic_shortage(PEDAL, TS, 1, 32)
-    t32 = time.perf_counter() - t0
-    print(f'harmonic test: {1e3 * t8:.0f} ms (M = 8), {1e3 * t32:.0f} ms (M = 32)')
-    assert t8 < 1.0 and t32 < 5.0
