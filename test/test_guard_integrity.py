@@ -26,7 +26,7 @@ from nodes_support import NS, Probe, param_msg  # noqa: E402
 
 from sea_vsic_ros.bringup import Bringup  # noqa: E402
 from sea_vsic_ros.nodes.clients import SpinThread  # noqa: E402
-from sea_vsic_ros.nodes.guard import PeerParameters  # noqa: E402
+from sea_vsic_ros.nodes.guard_peers import PeerParameters  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]

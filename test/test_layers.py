@@ -59,27 +59,17 @@ ALLOWED_CIRCLE_EDGES = {
     # ComposedSuite: the entry point is to move to a module of its own
     ('sea_vsic_ros.nodes.composed', 'sea_vsic_ros.nodes.composed_ethercat'),
     ('sea_vsic_ros.nodes.composed_ethercat', 'sea_vsic_ros.nodes.composed'),
-    # the guard's worker process runs PassivityGuard's decision, which lives in the node
-    # mixin's file: the decision is to move to runtime/
-    ('sea_vsic_ros.nodes.guard', 'sea_vsic_ros.nodes.guard_worker'),
-    ('sea_vsic_ros.nodes.guard_worker', 'sea_vsic_ros.nodes.guard'),
 }
-#: no import runs from a lower layer into a higher one (the guard's worker, which loads
-#: the node file's rcl_interfaces through PassivityGuard, stays in nodes/ until the
-#: guard's decision moves to runtime/)
+#: no import runs from a lower layer into a higher one
 ALLOWED_UPWARD_EDGES: set[tuple[str, str]] = set()
 #: imports inside functions that do not yet say why, in files other changes are
-#: rewriting (the guard's split, the composed entry point, run_node, the bring-up and
-#: the trust module); the counts may only go down
+#: rewriting (the composed entry point, run_node, the bring-up and the trust module);
+#: the counts may only go down
 UNEXPLAINED_FUNCTION_IMPORTS = {
     'sea_vsic_ros.bringup': 5,
     'sea_vsic_ros.nodes.composed': 10,
-    'sea_vsic_ros.nodes.guard': 10,
-    'sea_vsic_ros.nodes.guard_worker': 7,
-    'sea_vsic_ros.nodes.reference_generator': 1,   # guard_worker: the guard's split
     'sea_vsic_ros.nodes.timing': 8,                # run_node
     'sea_vsic_ros.nodes.trust': 1,
-    'sea_vsic_ros.nodes.vsic_controller': 2,       # guard_worker: the guard's split
 }
 
 

@@ -17,7 +17,7 @@ from rcl_interfaces.srv import GetParameters
 from rclpy.executors import SingleThreadedExecutor
 
 from sea_vsic_ros.nodes.clients import SpinThread, call_service
-from sea_vsic_ros.nodes.guard import PeerParameters
+from sea_vsic_ros.nodes.guard_peers import PeerParameters
 
 pytestmark = pytest.mark.ros
 PEER = '/sea/peer'

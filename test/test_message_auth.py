@@ -231,16 +231,16 @@ def test_authenticated_suite_drops_forged_messages_and_requests(ros_env, tmp_pat
 
             # -- the joint guard's requests ------------------------------------------
             from rcl_interfaces.srv import SetParametersAtomically
-            from sea_vsic_ros.nodes import guard
-            bad = guard._request({'environment.type': 'spring',
+            from sea_vsic_ros.nodes import guard_joint
+            bad = guard_joint._request({'environment.type': 'spring',
                                   'environment.stiffness': 1.0e6,
                                   'environment.damping': 0.0,
                                   'environment.mass': 0.0}, 2**62, 'enforce')
             res = probe.call(SetParametersAtomically,
-                             f'/sea/vsic_controller/{guard.CONFIRM_SERVICE}', bad)
+                             f'/sea/vsic_controller/{guard_joint.CONFIRM_SERVICE}', bad)
             assert not res.result.successful and 'unauthenticated' in res.result.reason
             res = probe.call(SetParametersAtomically,
-                             f'/sea/vsic_controller/{guard.RESERVE_SERVICE}', bad)
+                             f'/sea/vsic_controller/{guard_joint.RESERVE_SERVICE}', bad)
             assert not res.result.successful and 'unauthenticated' in res.result.reason
             ok = probe.set_parameters('reference_generator', **{
                 'environment.stiffness': 200.0})

@@ -20,7 +20,7 @@ from sea_vsic_ros.config import SystemConfig  # noqa: E402
 from sea_vsic_ros.nodes import contract as c  # noqa: E402
 from sea_vsic_ros.nodes.core_adapter import (build_controller, build_reference,  # noqa: E402
                                              controller_limits)
-from sea_vsic_ros.nodes.guard import fmt_inward  # noqa: E402
+from sea_vsic_ros.runtime.guard_decision import fmt_inward  # noqa: E402
 from sea_plant_sim.offline import node_parameters  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))

@@ -10,7 +10,7 @@ from sea_vsic_ros import analysis
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.params_yaml import check_params_files, load_params_yaml
 from sea_vsic_ros.nodes import reference_generator, vsic_controller
-from sea_vsic_ros.nodes.guard import PassivityGuard, fmt_inward
+from sea_vsic_ros.runtime.guard_decision import PassivityGuard, fmt_inward
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(
     os.path.abspath(__file__)))))

@@ -14,7 +14,7 @@ from sea_vsic_ros import analysis
 from sea_vsic_ros.analysis.sampled import check_passivity_sampled
 from sea_vsic_ros.config import SystemConfig
 from sea_vsic_ros.nodes import reference_generator, vsic_controller
-from sea_vsic_ros.nodes.guard import PassivityGuard
+from sea_vsic_ros.runtime.guard_decision import PassivityGuard
 from sea_vsic_ros.nodes.params import RejectedChange
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -93,7 +93,7 @@ def test_a_signal_while_starting_abandons_the_start_up():
 
 
 def test_the_guard_worker_ignores_sigint_and_shutdown_ends_it():
-    from sea_vsic_ros.nodes import guard_worker
+    from sea_vsic_ros.runtime import guard_worker
     if not guard_worker.enabled():
         pytest.skip('guard worker disabled in this environment')
     try:

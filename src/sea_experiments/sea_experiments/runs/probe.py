@@ -200,7 +200,7 @@ class Probe:
 
     def get_parameters(self, node, *names, timeout=PARAMETER_CALL_TIMEOUT_S):
         # lazy: the guard node module (rclpy) loads only when a probe runs
-        from sea_vsic_ros.nodes.guard import parameter_value
+        from sea_vsic_ros.nodes.guard_peers import parameter_value
         res = self.call(GetParameters, f'{self.ns}/{node}/get_parameters',
                         GetParameters.Request(names=list(names)), timeout)
         return {n: parameter_value(v) for n, v in zip(names, res.values)}

@@ -4,14 +4,17 @@ machinery they run is ``runtime/``).
 * :mod:`.contract` - topics, services, QoS and message builders/validators (the plant-side
   contract shared by ``plant_sim`` and the EtherCAT bridge);
 * :mod:`.params` - ParamSpec / ParameterManager (descriptors, validation, staging);
-* :mod:`.guard` - passivity guard, peer-parameter tracking and the joint check of the
-  controller + reference-generator pair (JointGuard / JointGuardClient);
+* :mod:`.guard` - the passivity guard's node side (the mixin), with :mod:`.guard_peers`
+  (the peer's parameters) and :mod:`.guard_joint` (the joint check of the controller +
+  reference-generator pair); the decision itself is ``runtime.guard_decision``;
 * :mod:`.trust` - message trust on the loop topics (stamp rules, publisher watch);
 * :mod:`.diagnostics` - the 1 Hz /diagnostics publisher;
 * :mod:`.timing` - executors, the stop handler and ``run_node``;
 * :mod:`.loopnode` - LoopNode, the base class of the loop nodes;
 * :mod:`.core_adapter` - flat parameters -> core objects;
-* :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables;
+* :mod:`.vsic_controller`, :mod:`.reference_generator` - the node executables, on their
+  shared base :mod:`.answering`;
 * :mod:`.composed` - ``sea_suite``: the three nodes in one process, one cycle thread;
-* :mod:`.guard_worker` - the passivity guard's exact test in a worker process.
+* :mod:`.guard_worker` - ``runtime.guard_worker`` under its old name, until the composed
+  suite and ``run_node`` import it from there.
 """

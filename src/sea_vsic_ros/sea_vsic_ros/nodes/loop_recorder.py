@@ -52,8 +52,8 @@ from pathlib import Path
 from rclpy.serialization import serialize_message
 
 from ..runtime import bounded_queue
+from ..runtime.guard_worker import _children_at_normal_priority
 from . import contract as c
-from .guard_worker import _children_at_normal_priority
 
 JOINT_STATE = 'sensor_msgs/msg/JointState'
 #: records the suite's queue holds (lockstep waits when it is full; real time drops):

@@ -44,6 +44,7 @@ from .. import param_schema as schema
 from ..config import ConfigError
 from ..param_schema import suite_names as suite_parameter_names
 from ..params_yaml import check_params_files
+from ..runtime.guard_decision import RejectedChange   # a validate hook's refusal
 from ..startup import PARAM_FIX, StartupError, register_startup_error
 
 _TYPES = {
@@ -115,10 +116,6 @@ def yaml_bool_choice(spec: ParamSpec, value: Any) -> str | None:
         return None
     words = [c for c in spec.choices if c.lower() in _YAML_BOOL_WORDS[value]]
     return words[0] if len(words) == 1 else None
-
-
-class RejectedChange(Exception):
-    """Raised by a validate hook; its message is the rejection reason sent to the caller."""
 
 
 # A refused parameter at start-up is the user's to fix, not a bug: one line, exit 2.
@@ -349,6 +346,15 @@ def schema_specs(node: str, defaults: Mapping[str, Any] | None = None) -> list[P
         out.append(ParamSpec(e.name, value, e.type, text, e.unit, e.lo, e.hi, e.choices,
                              e.read_only_for(node)))
     return out
+
+
+def node_specs(node: str) -> Callable[..., list[ParamSpec]]:
+    """The ``specs(cfg=None)`` of a node module: ``node``'s declarations
+    (``schema_specs``); ``cfg`` (a ``SystemConfig``) gives the model's defaults."""
+    def specs(cfg=None) -> list[ParamSpec]:
+        """The node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
+        return schema_specs(node, cfg.to_flat() if cfg else None)
+    return specs
 
 
 def spec_defaults(specs: Iterable[ParamSpec]) -> dict[str, Any]:

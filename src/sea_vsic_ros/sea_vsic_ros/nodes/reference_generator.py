@@ -7,27 +7,24 @@ answer every state at once; the controller decides what is late).
 VE parameters (Kref = environment.stiffness, Bref = environment.damping, Mref =
 environment.mass, wa = environment.cutoff, G_k = environment.filter_stiffness, and
 environment.type) are tunable at run time; each guarded change is reserved with the
-controller, which owns the joint passivity check of the pair (``guard.JointGuard``), before
-it is accepted, and the accepted set is applied at the next cycle boundary through the
-core's bumpless ``reconfigure`` and then confirmed to the controller.
+controller, which owns the joint passivity check of the pair
+(``guard_joint.JointGuard``), before it is accepted, and the accepted set is applied at
+the next cycle boundary through the core's bumpless ``reconfigure`` and then confirmed
+to the controller.
 """
 
 from __future__ import annotations
 
 import time
 
-from sensor_msgs.msg import JointState
-
 from . import contract as c
 from .. import param_schema as schema
 from ..config import SystemConfig, peer_names
+from .answering import AnsweringNode
 from .core_adapter import build_reference, prepare_reference
-from .diagnostics import ERROR, OK, WARN
-from .guard import GuardedNode, PassivityGuard
-from .loopnode import LoopNode
-from .params import ParamSpec, schema_specs
+from .diagnostics import ERROR
+from .params import node_specs
 from .timing import run_node
-from .trust import signed_output, verified_input
 
 #: the controller's parameters the guard needs
 PEER_NAMES = peer_names(c.REFERENCE_NODE, c.CONTROLLER_NODE)
@@ -39,104 +36,47 @@ SHARED_NAMES = peer_names(c.CONTROLLER_NODE, c.REFERENCE_NODE)
 GUARDED = schema.guarded(c.REFERENCE_NODE)
 
 
-def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
-    return schema_specs(c.REFERENCE_NODE, cfg.to_flat() if cfg else None)
+#: this node's declarations (parameters.yaml): ``specs(cfg=None)``, ``cfg`` the defaults
+specs = node_specs(c.REFERENCE_NODE)
 
 
-class ReferenceGeneratorNode(GuardedNode, LoopNode):
+class ReferenceGeneratorNode(AnsweringNode):
+    """The VE: answers state k with tau_d(k) (``compute``); each guarded change is
+    reserved with the controller first (``guard_joint.JointGuardClient``)."""
+
     peer_what = "the controller's gains"
 
     def __init__(self, composed: bool = False, **kwargs):
-        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
-        cycle; no state subscription, no loop node (see ``nodes.composed``)."""
-        super().__init__(c.REFERENCE_NODE, **kwargs)
-        self.composed = composed
-        self.guard = PassivityGuard(TUNABLE)
-        self.peer = None
-        self._setup_parameters(specs(), self._validate)
+        super().__init__(c.REFERENCE_NODE, composed, TUNABLE, specs(), **kwargs)
         v = self.params.values
-        self.cfg = SystemConfig.from_flat(v)
-        self.mode = self.cfg.loop.mode
         self.core = build_reference(self.cfg, v['bumpless_time_constant'])
         peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'client',
                                share_names=SHARED_NAMES, composed=composed)
-        depth = v['qos_depth']
-        if not composed:
-            self._create_loop_node()   # loop topics on their own executor thread
-        self.pub = self.loop.create_publisher(JointState, c.REFERENCE_TOPIC, c.loop_qos(depth))
-        # raw: serialized CDR in, parsed by contract.parse_state_cdr (the fast path); under
-        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
-        if not composed:
-            self.pub = signed_output(self, self.pub, c.REFERENCE_TOPIC)
-        self._state_sub = None if composed else self.loop.create_subscription(
-            JointState, c.STATE_TOPIC, verified_input(self, c.STATE_TOPIC, self._on_state),
-            c.input_qos(self.mode, depth), raw=True)
+        self._setup_loop_topics(c.REFERENCE_TOPIC, 'controller')
         self._setup_diagnostics(self.cfg.loop.period)
         self._watch_connection(self._missing)
         self.references = 0
-        self.duplicates = 0
-        self._last_stamp = None
-        self._last_msg = None
-        self.refused = 0
-        self.faults = 0
-        self.applied_changes = 0
-        self.last_applied_stamp_ns = None
-        self.last_refusal = ''
         self.get_logger().info(
             f'{self.mode} VE {self.cfg.environment.type} at {self.cfg.loop.rate_hz:g} Hz, '
             f'guard={self.cfg.passivity_guard}/{self.cfg.passivity_model}, peer {peer}')
 
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)
-        from . import guard_worker          # dry run (in the guard worker at run time)
-        guard_worker.call(prepare_reference, cfg, flat['bumpless_time_constant'],
-                          local=not self.params_ready())
-        # the parsed set, kept for the cycle boundary (apply)
-        self._prebuilt = [(dict(flat), cfg)] + getattr(self, '_prebuilt', [])[:3]
+        # the dry run; the parsed set is what the cycle boundary takes (apply)
+        self._dry_run(flat, prepare_reference, cfg, flat['bumpless_time_constant'], keep=cfg)
         if not self.params_ready():
             return
         self._check_change(cfg, flat, changed, GUARDED)
 
-    def _missing(self) -> str | None:
-        if self.composed:             # the controller reads tau_d directly
-            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
-        if self.pub.get_subscription_count() < 1:
-            return 'a subscriber of reference/torque (controller)'
-        if self._state_sub.get_publisher_count() < 1:
-            return 'a publisher of plant/state'
-        return self._peer_missing()
-
-    def _apply_staged(self, stamp_ns: int):
-        staged = self.params.take_staged()
-        if staged:
-            self.apply(staged, stamp_ns)
-
     def apply(self, staged: dict, stamp_ns: int):
-        """Put an accepted change set in force at this cycle boundary."""
         v = self.params.values
-        cfg = next((c_ for f, c_ in getattr(self, '_prebuilt', []) if f == v), None) or \
-            SystemConfig.from_flat(v)
+        cfg = self._prebuilt_for(v) or SystemConfig.from_flat(v)
         self.core.reconfigure(cfg.environment)
         self.cfg = cfg
         self._confirm_applied()
-        self.applied_changes += 1
-        self.last_applied_stamp_ns = stamp_ns
-        getattr(self, 'log_applied', self.get_logger().info)(
-            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
+        self._applied(staged, stamp_ns)
 
-    def _on_state(self, data: bytes):
-        t_in = time.monotonic_ns()
-        s, why = c.parse_state_cdr(data)
-        if s is None:
-            self.rejected_msgs(c.STATE_TOPIC, why)
-            return
-        if s.stamp_ns == self._last_stamp:        # a re-sent state: same answer again
-            self.duplicates += 1
-            if self._last_msg is not None:
-                self.pub.publish(self._last_msg)
-            return
-        self.stats.tick(t_in)
+    def _on_new_state(self, s: c.PlantState, t_in: int):
         self._apply_staged(s.stamp_ns)            # cycle boundary
         tau_d = self.compute(s)
         if tau_d is None:
@@ -161,33 +101,20 @@ class ReferenceGeneratorNode(GuardedNode, LoopNode):
             self.refused += 1
             self.last_refusal = 'non-finite tau_d'
             return None
-        self._last_stamp = s.stamp_ns
+        self.last_stamp_ns = s.stamp_ns
         self.references += 1
         return tau_d
 
     def report(self):
-        g = self.guard.verdict
-        values = {'mode': self.mode, 'environment': self.cfg.environment.type,
-                  'references': self.references, 'duplicate_states': self.duplicates,
-                  'refused_outputs': self.refused,
-                  'faults': self.faults, 'applied_parameter_sets': self.applied_changes,
-                  'passivity_guard': self.cfg.passivity_guard,
-                  'passivity_model': self.cfg.passivity_model,
-                  'passive': g['passive'], 'violated_bound': g['violated'],
-                  'passivity_margin': g['margin'],
-                  'passivity_shortage_nms_per_rad': g['shortage'],
-                  'passivity_dissipation': self.cfg.passivity_dissipation,
-                  'passivity_delay_samples': self.guard.delay_samples,
-                  'peer_parameters_known': bool(self.peer and self.peer.known)}
-        if self.last_refusal:
-            values['last_refusal'] = self.last_refusal
-        if self.last_applied_stamp_ns is not None:
-            values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
+        values = self._answer_fields({
+            'mode': self.mode, 'environment': self.cfg.environment.type,
+            'references': self.references, 'duplicate_states': self.duplicates,
+            'refused_outputs': self.refused,
+            'faults': self.faults, 'applied_parameter_sets': self.applied_changes,
+            **self._guard_fields()})
         if self.startup_fault:
             return ERROR, self.startup_fault, values
-        if g['passive'] is False:
-            return WARN, f'non-passive: {g["violated"]}', values
-        return OK, 'running', values
+        return self._passivity_status(values)
 
 
 def main(args=None):

@@ -34,14 +34,15 @@ from std_srvs.srv import Trigger
 from . import contract as c, monitor_adapter as mon
 from .. import param_schema as schema
 from ..config import SystemConfig, peer_names
+from ..runtime import guard_worker
+from ..runtime.guard_decision import combined_config
+from .answering import AnsweringNode
 from .core_adapter import (STRUCTURAL_CHANGE_BETWEEN_CYCLES, build_controller, controller_limits,
                            prepare_controller)
-from .diagnostics import ERROR, OK, WARN
-from .guard import GuardedNode, PassivityGuard, combined_config
-from .loopnode import LoopNode
-from .params import ParamSpec, RejectedChange, schema_specs
+from .diagnostics import ERROR, WARN
+from .params import RejectedChange, node_specs
 from .timing import run_node
-from .trust import PublisherWatch, StampGate, signed_output, verified_input
+from .trust import PublisherWatch, StampGate
 
 #: the gains the passivity guard searches (parameters.yaml: tunable)
 TUNABLE = schema.tunable(c.CONTROLLER_NODE)
@@ -56,47 +57,30 @@ PEER_NAMES = peer_names(c.CONTROLLER_NODE, c.REFERENCE_NODE)
 PEER_TUNABLE = schema.tunable(c.REFERENCE_NODE)
 
 
-def specs(cfg: SystemConfig | None = None) -> list[ParamSpec]:
-    """This node's declarations (parameters.yaml); ``cfg`` gives the model's defaults."""
-    return schema_specs(c.CONTROLLER_NODE, cfg.to_flat() if cfg else None)
+#: this node's declarations (parameters.yaml): ``specs(cfg=None)``, ``cfg`` the defaults
+specs = node_specs(c.CONTROLLER_NODE)
 
 
-class VSICControllerNode(GuardedNode, LoopNode):
+class VSICControllerNode(AnsweringNode):
+    """The VSIC loop: answers state k with the command of state k and tau_d (``compute``;
+    lockstep: tau_d(k), realtime: the freshest). It owns the joint passivity check of
+    the pair (``guard_joint.JointGuard``) and the run-time monitor's topic and reset
+    service."""
+
     peer_what = "the reference generator's VE parameters"
 
     def __init__(self, composed: bool = False, **kwargs):
-        """``composed=True``: hosted by the composed loop, which calls ``compute`` each
-        cycle; no subscriptions, no loop node (see ``nodes.composed``)."""
-        super().__init__(c.CONTROLLER_NODE, **kwargs)
-        self.composed = composed
-        self.guard = PassivityGuard(TUNABLE)
-        self.peer = None
-        self._setup_parameters(specs(), self._validate)
+        super().__init__(c.CONTROLLER_NODE, composed, TUNABLE, specs(), **kwargs)
         v = self.params.values
-        self.cfg = SystemConfig.from_flat(v)
-        self.mode = self.cfg.loop.mode
         self.command_mode = self.cfg.command_mode
         self.period_ns = c.period_ns(self.cfg.loop.rate_hz)
         self.core = mon.wrap_controller(build_controller(self.cfg, controller_limits(v)), v)
         peer = self._init_peer(self.cfg, v['peer_node'], PEER_NAMES, 'owner',
                                peer_tunable=PEER_TUNABLE, composed=composed)
-
-        depth = v['qos_depth']
+        self._setup_loop_topics(c.COMMAND_TOPIC, 'plant')
         if not composed:
-            self._create_loop_node()   # loop topics on their own executor thread
-        self.pub = self.loop.create_publisher(JointState, c.COMMAND_TOPIC, c.loop_qos(depth))
-        # raw: serialized CDR in, parsed by contract.parse_*_cdr (the fast path); under
-        # trust.authenticate: enforce signed out and verified in (nodes/trust.py)
-        if not composed:
-            self.pub = signed_output(self, self.pub, c.COMMAND_TOPIC)
-            self._state_sub = self.loop.create_subscription(
-                JointState, c.STATE_TOPIC, verified_input(self, c.STATE_TOPIC, self._on_state),
-                c.input_qos(self.mode, depth), raw=True)
-            self._ref_sub = self.loop.create_subscription(
-                JointState, c.REFERENCE_TOPIC,
-                verified_input(self, c.REFERENCE_TOPIC, self._on_reference),
-                c.input_qos(self.mode, depth), raw=True)
-        self._setup_monitor(depth)
+            self._ref_sub = self._loop_input(c.REFERENCE_TOPIC, self._on_reference)
+        self._setup_monitor(v['qos_depth'])
         self._newest_state_ns: int | None = None
         self._last_ref_rx = 0
         if not composed:
@@ -120,8 +104,6 @@ class VSICControllerNode(GuardedNode, LoopNode):
         self.late_refs = 0
         self.lost_refs = 0
         self.stale = 0
-        self.refused = 0
-        self.faults = 0
         self.saturated = 0
         self.commands = 0
         # the extremes of the tau_d [Nm] the commands were computed with: what the loop
@@ -129,12 +111,6 @@ class VSICControllerNode(GuardedNode, LoopNode):
         # that got in shows here, whatever the machine's load does to saturation counts)
         self.tau_d_min = math.inf
         self.tau_d_max = -math.inf
-        self.applied_changes = 0
-        self.last_applied_stamp_ns = None
-        self.last_refusal = ''
-        self.last_stamp_ns = None
-        self._last_msg = None
-        self.duplicates = 0
         self.get_logger().info(
             f'{self.mode} {self.command_mode}-mode VSIC: C_t={self.cfg.torque_controller.type} '
             f'C_m={self.cfg.motion_controller.type} at {self.cfg.loop.rate_hz:g} Hz, '
@@ -143,15 +119,8 @@ class VSICControllerNode(GuardedNode, LoopNode):
     # -- parameters ---------------------------------------------------------------------
     def _validate(self, flat: dict, changed: frozenset):
         cfg = SystemConfig.from_flat(flat)            # model rules (ConfigError)
-        limits = controller_limits(flat)
-        # dry run: discretisation checks, in the guard worker at run time (milliseconds
-        # of numpy that would hold this process's GIL); the result is kept for the cycle
-        # boundary, which then only swaps (apply): discretising there would take
-        # milliseconds of a 1 ms cycle
-        from . import guard_worker
-        built = guard_worker.call(prepare_controller, cfg, limits,
-                                  local=not self.params_ready())
-        self._prebuilt = [(dict(flat), built)] + getattr(self, '_prebuilt', [])[:3]
+        # the dry run: discretisation checks; apply swaps in what it built
+        self._dry_run(flat, prepare_controller, cfg, controller_limits(flat))
         mon.monitor_params(flat)                      # monitor settings (ConfigError)
         if not self.params_ready():
             return                                    # start-up: checked once peer is known
@@ -163,26 +132,14 @@ class VSICControllerNode(GuardedNode, LoopNode):
     def _structural_allowed(self) -> bool:
         return STRUCTURAL_CHANGE_BETWEEN_CYCLES
 
-    def _missing(self) -> str | None:
-        if self.composed:             # plant and generator are called directly
-            return self._peer_missing() or getattr(self, 'also_missing', lambda: None)()
-        if self.pub.get_subscription_count() < 1:
-            return 'a subscriber of controller/command (plant)'
-        if self._state_sub.get_publisher_count() < 1:
-            return 'a publisher of plant/state'
+    def _inputs_missing(self) -> str | None:
         if self._ref_sub.get_publisher_count() < 1:
-            return 'a publisher of reference/torque'
-        return self._peer_missing()
-
-    def _apply_staged(self, stamp_ns: int):
-        staged = self.params.take_staged()
-        if staged:
-            self.apply(staged, stamp_ns)
+            return f'a publisher of {c.REFERENCE_TOPIC}'
+        return None
 
     def apply(self, staged: dict, stamp_ns: int):
-        """Put an accepted change set in force at this cycle boundary."""
         v = self.params.values
-        built = next((b for f, b in getattr(self, '_prebuilt', []) if f == v), None)
+        built = self._prebuilt_for(v)
         if built is not None:
             cfg = built[0]
             self.core.reconfigure(cfg, built[2], built=built)
@@ -198,10 +155,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
             if bad is not None:
                 self.joint.trip(f'the set applied at stamp {stamp_ns} is non-passive with '
                                 f'a set the reference generator may have in force ({bad})')
-        self.applied_changes += 1
-        self.last_applied_stamp_ns = stamp_ns
-        getattr(self, 'log_applied', self.get_logger().info)(
-            f'applied at the cycle of stamp {stamp_ns * 1e-9:.9f} s: {staged}')
+        self._applied(staged, stamp_ns)
 
     # -- loop ---------------------------------------------------------------------------
     def _on_reference(self, data: bytes):
@@ -230,18 +184,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
                 for k in sorted(self._refs)[:-32]:
                     del self._refs[k]
 
-    def _on_state(self, data: bytes):
-        t_in = time.monotonic_ns()
-        s, why = c.parse_state_cdr(data)
-        if s is None:
-            self.rejected_msgs(c.STATE_TOPIC, why)
-            return
-        if s.stamp_ns == self.last_stamp_ns:      # a re-sent state: same answer again
-            self.duplicates += 1
-            if self._last_msg is not None:
-                self.pub.publish(self._last_msg)
-            return
-        self.stats.tick(t_in)
+    def _on_new_state(self, s: c.PlantState, t_in: int):
         if self._newest_state_ns is None or s.stamp_ns > self._newest_state_ns:
             self._newest_state_ns = s.stamp_ns
         if self.mode == 'lockstep':
@@ -371,7 +314,6 @@ class VSICControllerNode(GuardedNode, LoopNode):
                 None if peer is None else combined_config(self.params.values, peer))
 
     def report(self):
-        g = self.guard.verdict
         values = {
             'mode': self.mode, 'command_mode': self.command_mode,
             'torque_controller': self.cfg.torque_controller.type,
@@ -381,14 +323,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
             'stale_inputs': self.stale, 'late_references': self.late_refs,
             'lost_references': self.lost_refs, 'core_faults': self.faults,
             'saturated_cycles': self.saturated, 'applied_parameter_sets': self.applied_changes,
-            'passivity_guard': self.cfg.passivity_guard,
-            'passivity_model': self.cfg.passivity_model,
-            'passive': g['passive'], 'violated_bound': g['violated'],
-            'passivity_margin': g['margin'],
-            'passivity_shortage_nms_per_rad': g['shortage'],
-            'passivity_dissipation': self.cfg.passivity_dissipation,
-            'passivity_delay_samples': self.guard.delay_samples,
-            'peer_parameters_known': bool(self.peer and self.peer.known),
+            **self._guard_fields(),
         }
         if self.commands:
             values['reference_torque_min'] = self.tau_d_min
@@ -398,15 +333,11 @@ class VSICControllerNode(GuardedNode, LoopNode):
             self._update_prediction()
         values.update(mon.diagnostics(m, self._monitor_pred, self._monitor_event_stamp_ns))
         values.update(self.joint.report())
-        from . import guard_worker
         values['guard_worker_checks'] = guard_worker.stats['checks']
         values['guard_worker_ms_total'] = 1e3 * guard_worker.stats['seconds']
         if guard_worker.stats['pid'] is not None:
             values['guard_worker_pid'] = guard_worker.stats['pid']
-        if self.last_refusal:
-            values['last_refusal'] = self.last_refusal
-        if self.last_applied_stamp_ns is not None:
-            values['last_change_applied_at_stamp_ns'] = self.last_applied_stamp_ns
+        self._answer_fields(values)
         if self.startup_fault:
             return ERROR, self.startup_fault, values
         if self.joint.fault:
@@ -418,9 +349,7 @@ class VSICControllerNode(GuardedNode, LoopNode):
         if m.active and (m.oscillation.alarm or m.observer.energy < 0.0):
             return WARN, ('oscillation detected' if m.oscillation.alarm else
                           'energy generated at the human port (observer E < 0)'), values
-        if g['passive'] is False:
-            return WARN, f'non-passive: {g["violated"]}', values
-        return OK, 'running', values
+        return self._passivity_status(values)
 
 
 def main(args=None):
