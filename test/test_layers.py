@@ -50,28 +50,15 @@ ROS_NAMES = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'builtin_interfaces', '
              'message_filters', 'tf2_ros')
 ROS_SUFFIXES = ('_msgs', '_srvs', '_interfaces')
 
-#: Edges that still break the rules and live in files another change is rewriting (the
-#: guard's decision leaves these files there). Each is named exactly; any edge not
-#: listed fails, and a listed edge that no longer exists fails too, so the list only
+#: Edges that break the rules and are known (none now). Each is named exactly; any edge
+#: not listed fails, and a listed edge that no longer exists fails too, so the list only
 #: shrinks.
-ALLOWED_CIRCLE_EDGES = {
-    # the guard's worker process runs PassivityGuard's decision, which lives in the node
-    # mixin's file: the decision is to move to runtime/
-    ('sea_vsic_ros.nodes.guard', 'sea_vsic_ros.nodes.guard_worker'),
-    ('sea_vsic_ros.nodes.guard_worker', 'sea_vsic_ros.nodes.guard'),
-}
-#: no import runs from a lower layer into a higher one (the guard's worker, which loads
-#: the node file's rcl_interfaces through PassivityGuard, stays in nodes/ until the
-#: guard's decision moves to runtime/)
+ALLOWED_CIRCLE_EDGES: set[tuple[str, str]] = set()
+#: no import runs from a lower layer into a higher one
 ALLOWED_UPWARD_EDGES: set[tuple[str, str]] = set()
-#: imports inside functions that do not yet say why, in files another change is
-#: rewriting (the guard's split); the counts may only go down
-UNEXPLAINED_FUNCTION_IMPORTS = {
-    'sea_vsic_ros.nodes.guard': 10,
-    'sea_vsic_ros.nodes.guard_worker': 7,
-    'sea_vsic_ros.nodes.reference_generator': 1,   # guard_worker: the guard's split
-    'sea_vsic_ros.nodes.vsic_controller': 2,       # guard_worker: the guard's split
-}
+#: imports inside functions that do not say why, per module (none now); the counts may
+#: only go down
+UNEXPLAINED_FUNCTION_IMPORTS: dict[str, int] = {}
 
 
 def _modules(pkg: str):

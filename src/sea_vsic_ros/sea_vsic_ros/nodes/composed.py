@@ -28,7 +28,7 @@ probe work against this process as against the three. What changes:
   ``record/start`` and ``record/stop``): the cycle hands each record to the bag writer's
   bounded queue too, so a bag needs no DDS reader and never paces the loop over DDS;
 * the executor thread serves parameters, services and diagnostics; the guard's exact
-  test runs in a worker process (``nodes.guard_worker``) and never holds the cycle's GIL.
+  test runs in a worker process (``runtime.guard_worker``) and never holds the cycle's GIL.
 
 ``sea_suite --plant ethercat --ros-args ...``: the EtherCAT bridge (``ethercat_bridge``)
 in place of the simulator, real time only (``nodes.composed_ethercat``); ``--plant sim``
@@ -43,7 +43,7 @@ import threading
 import time
 
 from . import contract as c
-from . import guard_worker
+from ..runtime import guard_worker
 from .composed_recording import SuiteRecording
 from .dds_profile import loop_profile_in_force
 from .monitor_adapter import MONITOR_TOPIC

@@ -15,7 +15,7 @@ import sys
 import rclpy
 
 from . import composed
-from . import guard_worker
+from ..runtime import guard_worker
 from .cli_help import exit_if_help
 from .composed_ethercat import EthercatSuite
 from .dds_profile import use_loop_profile

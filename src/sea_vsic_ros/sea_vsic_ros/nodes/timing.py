@@ -21,7 +21,7 @@ from rclpy.experimental import EventsExecutor
 
 from ..runtime.loop import set_realtime_priority
 from ..startup import exit_on_startup_error   # one line + exit 2, not a traceback
-from . import guard_worker
+from ..runtime import guard_worker
 from .cli_help import exit_if_help
 from .dds_profile import use_loop_profile
 from .heap import freeze_for_exit, freeze_startup_heap

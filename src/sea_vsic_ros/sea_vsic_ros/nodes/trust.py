@@ -38,7 +38,7 @@ started by hand on one host share a key with no set-up; the bring-up writes a ne
 per session instead (``create_key_file``). Another host gets the key by copying the file
 (``scp -p``, then ``chmod 600``). A key that cannot be read stops the node at start with
 one line saying how to fix it (``KeyFileError`` -> ``startup.StartupError``). The same
-key signs the joint guard's reserve/confirm requests (``nodes/guard.py``) so a forged
+key signs the joint guard's reserve/confirm requests (``nodes/guard_joint.py``) so a forged
 confirmation is dropped instead of tripping the joint fault. Bags and observers still
 read the topics (the MAC is an ordinary frame_id string). With ``trust.authenticate:
 off`` nothing is signed or checked, and the stamp rules above are the whole defence: a

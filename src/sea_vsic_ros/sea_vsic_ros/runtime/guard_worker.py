@@ -1,4 +1,5 @@
-"""The passivity guard's exact test in a worker process.
+"""The passivity guard's exact test in a worker process (ROS-free: the worker loads
+no rclpy and no message package).
 
 The exact test of a parameter change takes 10-150 ms of Python numerics. Run in the
 node's own process, it holds the GIL beside the loop thread and delays cycles (30
@@ -12,12 +13,14 @@ and sampled-stability check, milliseconds of numpy that hold the GIL) run there 
 (``call``).
 
 The worker runs the same ``PassivityGuard`` code in-process (``evaluate`` + ``reason``),
-so the verdict and the reason are exactly the node's. It exits when its parent dies
-(a SIGKILL of the node leaves no orphan). It ignores SIGINT: a terminal's Ctrl-C goes
-to the whole process group, and the node owns the shutdown -- it stops the worker
-itself (``shutdown``, bounded in time) on every exit path of its entry point. A worker that died is replaced once per call;
-if that fails too the exception propagates and the guard refuses the change (under
-``enforce`` it never guesses).
+so the verdict and the reason are exactly the node's; ``guard_decision`` hands
+``decide`` the module-level function to run there, so this module needs nothing of the
+guard. The worker exits when its parent dies (a SIGKILL of the node leaves no orphan).
+It ignores SIGINT: a terminal's Ctrl-C goes to the whole process group, and the node
+owns the shutdown -- it stops the worker itself (``shutdown``, bounded in time) on every
+exit path of its entry point. A worker that died is replaced once per call; if that
+fails too the exception propagates and the guard refuses the change (under ``enforce``
+it never guesses).
 
 ``SEA_VSIC_GUARD_WORKER=0`` in the environment runs the check in-process (the offline
 tools, the worker itself).
@@ -25,10 +28,13 @@ tools, the worker itself).
 
 from __future__ import annotations
 
+import concurrent.futures
+import multiprocessing
 import os
 import signal
 import threading
 import time
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from multiprocessing import resource_tracker
 
@@ -88,16 +94,9 @@ def _init(parent_pid: int):
                 os._exit(0)
             time.sleep(0.2)
     threading.Thread(target=watch, daemon=True).start()
-    from .. import analysis  # noqa: F401  (warm: the first check pays no import)
-
-
-def _work(flat: dict, changed: list, tunable: tuple, layout: str = 'any'):
-    from ..config import SystemConfig
-    from .guard import PassivityGuard
-    t0 = time.perf_counter()
-    g = PassivityGuard(tunable, layout)
-    passive, reason = g._decide(SystemConfig.from_flat(flat), changed)
-    return g.verdict, passive, reason, os.getpid(), time.perf_counter() - t0
+    # the analysis library (scipy, about a second) loads in the worker only, here at
+    # its start, so that the first check pays no import (lazy in the node's process)
+    from .. import analysis  # noqa: F401
 
 
 def _executor():
@@ -105,8 +104,6 @@ def _executor():
     _children_at_normal_priority()      # the pool spawns its worker from this thread
     with _lock:
         if _pool is None:
-            import concurrent.futures
-            import multiprocessing
             _pool = concurrent.futures.ProcessPoolExecutor(
                 max_workers=1, mp_context=multiprocessing.get_context('spawn'),
                 initializer=_init, initargs=(os.getpid(),))
@@ -146,32 +143,8 @@ def _reset(timeout: float = 0.0):
         manager.join(max(0.05, t_end - time.monotonic()))
 
 
-def decide(cfg, changed, tunable, layout: str = 'any', timeout: float = 60.0):
-    """``(verdict, passive, reason)`` of ``PassivityGuard`` for ``cfg`` (``layout``: the
-    loop that runs), computed in the worker process."""
-    from concurrent.futures.process import BrokenProcessPool
-    args = (cfg.to_flat(), list(changed), tuple(tunable), layout)
-    for attempt in (0, 1):
-        try:
-            verdict, passive, reason, pid, seconds = \
-                _submit(_work, *args).result(timeout)
-            break
-        except BrokenProcessPool:
-            _reset()
-            if attempt:
-                raise
-    stats['checks'] += 1
-    stats['seconds'] += seconds
-    stats['pid'] = pid
-    return verdict, passive, reason
-
-
-def call(func, *args, local: bool = False, timeout: float = 60.0):
-    """``func(*args)`` (a module-level function) in the worker process; here when the
-    worker is off or ``local`` (start-up, before any loop runs). Exceptions propagate."""
-    if local or not enabled():
-        return func(*args)
-    from concurrent.futures.process import BrokenProcessPool
+def _run(func, args, timeout: float):
+    """``func(*args)`` in the worker process; a worker that died is replaced once."""
     for attempt in (0, 1):
         try:
             return _submit(func, *args).result(timeout)
@@ -179,6 +152,25 @@ def call(func, *args, local: bool = False, timeout: float = 60.0):
             _reset()
             if attempt:
                 raise
+
+
+def decide(func, *args, timeout: float = 60.0):
+    """A guard check in the worker process, counted in ``stats``: ``func(*args)`` (a
+    module-level function, ``guard_decision`` gives it) returns ``(answer, pid,
+    seconds)``; this returns the answer."""
+    answer, pid, seconds = _run(func, args, timeout)
+    stats['checks'] += 1
+    stats['seconds'] += seconds
+    stats['pid'] = pid
+    return answer
+
+
+def call(func, *args, local: bool = False, timeout: float = 60.0):
+    """``func(*args)`` (a module-level function) in the worker process; here when the
+    worker is off or ``local`` (start-up, before any loop runs). Exceptions propagate."""
+    if local or not enabled():
+        return func(*args)
+    return _run(func, args, timeout)
 
 
 def prestart():
