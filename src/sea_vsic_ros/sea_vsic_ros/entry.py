@@ -29,7 +29,8 @@ import sys
 import threading
 import traceback
 
-from .runtime import spare_writer     # the standard library only: nothing slow yet
+# the standard library only (and PyYAML for a params file): nothing slow yet
+from .runtime import guard_worker, spare_writer
 
 
 def _nothing_started_yet(signum, frame):
@@ -48,6 +49,10 @@ def _exit_code(code) -> int:
 
 
 def _end_process(code: int) -> None:
+    # a guard worker started before ``main`` (``sea_suite``) ends on every path, also when
+    # ``main`` returned before its own ``finally`` stops it; its pool's thread is one of
+    # the non-daemon threads joined below
+    guard_worker.shutdown()
     me = threading.current_thread()
     for t in threading.enumerate():
         # what the finalization would have waited for (the exit deadline armed by the
@@ -62,10 +67,12 @@ def _end_process(code: int) -> None:
     os._exit(code)
 
 
-def _run(module: str, func: str = 'main'):
+def _run(module: str, func: str = 'main', prepare=None):
     signal.signal(signal.SIGINT, _nothing_started_yet)
     signal.signal(signal.SIGTERM, _nothing_started_yet)
     try:
+        if prepare is not None:
+            prepare()
         code = _exit_code(getattr(importlib.import_module(module), func)())
     except SystemExit as exc:
         code = _exit_code(exc.code)
@@ -75,11 +82,18 @@ def _run(module: str, func: str = 'main'):
     _end_process(code)
 
 
-def sea_suite():
-    # a suite that records from sample 0 finds its bag writer's process started beside
-    # its own imports, not after them
+def _start_helper_processes():
+    """The composed suite's two helper processes, each a Python of its own that imports
+    for about a second (the guard's worker scipy, the bag writer rosbags), start first:
+    beside this process's own imports, not after them (``--help`` starts neither)."""
+    if any(a in ('-h', '--help') for a in sys.argv[1:]):
+        return
+    guard_worker.prestart()
     spare_writer.start_if_recording(sys.argv)
-    return _run('sea_vsic_ros.nodes.sea_suite')
+
+
+def sea_suite():
+    return _run('sea_vsic_ros.nodes.sea_suite', prepare=_start_helper_processes)
 
 
 def vsic_controller():
