@@ -233,6 +233,9 @@ def test_lockstep_timeout_and_non_passive_start_refused(ros_env, tmp_path, layou
             for node in ('vsic_controller', 'reference_generator'):
                 d = probe.wait_diagnostics(node, lambda d: 'non-passive' in d['_message'], 10)
                 assert d['_level'] == b'\x02' and d['passive'] == 'false'
+                # the refusal names the sampled shortage and the declared dissipation
+                assert 'sampled shortage of passivity' in d['_message'], d['_message']
+                assert 'declared dissipation 0.1 Nms/rad' in d['_message'], d['_message']
             d = probe.wait_diagnostics('plant_sim', lambda d: d['latched'] == 'true', 10)
             assert 'lockstep: no command for state 0' in d['latch_reason']
             assert d['step'] == '0' and d['_level'] == b'\x02'

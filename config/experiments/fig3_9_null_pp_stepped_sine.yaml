@@ -18,6 +18,9 @@ system:
   torque_controller.kp: 5.0
   velocity_filter.cutoff: 200.0
   environment.type: "null"
+  # the brake pedal's declared dissipation (config/brake_pedal.yaml, which cites its
+  # source): the guard judges the sampled loop against the foot the set is meant for
+  passivity_dissipation: 0.1
 excitation:
   signal: stepped_sine
   amplitude: 0.05

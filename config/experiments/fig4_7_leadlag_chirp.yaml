@@ -19,6 +19,9 @@ system:
   torque_controller.cutoff: 250.0
   environment.type: spring
   environment.stiffness: 30.0
+  # the brake pedal's declared dissipation (config/brake_pedal.yaml, which cites its
+  # source): the guard judges the sampled loop against the foot the set is meant for
+  passivity_dissipation: 0.1
 excitation:
   signal: chirp
   amplitude: 0.05

@@ -17,6 +17,9 @@ system:
   environment.type: voigt
   environment.stiffness: 25.0
   environment.cutoff: 200.0
+  # the brake pedal's declared dissipation (config/brake_pedal.yaml, which cites its
+  # source): the guard judges the sampled loop against the foot the set is meant for
+  passivity_dissipation: 0.1
 excitation:
   signal: stepped_sine
   amplitude: 0.05

@@ -371,7 +371,10 @@ DEMO_CHIRP = {
     'description': 'Brake pedal (ch. 8.1 parameters), P-P VSIC rendering a 100 Nm/rad '
                    'spring, end effector on an ideal motion source, logarithmic chirp.',
     'system': {'torque_controller.type': 'p', 'torque_controller.kp': 10.0,
-               'environment.type': 'spring', 'environment.stiffness': 100.0},
+               'environment.type': 'spring', 'environment.stiffness': 100.0,
+               # the brake pedal's declared dissipation (config/brake_pedal.yaml cites its
+               # source): the guard judges the sampled loop against the foot it is for
+               'passivity_dissipation': 0.1},
     'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 1.5,
                    'omega_end': 15.5, 'duration': 25.0, 'method': 'logarithmic',
                    'settle_time': 2.0, 'cycles_per_window': 2},

@@ -231,7 +231,7 @@ passivity_guard:
     off'
 passivity_model:
   type: string
-  default: continuous
+  default: sampled
   choices: [continuous, sampled]
   read_only: true
   guarded: true

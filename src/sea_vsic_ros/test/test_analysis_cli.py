@@ -59,10 +59,21 @@ def test_json_schema_and_values_table_7_1():
 
 
 def test_text_report_brake_pedal():
-    r = run(DATA / 'brake_pedal.yaml')
+    # the layout of the text report, on the continuous verdict (the file declares no
+    # dissipation, so the default sampled model refuses it: the test below)
+    r = run(DATA / 'brake_pedal.yaml', '--model', 'continuous')
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith('PASSIVE (continuous)')
     assert 'environment.stiffness' in r.stdout and 'Kvir' in r.stdout
+
+
+def test_a_file_without_a_model_is_judged_sampled_against_its_strict_dissipation():
+    r = run(DATA / 'brake_pedal.yaml', '--json', '--no-bounds')
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out['passive'] is False and out['delay_samples'] == 1, out
+    assert out['shortage'] > 0 == out['dissipation'], out
+    assert 'sampled shortage' in out['violated'], out
 
 
 def test_sampled_model_reports_the_violation():

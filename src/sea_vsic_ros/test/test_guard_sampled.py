@@ -97,6 +97,31 @@ def test_the_default_dissipation_is_strict():
         guard.check(cfg, ['environment.stiffness'])
 
 
+@pytest.mark.parametrize('node, tunable', [('vsic_controller', vsic_controller.TUNABLE),
+                                            ('reference_generator',
+                                             reference_generator.TUNABLE)])
+def test_a_node_without_a_params_file_refuses_a_sampled_shortage_above_its_dissipation(
+        node, tunable):
+    """The schema's defaults (what a node started without a params file holds) judge
+    the sampled loop: the default set is continuous-passive but short of passivity at
+    1 kHz, and the declared dissipation defaults to the strict 0, so it is refused."""
+    from sea_vsic_ros import param_schema
+    known = set(SystemConfig.parameter_names())
+    flat = {e.name: e.default for e in param_schema.node_entries(node) if e.name in known}
+    cfg = SystemConfig.from_flat(flat)
+    assert cfg.passivity_model == 'sampled' and cfg.passivity_guard == 'enforce'
+    assert analysis.check_passivity(cfg, model='continuous').passive
+    short = check_passivity_sampled(cfg, cfg.loop.period, 1).shortage
+    assert short > cfg.passivity_dissipation == 0.0
+    guard = PassivityGuard(tunable, 'any')
+    with pytest.raises(RejectedChange) as exc:
+        guard.check(cfg, [])
+    reason = str(exc.value)
+    assert f'sampled shortage of passivity {short:.4g} Nms/rad' in reason, reason
+    assert 'declared dissipation 0 Nms/rad' in reason, reason
+    assert guard.verdict['passive'] is False and guard.verdict['model'] == 'sampled'
+
+
 @pytest.mark.parametrize('model', ['continuous', 'sampled'])
 def test_every_reason_names_the_shortage(model):
     cfg = pedal(passivity_model=model, **{'environment.stiffness': 1000.0})

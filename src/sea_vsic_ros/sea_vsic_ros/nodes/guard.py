@@ -905,7 +905,8 @@ class GuardedNode:
             self._startup_checked = True
             if not res.passive and cfg.passivity_guard == 'enforce':
                 self.startup_fault = (f'start-up configuration is non-passive with '
-                                      f'{self.peer_what} ({res.violated}); refusing to '
+                                      f'{self.peer_what} ({res.violated}; '
+                                      f'{self.guard.shortage_text(cfg, res)}); refusing to '
                                       f'output under passivity_guard=enforce')
                 self.get_logger().error(self.startup_fault)
         elif not res.passive:
