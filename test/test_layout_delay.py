@@ -101,3 +101,92 @@ def test_any_is_the_largest():
     assert layout_delay('any') == max(v for k, v in LAYOUT_DELAY_SAMPLES.items() if k != 'any')
     with pytest.raises(ValueError, match='unknown layout'):
         layout_delay('carrier pigeon')
+
+
+# -- the three-process suite over DDS --------------------------------------------------
+# plant_sim counts, per integration step, how many samples older than the step's own
+# state k the applied command is (diagnostics ``command_delay_samples``: "delay:steps").
+# With the ZOH order checked above (a command applied over [t_k, t_k+1) first moves
+# sample k + 1), that count is the loop's computational delay, cycle by cycle.
+
+DDS_SECONDS = 4.0       # of 1 kHz running measured, after the start-up
+
+
+def delay_counts(diag: dict) -> dict[int, int]:
+    text = diag.get('command_delay_samples', '')
+    return {int(d): int(n) for d, n in (item.split(':') for item in text.split())}
+
+
+def measured_delays(before: dict[int, int], after: dict[int, int]) -> dict[int, int]:
+    return {d: after[d] - before.get(d, 0) for d in after if after[d] > before.get(d, 0)}
+
+
+def report_delays(mode: str, counts: dict[int, int]) -> str:
+    total = sum(counts.values())
+    return (f'three-process suite, {mode}, 1 kHz: {total} steps; ' +
+            ', '.join(f'delay {d}: {100.0 * n / total:.2f} %' for d, n in sorted(counts.items())))
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_three_process_suite_delay_in_lockstep(ros_env, tmp_path):
+    """Lockstep: the plant integrates [t_k, t_k+1) only with the answer to state k, so
+    every step runs at delay 0 over DDS."""
+    import sys
+    import time
+    sys.path.insert(0, str(Path(__file__).parent))
+    from nodes_support import Probe
+    from sea_vsic_ros.bringup import Bringup
+    probe = Probe(record=())
+    try:
+        with Bringup(PEDAL, env=ros_env, log_dir=str(tmp_path), layout='separate') as b:
+            b.wait_connected(timeout=40)
+            before = delay_counts(probe.wait_diagnostics(
+                'plant_sim', lambda d: int(d['step']) > 500, 30))
+            time.sleep(DDS_SECONDS)
+            after = delay_counts(probe.wait_diagnostics(
+                'plant_sim', lambda d: sum(delay_counts(d).values()) >
+                sum(before.values()) + 1000, 30))
+    finally:
+        probe.close()
+    counts = measured_delays(before, after)
+    print('\n' + report_delays('lockstep', counts))
+    assert set(counts) == {layout_delay('suite')} == {0}, counts
+
+
+@pytest.mark.realtime
+@pytest.mark.ros
+@pytest.mark.slow
+def test_three_process_suite_delay_in_real_time(ros_env, tmp_path):
+    """Real time at 1 kHz (SCHED_FIFO when root): the plant steps every Ts with the
+    latest command; the answer to state k holds over [t_k, t_k+1) when it arrived
+    before the next deadline (delay 0), else an older one does (delay 1, 2, ...). The
+    distribution is printed; the documented delay of the layout (0, what
+    ``LAYOUT_DELAY_SAMPLES['suite']`` says) must be the delay of most steps, and the
+    guard's 'any' (the controller's own process) must cover nearly all of them."""
+    import sys
+    import time
+    sys.path.insert(0, str(Path(__file__).parent))
+    from nodes_support import Probe
+    from test_nodes_faults import OVERRIDES, running_unlatched
+    from sea_vsic_ros.bringup import Bringup
+    probe = Probe(record=())
+    try:
+        with Bringup(PEDAL, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
+                     layout='separate') as b:
+            b.wait_connected(timeout=40)
+            before = delay_counts(running_unlatched(probe))
+            time.sleep(DDS_SECONDS)
+            after = delay_counts(probe.wait_diagnostics(
+                'plant_sim', lambda d: sum(delay_counts(d).values()) >
+                sum(before.values()) + 0.5 * 1000 * DDS_SECONDS, 10))
+            plant = probe.last_diagnostics('plant_sim')
+    finally:
+        probe.close()
+    assert plant.get('latched') == 'false', plant
+    counts = measured_delays(before, after)
+    total = sum(counts.values())
+    print('\n' + report_delays('real time', counts))
+    share = {d: n / total for d, n in counts.items()}
+    assert max(share, key=share.get) == layout_delay('suite') == 0, share
+    assert sum(v for d, v in share.items() if d <= layout_delay('any')) >= 0.99, share

@@ -104,6 +104,9 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                          f'mean abs error {abs_error}'
                          f' in {cs.y.parameter}, {e["within_resolution"]}/{len(e["error_pct"])} '
                          f'within half a grid step)')
+    # the base set of each map (the grid moves x and y around it)
+    guards = [report.guard_summary(coupled._series_base(spec, r.series_value),
+                                   report.GUARD_LAYOUT[backend]) for r in results]
     search, checks = None, []
     if backend == 'batch' and search_on:
         # lazy: each command loads only what it runs (the ROS backend, matplotlib)
@@ -121,7 +124,7 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                'environments': {'type': cs.environment_type,
                                 'values': list(cs.environment_values)},
                'criterion': coupled.criterion_of(spec).__dict__,
-               'maps': [r.as_dict() for r in results],
+               'maps': [dict(r.as_dict(), guard=g) for r, g in zip(results, guards)],
                'search': None if search is None else search.as_dict(), 'ros_check': checks}
     bags = sorted(p.name for p in (folder / 'bags').glob('*')) if (folder / 'bags').exists() else []
     report.write_summary(folder, summary)
@@ -132,6 +135,9 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                    f'record {cs.record:g} s.\n\nCriterion: oscillation energy of tau_s in '
                    f'windows after the impact; stable if it decays faster than '
                    f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.analysis.stability).'),
+        ('Guard', '\n'.join(report.guard_line(
+            f'series {r.series_value:g} base set' if cs.series else 'base set', g)
+            for r, g in zip(results, guards))),
         ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
         ('Boundaries by search', report.search_table(search, spec) if search else
          'not run (--no-search, or the ros backend)'),
@@ -201,7 +207,7 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
         [('base', spec.base_config)]
     progress(f'excitation {spec.name}: {ex.signal} {len(todo)} case(s), '
              f'{X.duration(ex):.1f} s each ({backend}) -> {folder}')
-    results, bag_summaries, energy_images = [], {}, []
+    results, guards, bag_summaries, energy_images = [], [], {}, []
     for label, cfg in todo:
         slug = report._slug(label)
         if backend == 'batch':
@@ -238,6 +244,7 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
             bag_summaries[label] = suite.bag_summary
         r = X.analyse(label, data, ex, cfg)
         results.append(r)
+        guards.append(report.guard_summary(cfg, report.GUARD_LAYOUT[backend]))
         energy_images.append(report.plot_energy(     # the run-time monitor's view
             folder, data['t'], report.energy_trace(data['tau_s'], data['th_e']),
             title=f'{spec.name} {label}: observed energy at the human port',
@@ -251,7 +258,8 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
     summary = {'experiment': spec.name, 'kind': spec.kind, 'thesis': spec.thesis,
                'backend': backend, 'source': spec.source, 'system': spec.base_config.to_flat(),
                'excitation': ex.__dict__ | {'cases': [c.__dict__ for c in cases]},
-               'results': [r.as_dict() for r in results], 'bags': bag_summaries}
+               'results': [dict(r.as_dict(), guard=g) for r, g in zip(results, guards)],
+               'bags': bag_summaries}
     report.write_summary(folder, summary)
     table = ['| case | points | mean abs(Z) error % | max abs(Z) error % | max phase error deg | '
              'min R^2 | NRMSE % |', '|---|---|---|---|---|---|---|']
@@ -270,6 +278,7 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                    f'analysis library\'s sampled-loop Z1(jw) at {spec.base_config.loop.rate_hz:g} Hz '
                    f'(the continuous Z(jw) is in summary.json).'),
         ('Results', '\n'.join(table)),
+        ('Guard', '\n'.join(report.guard_line(r.label, g) for r, g in zip(results, guards))),
         ('Bags', '\n'.join(bag_lines) or '-'),
         ('Notes', '\n'.join(f'- {n}' for n in spec.notes) or '-')], images)
     return folder, summary
@@ -429,7 +438,9 @@ def demo_main(argv=None):
         for k, v in e.items():
             lines.append(f'- map {k}: average boundary error {format_number(v["mean_error_pct"], ".2f")} % '
                          f'(stability/report.md)')
-    report.write_summary(root, {'chirp': s1, 'coupled_stability': s2,
+    guard = r['guard']          # the chirp's set: the shipped pedal rendering
+    lines.append(report.guard_line('chirp set', guard) + ' (chirp/report.md)')
+    report.write_summary(root, {'chirp': s1, 'coupled_stability': s2, 'guard': guard,
                                 'elapsed_s': time.monotonic() - progress.t0})
     report.write_markdown(root, 'sea_vsic demo', [
         ('What ran', 'plant_sim (brake pedal, lockstep 1 kHz) + vsic_controller + '

@@ -22,7 +22,8 @@ from typing import Sequence
 
 import numpy as np
 
-from sea_vsic_ros.analysis import impedance, sampled_impedance_freqresp
+from sea_vsic_ros.analysis import (check_passivity, impedance, layout_delay,
+                                   sampled_impedance_freqresp)
 from sea_vsic_ros.core.energy_observer import EnergyObserver
 
 
@@ -64,6 +65,40 @@ def _jsonable(o):
     if isinstance(o, complex):
         return {'re': o.real, 'im': o.imag}
     return o
+
+
+#: the layout whose delay the guard judges, per backend: over ROS the controller runs in
+#: its own process and cannot tell which plant answers it ('any'); the batch simulator
+#: stands for the composed cycle
+GUARD_LAYOUT = {'ros': 'any', 'batch': 'composed'}
+
+
+def guard_summary(cfg, layout: str) -> dict:
+    """The guard's view of the set under test, as the guard computes it (the analysis
+    library's ``check_passivity`` with the config's model at the layout's delay, with the
+    sampled shortage): its verdict and margin, the sampled shortage of passivity
+    ``-min Re Z1`` [Nms/rad] and the declared dissipation it is compared with."""
+    d = layout_delay(layout)
+    res = check_passivity(cfg, model=cfg.passivity_model, delay_samples=d,
+                          with_shortage=True)
+    return {'model': cfg.passivity_model, 'mode': cfg.passivity_guard,
+            'rate_hz': cfg.loop.rate_hz, 'layout': layout, 'delay_samples': d,
+            'passive': bool(res.passive), 'margin': float(res.margin),
+            'violated': res.violated,
+            'shortage_nms_per_rad': None if res.shortage is None else float(res.shortage),
+            'shortage_frequency_rad_s': res.shortage_frequency,
+            'dissipation_nms_per_rad': float(cfg.passivity_dissipation)}
+
+
+def guard_line(label: str, g: dict) -> str:
+    """One markdown line of :func:`guard_summary`: margin and shortage side by side."""
+    short = ('undefined (discrete loop unstable)' if g['shortage_nms_per_rad'] is None
+             else f'{g["shortage_nms_per_rad"]:.4g} Nms/rad')
+    return (f'- {label}: guard ({g["model"]} model, {g["mode"]}) '
+            f'{"admits" if g["passive"] else "refuses"} the set, margin {g["margin"]:.4g}; '
+            f'sampled shortage of passivity {short} at {g["rate_hz"]:g} Hz, delay '
+            f'{g["delay_samples"]} ({g["layout"]}); declared dissipation '
+            f'{g["dissipation_nms_per_rad"]:.4g} Nms/rad')
 
 
 def write_summary(folder: Path, summary: dict) -> Path:

@@ -31,6 +31,7 @@ controller has its own limit). The safe state is reported in ``plant/state``
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import threading
 import time
@@ -103,6 +104,10 @@ class PlantSimNode(LoopNode):
                                            log_error=self.get_logger().error)
         self.duplicate_commands = 0
         self.commands = 0
+        #: the computational delay each integration step ran with, measured: how many
+        #: samples older than the step's own state k the applied command's stamp is
+        #: (0: the answer to state k holds over [t_k, t_k+1)); {delay: steps}
+        self.command_delays: collections.Counter = collections.Counter()
         self.impacts_pending = 0
         self.resends = 0
         self.finished = False
@@ -414,6 +419,7 @@ class PlantSimNode(LoopNode):
         self.stats.latency((rx - self._last_send_ns) * 1e-9)
         if self.params.take_staged():                      # cycle boundary
             self.configure_supervisor()
+        self.command_delays[0] += 1       # lockstep integrates only the answer to state k
         self._integrate(cmd.value)
         self.k += 1
         self._state_sent_ns = time.monotonic_ns()
@@ -453,6 +459,7 @@ class PlantSimNode(LoopNode):
                 stamp_age = (self._sys0 + (k - 1) * self.period_ns) - last[0]
                 if self.supervisor.watchdog(now, last[2], stamp_age):
                     value = last[1]
+                    self.command_delays[round(stamp_age / self.period_ns)] += 1
             self._integrate(value)
             self.missed = self._rt.missed
             self.stats.missed = self._rt.missed
@@ -466,7 +473,9 @@ class PlantSimNode(LoopNode):
         values = {'mode': self.mode, 'command_mode': self.command_mode, 'step': self.k,
                   'commands': self.commands,
                   'duplicate_commands': self.duplicate_commands, 'resent_states': self.resends,
-                  'finished': self.finished, 'composed': self.composed}
+                  'finished': self.finished, 'composed': self.composed,
+                  'command_delay_samples': ' '.join(
+                      f'{d}:{n}' for d, n in sorted(self.command_delays.items()))}
         values.update(self.supervisor.report())
         extra = getattr(self, 'report_extra', None)     # the composed loop's own counts
         if extra is not None:
