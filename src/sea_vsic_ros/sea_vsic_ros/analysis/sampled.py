@@ -84,7 +84,10 @@ __all__ = ['SampledLoop', 'sampled_impedance_freqresp', 'check_passivity_sampled
 #:   and steps the plant over [t_k, t_k+1) with the command: d = 0;
 #: * ``suite``: the three processes -- the plant integrates [t_k, t_k+1) with the command
 #:   answering state k (lockstep waits for it; real time uses it when it arrived before
-#:   the next tick, else the older one): d = 0 on time;
+#:   the next tick, else the older one): d = 0 on time. Measured over DDS at 1 kHz
+#:   (plant_sim's ``command_delay_samples``): lockstep 100 % at 0; real time on the
+#:   shared 2-core machine 98.9-99.5 % at 0, 0.4-0.8 % at 1, 0.06-0.28 % at 2-3 (a
+#:   late answer: a time-varying delay the constant-delay model does not cover);
 #: * ``ethercat``: the bridge (composed or its own node) -- the exchange of cycle k
 #:   carries the image written after sample k-1, so the drive applies the command of
 #:   sample k from the frame of cycle k+1 on: d = 1;
