@@ -35,3 +35,51 @@ def test_report_folder_contents(tmp_path):
     assert abs(data['c']['error_vs_sampled_model']['mean_magnitude_error_pct'] - 1.0) < 1e-9
     text = md.read_text()
     assert '![bode_p_p_spring](bode_p_p_spring.png)' in text and '## Figures' in text
+
+
+def _demo_chirp(**excitation):
+    from sea_experiments.cli import DEMO_CHIRP
+    from sea_experiments.experiment_spec import parse_experiment
+    doc = dict(DEMO_CHIRP, excitation=dict(DEMO_CHIRP['excitation'], **excitation))
+    return parse_experiment(doc, 'test')
+
+
+def test_guard_summary_puts_margin_shortage_and_dissipation_side_by_side():
+    """The demo's chirp set is the shipped pedal rendering: short of passivity by the
+    issue's 0.0065 Nms/rad at the controller's delay (1, its own process) and 0.00064 at
+    the composed cycle's (0), both below the pedal's declared 0.1; Pt = 100 is short by
+    more than 0.1 at delay 1 and refused."""
+    cfg = _demo_chirp().base_config
+    g = report.guard_summary(cfg, report.GUARD_LAYOUT['ros'])
+    assert g['model'] == 'sampled' and g['layout'] == 'any' and g['delay_samples'] == 1
+    assert g['passive'] is True and g['margin'] > 0
+    assert abs(g['shortage_nms_per_rad'] - 0.0065) < 0.0002, g
+    assert g['dissipation_nms_per_rad'] == 0.1
+    g0 = report.guard_summary(cfg, report.GUARD_LAYOUT['batch'])
+    assert g0['delay_samples'] == 0 and abs(g0['shortage_nms_per_rad'] - 0.00064) < 2e-5
+    bad = report.guard_summary(cfg.with_values(**{'torque_controller.kp': 100.0}), 'any')
+    assert bad['passive'] is False and bad['margin'] < 0
+    assert bad['shortage_nms_per_rad'] > bad['dissipation_nms_per_rad'] == 0.1
+    line = report.guard_line('Pt 100', bad)
+    assert 'refuses' in line and 'declared dissipation 0.1 Nms/rad' in line, line
+    assert f'sampled shortage of passivity {bad["shortage_nms_per_rad"]:.4g} Nms/rad' in line
+
+
+def test_excitation_and_map_summaries_carry_the_guard_of_the_set_under_test(tmp_path):
+    from sea_experiments.cli import DEMO_MAP, run_coupled, run_excitation
+    from sea_experiments.experiment_spec import parse_experiment
+    spec = _demo_chirp(duration=3.0, settle_time=0.5, omega_start=6.0)
+    folder, _ = run_excitation(spec, tmp_path, 'batch', {}, lambda m: None)
+    data = json.loads((folder / 'summary.json').read_text())
+    (res,) = data['results']
+    assert res['guard'] == report.guard_summary(spec.base_config, 'composed')
+    assert res['guard']['shortage_nms_per_rad'] < res['guard']['dissipation_nms_per_rad']
+    assert '## Guard' in (folder / 'report.md').read_text()
+    cmap = parse_experiment(DEMO_MAP, 'demo')
+    folder, _ = run_coupled(cmap, tmp_path, 'batch', {}, lambda m: None, search_on=False)
+    data = json.loads((folder / 'summary.json').read_text())
+    for m in data['maps']:
+        g = m['guard']
+        assert g['mode'] == 'warn' and g['delay_samples'] == 0
+        assert set(g) >= {'margin', 'shortage_nms_per_rad', 'dissipation_nms_per_rad'}
+    assert 'sampled shortage of passivity' in (folder / 'report.md').read_text()
