@@ -17,9 +17,14 @@ from sea_experiments.runs.suite import Suite
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
+#: the brake pedal's declared dissipation (config/brake_pedal.yaml): these sets are the
+#: pedal's, judged by the default sampled guard as the shipped file judges them
+PEDAL_DISSIPATION = {'passivity_dissipation': 0.1}
+
 TINY_MAP = {
     'name': 'tiny_map', 'kind': 'coupled_stability',
-    'system': {'torque_controller.type': 'p', 'environment.type': 'spring'},
+    'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
+               **PEDAL_DISSIPATION},
     'coupled_stability': {
         'x': {'parameter': 'torque_controller.kp', 'values': [10.0]},
         'y': {'parameter': 'environment.stiffness', 'values': [240.0, 300.0]},
@@ -29,7 +34,7 @@ TINY_MAP = {
 #: brake-pedal spring rendering, a 6 s chirp over 4-15.5 rad/s (enough windows, short run)
 SHORT_CHIRP = {'name': 'ros_chirp', 'kind': 'excitation',
                'system': {'torque_controller.type': 'p', 'environment.type': 'spring',
-                          'environment.stiffness': 100.0},
+                          'environment.stiffness': 100.0, **PEDAL_DISSIPATION},
                'excitation': {'signal': 'chirp', 'amplitude': 0.02, 'omega_start': 4.0,
                               'omega_end': 15.5, 'duration': 6.0, 'settle_time': 1.0,
                               'cycles_per_window': 2}}

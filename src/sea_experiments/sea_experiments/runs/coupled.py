@@ -339,7 +339,13 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
 
     for s_i, s in enumerate(cs.series.values if cs.series else (None,)):
         t_start = time.monotonic()
-        base = _series_base(spec, s).with_values(passivity_guard='warn')
+        # the map probes past the passive boundary on purpose: the guard only warns, and
+        # judges the continuous model, whose refusal reasons take milliseconds; the
+        # sampled one at the inertias' dissipation (0) admits none of these sets, and the
+        # range search of each of its reasons scans the whole grid (seconds per point).
+        # The report carries the sampled shortage of the base set (report.guard_summary).
+        base = _series_base(spec, s).with_values(passivity_guard='warn',
+                                                 passivity_model='continuous')
         nx, ny = len(cs.x.values), len(cs.y.values)
         envs = list(enumerate(cs.environment_values))
         if workers == 1:
