@@ -16,6 +16,8 @@
     motion_controller: {type: p, kp: 10.0, ki: 0.0}
     velocity_filter: {cutoff: 0.0}
     passivity_guard: enforce
+    # continuous: the thesis's continuous-time bounds, which this file illustrates
+    # (no dissipation declared; the sampled view: sea-passivity FILE --model sampled)
     passivity_model: continuous
 /**/reference_generator:
   ros__parameters:

@@ -14,6 +14,8 @@
     velocity_filter: {cutoff: 0.0}
     limits: {torque: 100.0, velocity: 50.0, deflection: 0.5}
     passivity_guard: enforce
+    # continuous: the thesis's continuous-time bounds, which this file illustrates
+    # (no dissipation declared; the sampled view: sea-passivity FILE --model sampled)
     passivity_model: continuous
 /**/reference_generator:
   ros__parameters:
