@@ -75,7 +75,10 @@ def test_excitation_and_map_summaries_carry_the_guard_of_the_set_under_test(tmp_
     assert res['guard'] == report.guard_summary(spec.base_config, 'composed')
     assert res['guard']['shortage_nms_per_rad'] < res['guard']['dissipation_nms_per_rad']
     assert '## Guard' in (folder / 'report.md').read_text()
-    cmap = parse_experiment(DEMO_MAP, 'demo')
+    cs = DEMO_MAP['coupled_stability']          # a 1 x 2 map: the summary, not the map
+    cmap = parse_experiment(dict(DEMO_MAP, coupled_stability=dict(
+        cs, x=dict(cs['x'], values=[10.0]), y=dict(cs['y'], values=[250.0, 280.0]),
+        environments=dict(cs['environments'], values=[0.1]))), 'demo')
     folder, _ = run_coupled(cmap, tmp_path, 'batch', {}, lambda m: None, search_on=False)
     data = json.loads((folder / 'summary.json').read_text())
     for m in data['maps']:
