@@ -104,8 +104,8 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                          f'mean abs error {abs_error}'
                          f' in {cs.y.parameter}, {e["within_resolution"]}/{len(e["error_pct"])} '
                          f'within half a grid step)')
-    # the base set of each map (the grid moves x and y around it)
-    guards = [report.guard_summary(coupled._series_base(spec, r.series_value),
+    # the base set of each map as its suites' guard judges it (the grid moves x and y)
+    guards = [report.guard_summary(coupled.guarded_base(spec, r.series_value),
                                    report.GUARD_LAYOUT[backend]) for r in results]
     search, checks = None, []
     if backend == 'batch' and search_on:
@@ -136,7 +136,8 @@ def run_coupled(spec, out_root, backend, env, progress, sampled_theory=False, fo
                    f'windows after the impact; stable if it decays faster than '
                    f'{coupled.criterion_of(spec).min_decay_rate:g} 1/s (sea_experiments.analysis.stability).'),
         ('Guard', '\n'.join(report.guard_line(
-            f'series {r.series_value:g} base set' if cs.series else 'base set', g)
+            f'series {r.series_value:g}, base set of the file' if cs.series else
+            'base set of the file', g)
             for r, g in zip(results, guards))),
         ('Boundary error vs the analysis library', '\n'.join(lines) or 'no boundary in the grid'),
         ('Boundaries by search', report.search_table(search, spec) if search else

@@ -83,6 +83,8 @@ def test_excitation_and_map_summaries_carry_the_guard_of_the_set_under_test(tmp_
     data = json.loads((folder / 'summary.json').read_text())
     for m in data['maps']:
         g = m['guard']
-        assert g['mode'] == 'warn' and g['delay_samples'] == 0
-        assert set(g) >= {'margin', 'shortage_nms_per_rad', 'dissipation_nms_per_rad'}
+        # the map's suites judge the continuous model under warn; the sampled shortage
+        # of the set stands next to its margin all the same
+        assert g['mode'] == 'warn' and g['model'] == 'continuous' and g['delay_samples'] == 0
+        assert g['shortage_nms_per_rad'] > 0 and g['dissipation_nms_per_rad'] == 0.0
     assert 'sampled shortage of passivity' in (folder / 'report.md').read_text()

@@ -95,6 +95,18 @@ def _series_base(spec: ExperimentSpec, s) -> SystemConfig:
     return base.with_values(**{cs.series.parameter: s}) if cs.series else base
 
 
+def guarded_base(spec: ExperimentSpec, s) -> SystemConfig:
+    """The base set of series value ``s`` as the map's suites run it.
+
+    The map probes past the passive boundary on purpose: the guard only warns, and
+    judges the continuous model, whose refusal reasons take milliseconds; the sampled
+    one at the inertias' dissipation (0) admits none of these sets, and the range search
+    of each of its reasons scans the whole grid (seconds per point). The report carries
+    the sampled shortage next to the margin all the same (report.guard_summary)."""
+    return _series_base(spec, s).with_values(passivity_guard='warn',
+                                             passivity_model='continuous')
+
+
 def theory(spec: ExperimentSpec, base: SystemConfig, sampled: bool = False):
     """(lo, hi) lists of the passive range of y at every x (None = unbounded/none)."""
     cs = spec.coupled_stability
@@ -339,13 +351,7 @@ def run_ros(spec: ExperimentSpec, run_dir, env: dict, *, progress=None,
 
     for s_i, s in enumerate(cs.series.values if cs.series else (None,)):
         t_start = time.monotonic()
-        # the map probes past the passive boundary on purpose: the guard only warns, and
-        # judges the continuous model, whose refusal reasons take milliseconds; the
-        # sampled one at the inertias' dissipation (0) admits none of these sets, and the
-        # range search of each of its reasons scans the whole grid (seconds per point).
-        # The report carries the sampled shortage of the base set (report.guard_summary).
-        base = _series_base(spec, s).with_values(passivity_guard='warn',
-                                                 passivity_model='continuous')
+        base = guarded_base(spec, s)
         nx, ny = len(cs.x.values), len(cs.y.values)
         envs = list(enumerate(cs.environment_values))
         if workers == 1:
