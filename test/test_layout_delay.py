@@ -163,30 +163,47 @@ def test_three_process_suite_delay_in_real_time(ros_env, tmp_path):
     before the next deadline (delay 0), else an older one does (delay 1, 2, ...). The
     distribution is printed; the documented delay of the layout (0, what
     ``LAYOUT_DELAY_SAMPLES['suite']`` says) must be the delay of most steps, and the
-    guard's 'any' (the controller's own process) must cover nearly all of them."""
+    guard's 'any' (the controller's own process) must cover nearly all of them.
+
+    A step that the machine held up (a stalled CPU, host steal) runs with an older
+    command whatever the suite does, so both bounds give way by the share of the
+    window an empty loop above the suite's priority was held up on the worst CPU
+    (``MachineBaseline``, measured beside the run)."""
+    import os
     import sys
     import time
     sys.path.insert(0, str(Path(__file__).parent))
     from nodes_support import Probe
     from test_nodes_faults import OVERRIDES, running_unlatched
     from sea_vsic_ros.bringup import Bringup
+    from sea_vsic_ros.runtime.baseline import MachineBaseline
     probe = Probe(record=())
+    base = MachineBaseline(priority=11 if os.geteuid() == 0 else 0).start()
     try:
         with Bringup(PEDAL, overrides=OVERRIDES, env=ros_env, log_dir=str(tmp_path),
                      layout='separate') as b:
             b.wait_connected(timeout=40)
             before = delay_counts(running_unlatched(probe))
+            # the steps counted lie between the plant's two reports: from shortly before
+            # this one was received to the receipt of the last
+            t0 = time.monotonic_ns() - 100_000_000
             time.sleep(DDS_SECONDS)
             after = delay_counts(probe.wait_diagnostics(
                 'plant_sim', lambda d: sum(delay_counts(d).values()) >
                 sum(before.values()) + 0.5 * 1000 * DDS_SECONDS, 10))
+            t1 = time.monotonic_ns()
             plant = probe.last_diagnostics('plant_sim')
     finally:
         probe.close()
+        base.stop()
     assert plant.get('latched') == 'false', plant
     counts = measured_delays(before, after)
     total = sum(counts.values())
-    print('\n' + report_delays('real time', counts))
+    lost = base.lost_fraction(t0, t1)
+    print('\n' + report_delays('real time', counts) +
+          f'\nmachine held an empty loop up {100 * lost:.2f} % of the window')
     share = {d: n / total for d, n in counts.items()}
-    assert max(share, key=share.get) == layout_delay('suite') == 0, share
-    assert sum(v for d, v in share.items() if d <= layout_delay('any')) >= 0.99, share
+    assert layout_delay('suite') == 0
+    assert share.get(0, 0.0) >= max(share.values()) - lost, (share, lost)
+    assert sum(v for d, v in share.items() if d <= layout_delay('any')) >= 0.99 - lost, \
+        (share, lost)
