@@ -12,7 +12,7 @@ record.path:=X`` and the ``--params-file`` sections for every node or the plant)
 wrong guess costs nothing: an unused spare ends when the suite's process does (its
 stdin closes), and without a spare the suite starts its writer itself.
 
-ROS-free, and light: the standard library, and PyYAML for a params file.
+ROS-free, and light: the standard library, and ``params_yaml`` for a params file.
 """
 
 from __future__ import annotations
@@ -73,30 +73,12 @@ def records_from_start(argv) -> bool:
 
 
 def _path_in_file(file: str, path: str | None) -> str | None:
-    """``record.path`` after reading one params file (later files win, as in rcl)."""
+    """``record.path`` after reading one params file (later files win, as in rcl); a
+    file the suite will refuse anyway leaves the guess as it was."""
+    from ..param_schema import ConfigError  # lazy: only a command line with a params file
+    from ..params_yaml import load_params_yaml  # lazy: reads it (PyYAML)
     try:
-        import yaml  # lazy: only a command line with a params file needs it
-        with open(file, encoding='utf-8') as fh:
-            doc = yaml.safe_load(fh)
-    except (OSError, ValueError, ImportError, yaml.YAMLError):
+        value = load_params_yaml(file, 'plant_sim').get('record.path', path)
+    except ConfigError:
         return path
-    if not isinstance(doc, dict):
-        return path
-    for key, section in doc.items():
-        if not isinstance(section, dict) or not _names_the_plant(str(key)):
-            continue
-        params = section.get('ros__parameters')
-        if not isinstance(params, dict):
-            continue
-        record = params.get('record')
-        value = record.get('path') if isinstance(record, dict) else params.get('record.path')
-        if isinstance(value, str):
-            path = value
-    return path
-
-
-def _names_the_plant(key: str) -> bool:
-    """A params-file section that reaches the plant node (``/**``, ``/**/plant_sim``,
-    ``plant_sim``, ``/sea/plant_sim``, ...)."""
-    last = key.rstrip('/').rsplit('/', 1)[-1]
-    return last in ('**', '*', 'plant_sim')
+    return value if isinstance(value, str) else path
