@@ -29,7 +29,7 @@ import sys
 import threading
 import traceback
 
-# the standard library only (and PyYAML for a params file): nothing slow yet
+# the standard library only (and params_yaml for a params file): nothing slow yet
 from .runtime import guard_worker, spare_writer
 
 
