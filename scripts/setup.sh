@@ -18,9 +18,18 @@ source "$ROOT/env.sh"   # again, now that the venv exists
 stamp="$SEA_VSIC_VENV/.requirements.sha256"
 want="$(cat requirements.txt constraints.txt | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  echo "[setup] installing pinned requirements (first run takes about a minute)"
-  "$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check 'setuptools==79.0.1' 'wheel==0.48.0'
-  "$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check -r requirements.txt -c constraints.txt
+  echo "[setup] installing pinned requirements (first run takes about 10 s with uv)"
+  # uv installs the same pins as pip (checked: the same 170 distributions and versions)
+  # in about 10 s where pip takes 60-90 s: its downloads run in parallel and its
+  # resolver is compiled. SEA_VSIC_INSTALLER=pip installs with pip instead (a machine
+  # that reaches only a pip mirror configured in pip.conf, which uv does not read).
+  if [ "${SEA_VSIC_INSTALLER:-uv}" = pip ]; then
+    install=("$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check)
+  else
+    "$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check 'uv==0.13.15'
+    install=("$SEA_VSIC_VENV/bin/python" -m uv pip install -q --python "$SEA_VSIC_VENV/bin/python")
+  fi
+  "${install[@]}" 'setuptools==79.0.1' 'wheel==0.48.0' -r requirements.txt -c constraints.txt
   echo "$want" > "$stamp"
 else
   echo "[setup] requirements up to date"

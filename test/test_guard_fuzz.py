@@ -16,11 +16,12 @@ judged too. Every such pair must pass ``analysis.check_passivity``. The composed
 process logs the same lines for each hosted node (``Bringup.log(node)`` gives that
 node's, by logger name); there both nodes apply at the one shared cycle boundary.
 
-Counts, per timing mode and layout: ``SEA_VSIC_FUZZ_PAIRS`` (60) simultaneous pairs
-and ``SEA_VSIC_FUZZ_RANDOM`` (150) random requests (about 500 judged requests per case,
-some 15 s each); the composed layout's can be set apart (``SEA_VSIC_FUZZ_COMPOSED_PAIRS``
-/ ``_RANDOM``). ``benchmarks/bench_guard_fuzz.py`` runs the campaign (1,000 pairs and
-5,000 random requests per mode and layout) with the same judge.
+Counts, per timing mode and layout: ``SEA_VSIC_FUZZ_PAIRS`` (30) simultaneous pairs
+and ``SEA_VSIC_FUZZ_RANDOM`` (80) random requests (about 250 judged requests per case,
+10-35 s each); the composed layout's can be set apart (``SEA_VSIC_FUZZ_COMPOSED_PAIRS``
+/ ``_RANDOM``). These counts are the suite's sample of the guarantee, sized so the four
+cases cost about a minute of the suite; ``benchmarks/bench_guard_fuzz.py`` runs the
+campaign (1,000 pairs and 5,000 random requests per mode and layout) with the same judge.
 """
 
 from __future__ import annotations
@@ -51,8 +52,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 FILES = [os.path.join(ROOT, 'config', 'brake_pedal.yaml')]
 APPLIED = re.compile(r'applied at the cycle of stamp ([0-9.]+) s: (\{.*\})')
 CTRL, REF = 'vsic_controller', 'reference_generator'
-PAIRS = int(os.environ.get('SEA_VSIC_FUZZ_PAIRS', '60'))
-RANDOM = int(os.environ.get('SEA_VSIC_FUZZ_RANDOM', '150'))
+PAIRS = int(os.environ.get('SEA_VSIC_FUZZ_PAIRS', '30'))
+RANDOM = int(os.environ.get('SEA_VSIC_FUZZ_RANDOM', '80'))
 COUNTS = {'separate': (PAIRS, RANDOM),
           'composed': (int(os.environ.get('SEA_VSIC_FUZZ_COMPOSED_PAIRS', str(PAIRS))),
                        int(os.environ.get('SEA_VSIC_FUZZ_COMPOSED_RANDOM', str(RANDOM))))}

@@ -3,7 +3,7 @@
 import os
 import signal
 import subprocess
-import time
+import threading
 
 import pytest
 
@@ -21,10 +21,24 @@ def test_node_exits_cleanly_on_signal(ros_env, pkg, exe, sig):
     proc = subprocess.Popen(
         [path, '--ros-args', '-r', '__ns:=/sea', '--params-file',
          os.path.join(ROOT, 'config', 'brake_pedal.yaml')],
-        env=ros_env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    time.sleep(3.0)   # past construction: timers and the loop thread are running
-    assert proc.poll() is None, proc.communicate()[0]
+        env=dict(ros_env, PYTHONUNBUFFERED='1'), stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True)
+    # past construction: the loop thread logs what it waits for (a lone node: its
+    # peers; the composed suite: that it is connected), and the timers run by then
+    lines, running = [], threading.Event()
+
+    def read():
+        for line in proc.stdout:
+            lines.append(line)
+            if 'waiting for' in line or 'connected:' in line:
+                running.set()
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    assert running.wait(30.0), ''.join(lines)
+    assert proc.poll() is None, ''.join(lines)
     proc.send_signal(sig)
-    out, _ = proc.communicate(timeout=20)
+    proc.wait(timeout=20)
+    reader.join(10.0)
+    out = ''.join(lines)
     assert proc.returncode == 0, out[-3000:]
     assert 'Traceback' not in out, out[-3000:]

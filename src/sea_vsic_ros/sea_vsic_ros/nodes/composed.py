@@ -52,11 +52,13 @@ from .plants import plant_node_class     # the plant package registers its node
 from .reference_generator import ReferenceGeneratorNode
 from .vsic_controller import VSICControllerNode
 from ..runtime.cycle import Cycle, CycleRecord
+from ..runtime.gil_demand import GilDemand
 from ..runtime.loop import RealtimeLoop
 
-#: lockstep: while another thread of the suite has work (the executor handled a callback
-#: within LOCKSTEP_BUSY_NS, or the outbox publishes to readers), the cycle thread sleeps
-#: LOCKSTEP_YIELD_S after every LOCKSTEP_YIELD_NS of running, so that thread gets the GIL
+#: lockstep: while another thread of the suite has work (a parameter request is being
+#: answered, the executor handled a callback within LOCKSTEP_BUSY_NS, or the outbox
+#: publishes to readers), the cycle thread sleeps LOCKSTEP_YIELD_S after every
+#: LOCKSTEP_YIELD_NS of running, so that thread gets the GIL (``runtime.gil_demand``)
 LOCKSTEP_YIELD_NS = 2_000_000
 LOCKSTEP_YIELD_S = 2e-4
 LOCKSTEP_BUSY_NS = 10_000_000
@@ -90,8 +92,10 @@ class ComposedSuite:
         self.nodes = (self.plant, self.ref, self.ctrl)
         for node in (self.ref, self.ctrl):       # this process knows its plant
             node.guard.set_layout(self.LAYOUT)
-        #: monotonic ns of the executor's last callback (``executor_worked``)
-        self.executor_worked_ns = -10**18
+        #: the work of the other threads the lockstep cycle steps aside for
+        self.demand = GilDemand()
+        for node in self.nodes:
+            node.params.busy = self.demand.working
         self.joint_lock = threading.Lock()
         self.ref.params.joint_lock = self.joint_lock
         self.ctrl.params.joint_lock = self.joint_lock
@@ -207,7 +211,7 @@ class ComposedSuite:
 
     def executor_worked(self):
         """The executor handled a callback (``spin_until_stopped``'s ``on_work``)."""
-        self.executor_worked_ns = time.monotonic_ns()
+        self.demand.mark()
 
     def _ready(self) -> bool:
         return all(n.connected for n in self.nodes)
@@ -238,12 +242,12 @@ class ComposedSuite:
         # while one of them has work: each sleep costs ~0.26 ms (timer slack, wake-up),
         # about a fifth of an unobserved run whose executor is idle.
         yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
-        outbox = self.outbox
+        outbox, demand = self.outbox, self.demand
         try:
             while not self._stop.is_set():
                 now = time.monotonic_ns()
                 if now >= yield_at:
-                    if not outbox.idle or now - self.executor_worked_ns < LOCKSTEP_BUSY_NS:
+                    if not outbox.idle or demand.wanted(now, LOCKSTEP_BUSY_NS):
                         time.sleep(LOCKSTEP_YIELD_S)
                     yield_at = time.monotonic_ns() + LOCKSTEP_YIELD_NS
                 rec = self.cycle.step(k, c.step_stamp_ns(k, self.period_ns))

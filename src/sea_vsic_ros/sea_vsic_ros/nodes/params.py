@@ -158,6 +158,9 @@ class ParameterManager:
         #: held from validation to commit; the composed loop shares one between the
         #: controller and the reference generator (their single staging point)
         self.joint_lock = contextlib.nullcontext()
+        #: entered while a change is answered: the composed lockstep cycle gives this
+        #: thread the GIL meanwhile (``runtime.gil_demand.GilDemand.working``)
+        self.busy = contextlib.nullcontext
         # 1. callback first, so file values cannot bypass it
         node.add_on_set_parameters_callback(self._on_set)
         node.add_pre_set_parameters_callback(self._yaml_words)
@@ -271,6 +274,10 @@ class ParameterManager:
         return out
 
     def _on_set(self, params: list[Parameter]) -> SetParametersResult:
+        with self.busy():
+            return self._answer(params)
+
+    def _answer(self, params: list[Parameter]) -> SetParametersResult:
         if self._declaring:
             # per-name checks are the descriptors' (already applied by rclpy);
             # cross-name rules run once on the whole declared set
