@@ -76,6 +76,7 @@ from typing import Iterable, Mapping
 import yaml
 
 from .nodes.dds_profile import LOCALHOST_PROFILE_FILE, PROFILE_VARS
+from .runtime.launcher_watch import PARENT_PID_VAR
 
 NODES = {
     'plant_sim': ('sea_plant_sim', 'plant_sim'),
@@ -163,6 +164,8 @@ class Bringup:
         # never leave the machine; in a network namespace, only its own link
         self.netns = netns
         self.env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'SUBNET' if netns else 'LOCALHOST'
+        # the nodes end when this process is gone (runtime.launcher_watch)
+        self.env[PARENT_PID_VAR] = str(os.getpid())
         if netns:     # a namespace stands for a host: over its link, not shared memory
             self.env.setdefault('FASTDDS_BUILTIN_TRANSPORTS', 'UDPv4')
             # nor on the loopback profile a LOCALHOST parent passes on (its transport is

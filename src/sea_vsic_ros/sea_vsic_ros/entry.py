@@ -31,6 +31,7 @@ import traceback
 
 # the standard library only (and params_yaml for a params file): nothing slow yet
 from .runtime import guard_worker, spare_writer
+from .runtime.launcher_watch import watch_launcher
 
 
 def _nothing_started_yet(signum, frame):
@@ -70,6 +71,7 @@ def _end_process(code: int) -> None:
 def _run(module: str, func: str = 'main', prepare=None):
     signal.signal(signal.SIGINT, _nothing_started_yet)
     signal.signal(signal.SIGTERM, _nothing_started_yet)
+    watch_launcher()        # started by Bringup: end with the process that started it
     try:
         if prepare is not None:
             prepare()
