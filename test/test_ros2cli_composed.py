@@ -18,10 +18,13 @@ import time
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from test_ros2cli import Cli, _log, _sigint_down, _wait_connected, ros2_bin  # noqa: E402,F401
+from test_ros2cli import (Cli, _log, _sigint_down, _wait_connected,  # noqa: E402,F401
+                          ros2_bin, ros_domain)
 from test_composed_recording import LOOP, PERIOD, mcap_messages, stamps  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
+
+COMMAND = '/sea/controller/command: sensor_msgs/msg/JointState'
 
 
 def test_launch_composed_by_default_records_a_complete_bag(ros2_bin, ros_env, tmp_path):
@@ -30,13 +33,20 @@ def test_launch_composed_by_default_records_a_complete_bag(ros2_bin, ros_env, tm
     proc = cli.launch('sim.launch.py', 'record:=true', f'bag:={bag}',
                       log_path=str(tmp_path / 'launch.log'))
     try:
-        _wait_connected(proc)
-        text = _log(proc)
-        assert '[sea_suite-1]' in text and 'bag_recorder' not in text, text[-3000:]
-        info = cli.run('node', 'info', '--no-daemon', '--spin-time', '3',
-                       '/sea/vsic_controller').stdout
-        pubs = info.split('Publishers:', 1)[1].split('Service Servers:', 1)[0]
-        assert '/sea/controller/command: sensor_msgs/msg/JointState' in pubs, info
+        # the daemon starts while the suite does
+        with cli.daemon():
+            _wait_connected(proc)
+            text = _log(proc)
+            assert '[sea_suite-1]' in text and 'bag_recorder' not in text, text[-3000:]
+            # the daemon may not have every endpoint of a node that has just come up:
+            # ask again until it lists the publisher, as a user would
+            t_end = time.monotonic() + 30.0
+            while True:
+                info = cli.run('node', 'info', '/sea/vsic_controller').stdout
+                pubs = info.split('Publishers:', 1)[-1].split('Service Servers:', 1)[0]
+                if COMMAND in pubs or time.monotonic() > t_end:
+                    break
+            assert 'Publishers:' in info and COMMAND in pubs, info
         time.sleep(1.0)                                # some seconds of sim time
     finally:
         text = _sigint_down(proc)
