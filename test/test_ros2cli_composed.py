@@ -33,23 +33,22 @@ def test_launch_composed_by_default_records_a_complete_bag(ros2_bin, ros_env, tm
     proc = cli.launch('sim.launch.py', 'record:=true', f'bag:={bag}',
                       log_path=str(tmp_path / 'launch.log'))
     try:
-        # the daemon starts while the suite does
-        with cli.daemon():
-            _wait_connected(proc)
-            text = _log(proc)
-            assert '[sea_suite-1]' in text and 'bag_recorder' not in text, text[-3000:]
-            # the daemon may not have every endpoint of a node that has just come up:
-            # ask again until it lists the publisher, as a user would
-            t_end = time.monotonic() + 30.0
-            while True:
-                info = cli.run('node', 'info', '/sea/vsic_controller').stdout
-                pubs = info.split('Publishers:', 1)[-1].split('Service Servers:', 1)[0]
-                if COMMAND in pubs or time.monotonic() > t_end:
-                    break
-            assert 'Publishers:' in info and COMMAND in pubs, info
+        cli.start_daemon()          # while the suite starts
+        _wait_connected(proc)
+        text = _log(proc)
+        assert '[sea_suite-1]' in text and 'bag_recorder' not in text, text[-3000:]
+        # the daemon may not have every endpoint of a node that has just come up:
+        # ask again until it lists the publisher, as a user would
+        t_end = time.monotonic() + 30.0
+        while True:
+            info = cli.run('node', 'info', '/sea/vsic_controller').stdout
+            pubs = info.split('Publishers:', 1)[-1].split('Service Servers:', 1)[0]
+            if COMMAND in pubs or time.monotonic() > t_end:
+                break
+        assert 'Publishers:' in info and COMMAND in pubs, info
         time.sleep(1.0)                                # some seconds of sim time
     finally:
-        text = _sigint_down(proc)
+        text = _sigint_down(proc, meanwhile=cli.stop_daemon)
     assert 'recording closed' in text, text[-3000:]
     counts = json.loads((tmp_path / 'bag.counts.json').read_text())
     assert counts['error'] is None and counts['missing'] == 0, counts

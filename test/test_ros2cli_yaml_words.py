@@ -47,55 +47,57 @@ def test_bare_off_from_ros2_param_set_load_and_a_params_file(ros2_bin, ros_env, 
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     probe = None
     try:
-        # the daemon starts while the node does
-        with cli.daemon():
-            t_end = time.monotonic() + 60.0
-            while b'waiting for a subscriber' not in log_path.read_bytes():
-                assert proc.poll() is None, log_path.read_text()
-                assert time.monotonic() < t_end, log_path.read_text()
-                time.sleep(0.2)
-            assert 'guard=off' in log_path.read_text()
-            probe = Probe(record=())
+        cli.start_daemon()          # while the node starts
+        t_end = time.monotonic() + 60.0
+        while b'waiting for a subscriber' not in log_path.read_bytes():
+            assert proc.poll() is None, log_path.read_text()
+            assert time.monotonic() < t_end, log_path.read_text()
+            time.sleep(0.2)
+        assert 'guard=off' in log_path.read_text()
+        probe = Probe(record=())
 
-            def get(name):
-                return probe.get_parameters('vsic_controller', name)[name]
-            assert get('passivity_guard') == 'off' and get(MODE) == 'off'
+        def get(name):
+            return probe.get_parameters('vsic_controller', name)[name]
+        assert get('passivity_guard') == 'off' and get(MODE) == 'off'
 
-            # ros2 param set ... off (bare), from another mode
-            assert probe.set_parameters('vsic_controller', **{MODE: 'monitor'})[0].successful
-            r = cli.param('set', CTRL, MODE, 'off')
-            assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
-            assert get(MODE) == 'off'
+        # ros2 param set ... off (bare), from another mode
+        assert probe.set_parameters('vsic_controller', **{MODE: 'monitor'})[0].successful
+        r = cli.param('set', CTRL, MODE, 'off')
+        assert 'Set parameter successful' in r.stdout, r.stdout + r.stderr
+        assert get(MODE) == 'off'
 
-            # dump / load round trip of off
-            dump = tmp_path / 'dump.yaml'
-            dump.write_text(cli.param('dump', CTRL).stdout)
-            assert probe.set_parameters('vsic_controller', **{MODE: 'control'})[0].successful
-            loaded = cli.param('load', CTRL, str(dump))
-            said = loaded.stdout + loaded.stderr
-            assert f'Set parameter {MODE} successful' in said, said
-            # the only lines that fail are the read-only ones (passivity_guard among them)
-            failed = [ln for ln in said.splitlines() if 'failed' in ln]
-            assert failed and all('read-only' in ln for ln in failed), failed
-            assert any('passivity_guard' in ln for ln in failed), failed
-            assert get(MODE) == 'off'
+        # dump / load round trip of off
+        dump = tmp_path / 'dump.yaml'
+        dump.write_text(cli.param('dump', CTRL).stdout)
+        assert probe.set_parameters('vsic_controller', **{MODE: 'control'})[0].successful
+        loaded = cli.param('load', CTRL, str(dump))
+        said = loaded.stdout + loaded.stderr
+        assert f'Set parameter {MODE} successful' in said, said
+        # the only lines that fail are the read-only ones (passivity_guard among them)
+        failed = [ln for ln in said.splitlines() if 'failed' in ln]
+        assert failed and all('read-only' in ln for ln in failed), failed
+        assert any('passivity_guard' in ln for ln in failed), failed
+        assert get(MODE) == 'off'
 
-            # passivity_guard off at run time: refused as read-only (not as a wrong type)
-            r = cli.param('set', CTRL, 'passivity_guard', 'off', check=False)
-            said = r.stdout + r.stderr
-            assert 'read-only' in said and 'Wrong parameter type' not in said, said
-            # a bool that is no choice's word is still refused, and changes nothing
-            r = cli.param('set', CTRL, MODE, 'on', check=False)
-            said = r.stdout + r.stderr
-            assert 'failed' in said and 'successful' not in said, said
-            assert get(MODE) == 'off'
+        # passivity_guard off at run time: refused as read-only (not as a wrong type)
+        r = cli.param('set', CTRL, 'passivity_guard', 'off', check=False)
+        said = r.stdout + r.stderr
+        assert 'read-only' in said and 'Wrong parameter type' not in said, said
+        # a bool that is no choice's word is still refused, and changes nothing
+        r = cli.param('set', CTRL, MODE, 'on', check=False)
+        said = r.stdout + r.stderr
+        assert 'failed' in said and 'successful' not in said, said
+        assert get(MODE) == 'off'
     finally:
         if probe is not None:
             probe.close()
         os.killpg(proc.pid, signal.SIGINT)
         try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
+            cli.stop_daemon()       # while the node shuts down
+        finally:
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            log.close()
