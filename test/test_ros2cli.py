@@ -217,7 +217,8 @@ def _sigint_down(proc, timeout: float = 30.0, meanwhile=None) -> str:
 
 
 def _node_list(cli, expect, timeout=40.0, *extra) -> list[str]:
-    """``ros2 node list`` until it shows ``expect`` (discovery on a loaded box)."""
+    """``ros2 node list`` until it shows ``expect``: a new participant, and the daemon
+    too, can list a node that has just come up a second or two late."""
     t_end = time.monotonic() + timeout
     while True:
         spin = [] if cli.with_daemon else ['--no-daemon', '--spin-time', '2']

@@ -37,15 +37,17 @@ def test_launch_composed_by_default_records_a_complete_bag(ros2_bin, ros_env, tm
         _wait_connected(proc)
         text = _log(proc)
         assert '[sea_suite-1]' in text and 'bag_recorder' not in text, text[-3000:]
-        # the daemon may not have every endpoint of a node that has just come up:
-        # ask again until it lists the publisher, as a user would
+        # the daemon can list a node that has just come up a second or two late ('Unable
+        # to find node', exit code 1), or without all its endpoints yet: ask again until
+        # it lists the publisher, as a user would
         t_end = time.monotonic() + 30.0
         while True:
-            info = cli.run('node', 'info', '/sea/vsic_controller').stdout
+            r = cli.run('node', 'info', '/sea/vsic_controller', check=False)
+            info = r.stdout + r.stderr
             pubs = info.split('Publishers:', 1)[-1].split('Service Servers:', 1)[0]
-            if COMMAND in pubs or time.monotonic() > t_end:
+            if (r.returncode == 0 and COMMAND in pubs) or time.monotonic() > t_end:
                 break
-        assert 'Publishers:' in info and COMMAND in pubs, info
+        assert r.returncode == 0 and 'Publishers:' in info and COMMAND in pubs, info
         time.sleep(1.0)                                # some seconds of sim time
     finally:
         text = _sigint_down(proc, meanwhile=cli.stop_daemon)
