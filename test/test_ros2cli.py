@@ -9,7 +9,10 @@ time).
 The CLI: a ``ros2`` on PATH (a real Jazzy install) is preferred; else the upstream Jazzy
 sources in ``<shared>/tools/ros2cli`` are built once per session into ``.ros2cli/``
 (gitignored, reused when already built). ``<shared>`` is ``$SEA_VSIC_SHARED``, default
-``<repo>/../shared``. Without either, every test here SKIPS and says why.
+``<repo>/../shared``. Without either, every test here SKIPS and says why. The verbs
+run through a ``ros2 daemon`` of the test's own domain, as a user's CLI does by default
+(``Cli.start_daemon``); ``Cli`` without one passes ``--no-daemon`` and spins for
+discovery.
 """
 
 from __future__ import annotations
