@@ -9,15 +9,21 @@ time).
 The CLI: a ``ros2`` on PATH (a real Jazzy install) is preferred; else the upstream Jazzy
 sources in ``<shared>/tools/ros2cli`` are built once per session into ``.ros2cli/``
 (gitignored, reused when already built). ``<shared>`` is ``$SEA_VSIC_SHARED``, default
-``<repo>/../shared``. Without either, every test here SKIPS and says why.
+``<repo>/../shared``. Without either, every test here SKIPS and says why. The verbs
+run through a ``ros2 daemon`` of the test's own domain, as a user's CLI does by default
+(``Cli.start_daemon``); ``Cli`` without one passes ``--no-daemon`` and spins for
+discovery.
 """
 
 from __future__ import annotations
 
+import functools
+import json
 import os
 import re
 import shutil
 import signal
+import socket
 import subprocess
 import time
 
@@ -59,7 +65,62 @@ def ros2_bin():
         return os.path.join(out, 'bin')
 
 
+def _daemon_port_free(domain: int) -> bool:
+    """Whether a ``ros2 daemon`` of ``domain`` could bind its port (11511 + domain, the
+    upstream scheme) now. Upstream binds it without SO_REUSEADDR, and a daemon's
+    shutdown can leave a connection of that port in TIME_WAIT (60 s): a daemon started
+    then in that domain fails with 'The daemon is already running', none running."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(('127.0.0.1', 11511 + domain))
+        except OSError:
+            return False
+    return True
+
+
+@pytest.fixture
+def ros_domain(monkeypatch):
+    """conftest.py's ``ros_domain`` (this test's own ROS_DOMAIN_ID, exported), among the
+    domains whose daemon port is free: the CLI tests here run a ``ros2 daemon``, and
+    the test before on this worker, in the same domain, may have just stopped one."""
+    from sea_experiments.runs.domains import DOMAIN_RANGE, acquire_domain
+    domain, fh = acquire_domain([d for d in DOMAIN_RANGE if _daemon_port_free(d)])
+    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    try:
+        yield domain
+    finally:
+        fh.close()
+
+
+@functools.lru_cache(maxsize=None)
+def _bootstrapped_env(bin_dir: str, ld_library_path: str | None) -> tuple:
+    """What the shared/ overlay's start-up puts in the environment before it re-executes
+    the interpreter (its ROS wheels find their libraries through LD_LIBRARY_PATH), as
+    (name, value) pairs; () for any other ``ros2``. Given to every ``ros2`` from the
+    start, it saves that second interpreter start-up on each call."""
+    python = os.path.join(bin_dir, 'python3')
+    marker = '_ROS_WHEELS_BOOTSTRAP_COMPLETE'
+    if not os.path.isfile(python):
+        return ()
+    env = {k: v for k, v in os.environ.items() if k != 'LD_LIBRARY_PATH'}
+    if ld_library_path is not None:
+        env['LD_LIBRARY_PATH'] = ld_library_path
+    proc = subprocess.run(
+        [python, '-c', 'import json, os; print(json.dumps({k: os.environ.get(k) for k in '
+         f'("LD_LIBRARY_PATH", "{marker}")}}))'],
+        env=env, capture_output=True, text=True, timeout=60)
+    env = json.loads(proc.stdout) if proc.returncode == 0 else {}
+    if env.get(marker) != '1':
+        return ()
+    return tuple(env.items())
+
+
 class Cli:
+    # with a daemon, the spin before a verb's own calls: those wait for what they need
+    # (a parameter call up to 5 s for the node's services, ``topic echo`` for a message)
+    DAEMON_SPIN = '0.1'
+
     def __init__(self, bin_dir: str, env: dict):
         self.env = dict(env)
         self.env['PATH'] = bin_dir + os.pathsep + self.env.get('PATH', '')
@@ -68,6 +129,8 @@ class Cli:
             self.env['AMENT_PREFIX_PATH'] = os.pathsep.join(
                 filter(None, [self.env.get('AMENT_PREFIX_PATH'), prefix]))
         self.env['PYTHONUNBUFFERED'] = '1'
+        self.env.update(_bootstrapped_env(bin_dir, self.env.get('LD_LIBRARY_PATH')))
+        self.with_daemon = False
 
     def run(self, *args, timeout: float = 60.0, check: bool = True):
         for _ in range(3):     # without a daemon, discovery can miss a node: ask again
@@ -79,10 +142,36 @@ class Cli:
             assert proc.returncode == 0, f'ros2 {" ".join(args)}:\n{proc.stdout}\n{proc.stderr}'
         return proc
 
+    def start_daemon(self):
+        """``ros2 daemon start`` in this test's own domain, as a Jazzy user's CLI runs by
+        default: a verb asks the daemon's long-lived participant for the graph instead of
+        spinning a new one for discovery. ``stop_daemon`` in the test's finally."""
+        r = self.run('daemon', 'start')
+        # not one that was there before (``ros_domain``: a free port, no process on it)
+        assert 'The daemon has been started' in r.stdout, r.stdout + r.stderr
+        self.with_daemon = True
+
+    def stop_daemon(self):
+        self.with_daemon = False
+        r = self.run('daemon', 'stop')
+        # 'not running' when start_daemon failed
+        assert 'The daemon has been stopped' in r.stdout or \
+            'The daemon is not running' in r.stdout, r.stdout + r.stderr
+
+    def graph_args(self) -> list[str]:
+        """How a verb learns the graph: from the daemon when this test runs one, else
+        ``--no-daemon`` (no daemon is spawned behind the test's back) with a spin."""
+        if self.with_daemon:
+            return ['--spin-time', self.DAEMON_SPIN]
+        return ['--no-daemon', '--spin-time', '1.5']
+
     def param(self, verb, *args, **kw):
-        """``ros2 param VERB`` without a daemon, 1.5 s for discovery (on loopback a node
-        is found in well under a second; ``run`` asks again when it was not)."""
-        return self.run('param', verb, '--no-daemon', '--spin-time', '1.5', *args, **kw)
+        """``ros2 param VERB``. Without a daemon, 1.5 s for discovery (on loopback a node
+        is found in well under a second; ``run`` asks again when it was not); with one,
+        the verb waits up to 10 s for the daemon to list the node (``list`` takes no
+        ``--timeout``: the caller re-polls it)."""
+        wait = ['--timeout', '10'] if self.with_daemon and verb != 'list' else []
+        return self.run('param', verb, *self.graph_args(), *wait, *args, **kw)
 
     def launch(self, *args, log_path: str):
         log = open(log_path, 'wb')
@@ -113,10 +202,13 @@ def _wait_connected(proc, n: int = 3, timeout: float = 90.0):
     raise AssertionError(f'suite not connected in {timeout} s:\n{_log(proc)[-4000:]}')
 
 
-def _sigint_down(proc, timeout: float = 30.0) -> str:
-    """Ctrl-C as a terminal sends it (SIGINT to the launch process); returns the log."""
+def _sigint_down(proc, timeout: float = 30.0, meanwhile=None) -> str:
+    """Ctrl-C as a terminal sends it (SIGINT to the launch process); returns the log.
+    ``meanwhile()`` (the daemon's stop) runs while the suite shuts down."""
     proc.send_signal(signal.SIGINT)
     try:
+        if meanwhile is not None:
+            meanwhile()
         rc = proc.wait(timeout)
     finally:
         if proc.poll() is None:
@@ -128,10 +220,12 @@ def _sigint_down(proc, timeout: float = 30.0) -> str:
 
 
 def _node_list(cli, expect, timeout=40.0, *extra) -> list[str]:
-    """``ros2 node list`` until it shows ``expect`` (discovery on a loaded box)."""
+    """``ros2 node list`` until it shows ``expect``: a new participant, and the daemon
+    too, can list a node that has just come up a second or two late."""
     t_end = time.monotonic() + timeout
     while True:
-        out = cli.run('node', 'list', '--no-daemon', '--spin-time', '2', *extra).stdout.split()
+        spin = [] if cli.with_daemon else ['--no-daemon', '--spin-time', '2']
+        out = cli.run('node', 'list', *spin, *extra).stdout.split()
         out = sorted(n for n in out if not n.startswith('/_ros2cli'))   # the CLI's own
         if out == sorted(expect) or time.monotonic() > t_end:
             return out
@@ -143,7 +237,8 @@ def _get(cli, node, name) -> str:
 
 
 def _clock(cli) -> float:
-    out = cli.run('topic', 'echo', '--once', '--no-daemon', '/clock', 'rosgraph_msgs/msg/Clock',
+    graph = ['--spin-time', cli.DAEMON_SPIN] if cli.with_daemon else ['--no-daemon']
+    out = cli.run('topic', 'echo', '--once', *graph, '/clock', 'rosgraph_msgs/msg/Clock',
                   timeout=60).stdout
     sec = int(re.search(r'sec: (\d+)', out).group(1))
     nsec = int(re.search(r'nanosec: (\d+)', out).group(1))
@@ -160,6 +255,7 @@ def cli(ros2_bin, ros_env):
 def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
     proc = cli.launch('sim.launch.py', 'composed:=false', log_path=str(tmp_path / 'launch.log'))
     try:
+        cli.start_daemon()          # while the suite starts
         _wait_connected(proc)
         # exactly the suite's nodes: the per-process loop nodes are hidden
         assert _node_list(cli, SUITE) == SUITE
@@ -176,8 +272,8 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         assert t1 > t0 >= 0.0, (t0, t1)
 
         # param list: fast and without a timed-out service
-        # (a new participant that has not discovered a node within its 3 s spin does not
-        # list it: on a loaded box, ask again, as a user would)
+        # (it lists the nodes the daemon has discovered: on a loaded box one may come
+        # late, so ask again, as a user would)
         start = time.monotonic()
         while True:
             listed = cli.param('list')
@@ -189,7 +285,7 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         for node in SUITE:
             assert f'{node}:' in listed.stdout
         assert '  torque_controller.kp' in listed.stdout
-        # ~2 s on a quiet machine (1.5 s of it the discovery spin); a margin for a loaded one
+        # about 1 s on a quiet machine (the CLI's start-up); a margin for a loaded one
         assert took < 60.0, f'ros2 param list took {took:.1f} s'
 
         # describe: the domain and unit, and the guard's note
@@ -201,14 +297,13 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         ok = cli.param('set', CTRL, 'torque_controller.kp', '8.0')
         assert 'Set parameter successful' in ok.stdout, ok.stdout + ok.stderr
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
-        bad = cli.param('set', CTRL, 'torque_controller.kp', '-1.0',
-                      check=False)
+        bad = cli.param('set', CTRL, 'torque_controller.kp', '-1.0', check=False)
         said = bad.stdout + bad.stderr
         assert 'failed' in said and 'torque_controller.kp' in said and 'Min: 0.0' in said, said
         assert 'motion_controller' not in said
         assert _get(cli, CTRL, 'torque_controller.kp') == '8.0'
         guard = cli.param('set', '/sea/reference_generator',
-                        'environment.stiffness', '100000.0', check=False)
+                          'environment.stiffness', '100000.0', check=False)
         said = guard.stdout + guard.stderr
         assert 'passivity guard' in said and 'largest passive value' in said, said
         assert _get(cli, '/sea/reference_generator', 'environment.stiffness') == '100.0'
@@ -248,7 +343,7 @@ def test_launch_lockstep_params_services_sim_time_and_ctrl_c(cli, tmp_path):
         assert 'success=True' in en and 'cleared: estop' in en, en
         assert _clock(cli) > t1          # still stepping after all of it
     finally:
-        text = _sigint_down(proc)
+        text = _sigint_down(proc, meanwhile=cli.stop_daemon)
     for exe in ('plant_sim', 'reference_generator', 'vsic_controller'):
         assert re.search(rf'\[{exe}-\d+\]: process has finished cleanly', text), text[-3000:]
 
@@ -263,6 +358,7 @@ def test_launch_realtime_topic_hz_and_use_sim_time_set_at_run_time(cli, tmp_path
     proc = cli.launch('sim.launch.py', 'composed:=false', 'mode:=realtime', f'params_file:={files}',
                       log_path=str(tmp_path / 'rt.log'))
     try:
+        cli.start_daemon()          # while the suite starts
         _wait_connected(proc)
         assert _node_list(cli, SUITE) == SUITE
         assert _get(cli, CTRL, 'loop.mode') == 'realtime'
@@ -350,4 +446,4 @@ def test_launch_realtime_topic_hz_and_use_sim_time_set_at_run_time(cli, tmp_path
             assert 100.0 < seen < 1200.0, (step, seen)
             assert 1000.0 * (0.9 - lost) < rate <= 1001.0, (step, rate, lost)   # +-1: skew
     finally:
-        _sigint_down(proc)
+        _sigint_down(proc, meanwhile=cli.stop_daemon)

@@ -22,7 +22,7 @@ import time
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from test_ros2cli import Cli, ros2_bin  # noqa: E402,F401 - the fixture, by name
+from test_ros2cli import Cli, ros2_bin, ros_domain  # noqa: E402,F401 - the fixtures, by name
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
@@ -47,6 +47,7 @@ def test_bare_off_from_ros2_param_set_load_and_a_params_file(ros2_bin, ros_env, 
                             stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     probe = None
     try:
+        cli.start_daemon()          # while the node starts
         t_end = time.monotonic() + 60.0
         while b'waiting for a subscriber' not in log_path.read_bytes():
             assert proc.poll() is None, log_path.read_text()
@@ -92,8 +93,11 @@ def test_bare_off_from_ros2_param_set_load_and_a_params_file(ros2_bin, ros_env, 
             probe.close()
         os.killpg(proc.pid, signal.SIGINT)
         try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        log.close()
+            cli.stop_daemon()       # while the node shuts down
+        finally:
+            try:
+                proc.wait(20)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+            log.close()
