@@ -336,6 +336,10 @@ def writer_main(argv) -> int:
             break                                   # the suite is gone
         kind, n = _FRAME.unpack(head)
         data = _read_exact(stdin, n)
+        if len(data) < n:
+            # the suite died in the middle of a frame (a pipe write is atomic only up
+            # to PIPE_BUF): what came before it is whole, this one is not
+            break
         if kind == b'O':
             try:
                 sink, topics = _open(json.loads(data))

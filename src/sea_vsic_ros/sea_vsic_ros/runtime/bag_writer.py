@@ -179,7 +179,12 @@ class BagSink:
             while messages:
                 self._write(*messages.popleft())
             while records:
-                for topic, msgtype, ts, data in self._expand(records[0]):
+                try:
+                    expanded = self._expand(records[0])
+                except Exception as exc:  # noqa: BLE001 - recorded; the bag still closes
+                    self.error = self.error or exc
+                    expanded = ()
+                for topic, msgtype, ts, data in expanded:
                     self._count_received(topic, msgtype)
                     self._write(topic, msgtype, ts, data, ())
                 records.popleft()       # after writing: a blocked producer waits for it
