@@ -209,6 +209,7 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
     progress(f'excitation {spec.name}: {ex.signal} {len(todo)} case(s), '
              f'{X.duration(ex):.1f} s each ({backend}) -> {folder}')
     results, guards, bag_summaries, energy_images = [], [], {}, []
+    warm = closing = None
     for label, cfg in todo:
         slug = report._slug(label)
         if backend == 'batch':
@@ -218,8 +219,11 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
             pf = write_params_file(folder / 'params' / f'{slug}.yaml', cfg,
                                    plant_sim=plant_params)
             nodes = None if plant == 'sim' else ('vsic_controller', 'reference_generator')
-            with Suite(pf, folder / 'logs' / slug, env, bag_path=folder / 'bags' / slug,
-                       nodes=nodes) as suite:
+            suite = Suite(pf, folder / 'logs' / slug, env, bag_path=folder / 'bags' / slug,
+                          nodes=nodes).start()
+            try:
+                if warm is None:        # matplotlib loads while this process only waits
+                    warm = report.warm_up()
                 t0 = 0.0
                 if plant != 'sim':
                     operator_step('couple the pedal to the external motion source; the drive '
@@ -240,16 +244,28 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                         progress(f'  {label}: sim time {t:5.1f} / {T:.1f} s')
                 suite.wait_sim_time(t0 + T, timeout=None,
                                     progress=lambda t: tick(t - t0))   # stalls abort
-                data = suite.probe.arrays(t0, t0 + T)
+                data = suite.probe.arrays(t0, t0 + T, final=True)
                 data['t'] = data['t'] - t0
-            bag_summaries[label] = suite.bag_summary
-        r = X.analyse(label, data, ex, cfg)
-        results.append(r)
-        guards.append(report.guard_summary(cfg, report.GUARD_LAYOUT[backend]))
-        energy_images.append(report.plot_energy(     # the run-time monitor's view
-            folder, data['t'], report.energy_trace(data['tau_s'], data['th_e']),
-            title=f'{spec.name} {label}: observed energy at the human port',
-            name=f'energy_{slug}.png'))
+            except BaseException:
+                suite.close()
+                raise
+            # the data are read: the suite shuts down while they are analysed and plotted
+            closing = suite.close_in_thread()
+        try:
+            r = X.analyse(label, data, ex, cfg)
+            results.append(r)
+            guards.append(report.guard_summary(cfg, report.GUARD_LAYOUT[backend]))
+            energy = report.energy_trace(data['tau_s'], data['th_e'])
+            if warm is not None:
+                warm.join()
+            energy_images.append(report.plot_energy(     # the run-time monitor's view
+                folder, data['t'], energy,
+                title=f'{spec.name} {label}: observed energy at the human port',
+                name=f'energy_{slug}.png'))
+        finally:
+            if closing is not None:     # before the next case's suite, of the same names
+                closing, suite = None, closing.join()
+                bag_summaries[label] = suite.bag_summary
         e = r.error_sampled
         progress(f'  {label}: {len(r.omega)} points, |Z| error mean {e.mean_magnitude_error_pct:.2f} % '
                  f'max {e.max_magnitude_error_pct:.2f} %, phase error max '

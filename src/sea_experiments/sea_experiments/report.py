@@ -13,9 +13,11 @@
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import re
+import threading
 import time
 from pathlib import Path
 from typing import Sequence
@@ -48,6 +50,27 @@ def _plt():
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt   # lazy: as above, after the backend is chosen
     return plt
+
+
+def warm_up() -> threading.Thread:
+    """Start loading matplotlib (Agg, pyplot) and drawing one throwaway figure in a
+    thread of its own, and return the thread: about a second of imports, font loading
+    and first drawing that an experiment process can spend while it only waits for a
+    run. Join it before the first plot: pyplot is not thread-safe, so nothing of it
+    runs in two threads at once."""
+    def work():
+        plt = _plt()
+        fig, ax = plt.subplots(figsize=(2, 2))
+        sc = ax.scatter([1.0, 10.0], [1.0, 10.0], c=[0.9, 1.0], cmap='viridis_r')
+        ax.loglog([1.0, 10.0], [1.0, 10.0], 'C0-', label='warm-up')
+        fig.colorbar(sc, ax=[ax])
+        ax.legend(fontsize=8)
+        ax.set_title('warm-up', fontsize=9)
+        fig.savefig(io.BytesIO(), format='png', dpi=20)
+        plt.close(fig)
+    thread = threading.Thread(target=work, name='plot-warm-up', daemon=True)
+    thread.start()
+    return thread
 
 
 def _jsonable(o):

@@ -106,32 +106,70 @@ class BagProbe(SuiteProbe):
     def _read(self, path: Path) -> None:
         ns = self.ns.rstrip('/')
         state_t, ref_t = f'{ns}/{c.STATE_TOPIC}', f'{ns}/{c.REFERENCE_TOPIC}'
+        states, refs, msgtype = [], [], None
         with Reader(path) as reader:
             conns = [x for x in reader.connections if x.topic in (state_t, ref_t)]
-            with self.lock:
-                for conn, _, raw in reader.messages(connections=conns):
-                    if conn.topic == state_t:
-                        s, _ = c.parse_state_cdr(raw)
-                        if s is not None:
-                            self.state[s.stamp_ns] = (s.th_m, s.th_e, s.w_m, s.w_e,
-                                                      s.tau_m, s.tau_s)
-                            continue
-                        # a state the contract refuses (non-finite) is kept as it came
-                        m = TYPESTORE.deserialize_cdr(raw, conn.msgtype)
-                        if len(m.position) == 2 and len(m.effort) == 2:
-                            k = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
-                            self.state[k] = (m.position[0], m.position[1],
-                                             *(list(m.velocity) + [np.nan, np.nan])[:2],
-                                             m.effort[0], m.effort[1])
-                    else:
-                        r, _ = c.parse_reference_cdr(raw)
-                        if r is not None:
-                            self.reference[r[0]] = r[1]
+            for conn, _, raw in reader.messages(connections=conns):
+                if conn.topic == state_t:
+                    states.append(raw)
+                    msgtype = conn.msgtype
+                else:
+                    refs.append(raw)
+        state = _decode(states, c.STATE_NAMES, 2, 2, 2, lambda raw: _state_of(raw, msgtype))
+        reference = _decode(refs, (c.END_EFFECTOR,), 0, 0, 1, _reference_of)
+        with self.lock:
+            # in bag order, as the records came: a repeated stamp keeps its last record
+            self.state.update(kv for kv in state if kv is not None)
+            self.reference.update((k, v[0]) for k, v in
+                                  (kv for kv in reference if kv is not None))
         self.segments.append(path)
         self.summaries.append(json.loads(bag_counts_path(path).read_text()))
 
-    def arrays(self, t0: float = -np.inf, t1: float = np.inf) -> dict[str, np.ndarray]:
-        """The data up to now (closes the open segment and opens the next)."""
+    def arrays(self, t0: float = -np.inf, t1: float = np.inf,
+               final: bool = False) -> dict[str, np.ndarray]:
+        """The data up to now (closes the open segment and opens the next). ``final``: no
+        more data will be asked, so no next segment is opened (the suite records nothing
+        more; its first bag stays complete from sample 0 up to this read)."""
         self.close_segment()
-        self.open_next_segment()
+        if not final:
+            self.open_next_segment()
         return super().arrays(t0, t1)
+
+
+def _decode(records: list[bytes], names, n_pos, n_vel, n_eff, one) -> list:
+    """[(stamp_ns, values) or None] per record, in order: the records of the contract's
+    fixed layout decoded at once (``contract.unpack_jointstate_bulk``: a 25 s bag is
+    ~50,000 records, ~0.2 s one by one), every other one and any non-finite one by
+    ``one(raw)``, the per-message parser, so that both give the same data."""
+    rows, stamp, values = c.unpack_jointstate_bulk(records, names, n_pos, n_vel, n_eff)
+    finite = np.isfinite(values).all(axis=1)
+    out: list = [None] * len(records)
+    for i, k, v in zip(rows[finite].tolist(), stamp[finite].tolist(),
+                       values[finite].tolist()):
+        out[i] = (k, tuple(v))
+    done = np.zeros(len(records), bool)
+    done[rows[finite]] = True
+    for i in np.flatnonzero(~done).tolist():
+        out[i] = one(records[i])
+    return out
+
+
+def _state_of(raw: bytes, msgtype: str):
+    """(stamp_ns, (th_m, th_e, w_m, w_e, tau_m, tau_s)) of one plant/state record, or None.
+    A state the contract refuses (non-finite) is kept as it came: the bag is the record
+    of what the plant did."""
+    s, _ = c.parse_state_cdr(raw)
+    if s is not None:
+        return s.stamp_ns, (s.th_m, s.th_e, s.w_m, s.w_e, s.tau_m, s.tau_s)
+    m = TYPESTORE.deserialize_cdr(raw, msgtype)
+    if len(m.position) == 2 and len(m.effort) == 2:
+        k = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+        return k, (m.position[0], m.position[1],
+                   *(list(m.velocity) + [np.nan, np.nan])[:2], m.effort[0], m.effort[1])
+    return None
+
+
+def _reference_of(raw: bytes):
+    """(stamp_ns, (tau_d,)) of one reference/torque record, or None (refused)."""
+    r, _ = c.parse_reference_cdr(raw)
+    return None if r is None else (r[0], (r[1],))

@@ -352,8 +352,11 @@ class SuiteProbe:
         with self.lock:
             return self.latest_stamp_ns * 1e-9
 
-    def arrays(self, t0: float = -np.inf, t1: float = np.inf) -> dict[str, np.ndarray]:
-        """State (and matching tau_d) samples with t0 <= stamp <= t1, ordered by stamp."""
+    def arrays(self, t0: float = -np.inf, t1: float = np.inf,
+               final: bool = False) -> dict[str, np.ndarray]:
+        """State (and matching tau_d) samples with t0 <= stamp <= t1, ordered by stamp.
+        ``final``: no more data will be asked of this probe (``BagProbe`` then resumes no
+        recording; this probe's subscriptions have nothing to stop)."""
         with self.lock:
             keys = sorted(k for k in self.state if t0 <= k * 1e-9 <= t1)
             st = np.array([self.state[k] for k in keys]).reshape(-1, 6)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import threading
 import time
 from pathlib import Path
 from typing import Mapping
@@ -253,6 +254,14 @@ class Suite:
             self.probe.close()
             self.probe = None
 
+    def close_in_thread(self) -> 'Closing':
+        """``close()`` in a thread of its own, for an experiment whose data are read
+        (``probe.arrays(..., final=True)``) and whose analysis needs nothing more of the
+        suite: the nodes' shutdown and the bag's last counts (~0.3-0.5 s of waiting on
+        processes) then overlap the analysis. ``join()`` before ``bag_summary`` is read
+        and before another suite starts (same namespace and node names)."""
+        return Closing(self)
+
     def _composed_bag_summary(self) -> dict | None:
         """The counts of the suite's first bag (from sample 0) as bag_recorder's summary,
         plus ``segments``: the counts of every bag the run wrote."""
@@ -277,3 +286,26 @@ class Suite:
 
     def __exit__(self, *exc):
         self.close()
+
+
+class Closing:
+    """A suite closing in a thread (``Suite.close_in_thread``); ``join()`` waits and
+    raises what ``close()`` raised."""
+
+    def __init__(self, suite: Suite):
+        self.suite = suite
+        self.error: BaseException | None = None
+        self.thread = threading.Thread(target=self._run, name='suite-close', daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            self.suite.close()
+        except BaseException as exc:  # noqa: BLE001 - handed to join()
+            self.error = exc
+
+    def join(self) -> Suite:
+        self.thread.join()
+        if self.error is not None:
+            raise self.error
+        return self.suite

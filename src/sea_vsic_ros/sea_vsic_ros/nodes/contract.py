@@ -14,9 +14,12 @@ node counts in its diagnostics, and the message is dropped.
 from __future__ import annotations
 
 import math
+import re
 import struct
 from dataclasses import dataclass
 from functools import lru_cache
+
+import numpy as np
 
 from builtin_interfaces.msg import Time as TimeMsg
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, DurabilityPolicy
@@ -192,6 +195,73 @@ def _unpack_jointstate(data: bytes, names: tuple[str, ...], n_pos: int, n_vel: i
     if v[k] != n_eff:
         return None
     return v[1] * 1_000_000_000 + v[2], pos, vel, v[k + 1:k + 1 + n_eff]
+
+
+@lru_cache(maxsize=None)
+def _jointstate_bulk_layout(names: tuple[str, ...], n_pos: int, n_vel: int, n_eff: int):
+    """Byte offsets of ``_jointstate_layout``'s fields, for ``unpack_jointstate_bulk``:
+    (size, the offsets ``_unpack_jointstate`` checks, their bytes, offset of sec,
+    offset of nanosec, offsets of the position/velocity/effort blocks). Derived from
+    the same struct format, so that the bulk decoder accepts exactly what the
+    per-message one does (padding and the encapsulation options are not checked)."""
+    layout, consts = _jointstate_layout(names, n_pos, n_vel, n_eff)
+    fields = []                         # (offset, size) of each value the format unpacks
+    off = 0
+    for count, code in re.findall(r'(\d*)([a-zA-Z])', layout.format.lstrip('<')):
+        n = int(count) if count else 1
+        if code == 'x':
+            off += n
+        elif code == 's':
+            fields.append((off, n))
+            off += n
+        else:
+            size = struct.calcsize('<' + code)
+            fields.extend((off + i * size, size) for i in range(n))
+            off += n * size
+    assert off == layout.size
+    template = layout.pack(b'\x00\x01\x00\x00', 0, 0, consts[0], len(names), *consts[1:],
+                           n_pos, *([0.0] * n_pos), n_vel, *([0.0] * n_vel),
+                           n_eff, *([0.0] * n_eff))
+    checked = list(range(2))            # the encapsulation's CDR_LE, as data[:2]
+    k = 3                               # fields: encap, sec, nanosec, frame_id, len(names)...
+    for _ in range(2 + len(names)):     # frame_id, len(names), names
+        checked.extend(range(fields[k][0], fields[k][0] + fields[k][1]))
+        k += 1
+    blocks = []
+    for count in (n_pos, n_vel, n_eff):
+        checked.extend(range(fields[k][0], fields[k][0] + 4))   # the array length
+        blocks.append(fields[k + 1][0] if count else 0)
+        k += 1 + count
+    checked = np.array(checked)
+    return (layout.size, checked, np.frombuffer(template, np.uint8)[checked],
+            fields[1][0], fields[2][0], tuple(blocks))
+
+
+def unpack_jointstate_bulk(records, names: tuple[str, ...], n_pos: int, n_vel: int,
+                           n_eff: int):
+    """``_unpack_jointstate`` of many serialized messages at once (a bag read back):
+    ``(rows, stamp_ns, values)`` for the records that are exactly that layout with no
+    trailing bytes: their indices, int64 stamps and float64 values (n, n_pos + n_vel +
+    n_eff) = position, velocity, effort. Every other record (trailing alignment, another
+    shape, anything undecodable) is left to the caller's per-message parser, which
+    explains what is wrong."""
+    size, checked, expected, sec_at, nsec_at, blocks = _jointstate_bulk_layout(
+        names, n_pos, n_vel, n_eff)
+    lengths = np.fromiter(map(len, records), np.int64, len(records))
+    rows = np.flatnonzero(lengths == size)
+    buf = np.frombuffer(b''.join([records[i] for i in rows]), np.uint8).reshape(-1, size)
+    ok = (buf[:, checked] == expected).all(axis=1)
+    rows, buf = rows[ok], buf[ok]
+
+    def column(at, dtype, n=1):
+        width = np.dtype(dtype).itemsize
+        return np.ascontiguousarray(buf[:, at:at + n * width]).view(dtype).reshape(-1, n)
+
+    stamp = column(sec_at, '<i4')[:, 0].astype(np.int64) * 1_000_000_000 + \
+        column(nsec_at, '<u4')[:, 0].astype(np.int64)
+    values = np.hstack([column(at, '<f8', n) for at, n in zip(blocks, (n_pos, n_vel, n_eff))
+                        if n]) if n_pos + n_vel + n_eff else np.zeros((len(rows), 0))
+    return rows, stamp, values
 
 
 def _deserialize(data: bytes):
