@@ -11,7 +11,9 @@ timed where the experiment process waits for them:
 
 * bring-up: ``Suite.start`` (processes, discovery, start gate);
 * loop: ``Suite.wait_sim_time`` up to 25 s of sim time (+ the steps/s it implies);
-* read-back: ``BagProbe.arrays`` (record/stop, the bag read back, and what follows it);
+* read-back: ``Suite.final_arrays`` (record/stop and the bag read back, the suite
+  closing beside it), or where there is none ``BagProbe.arrays`` (record/stop, the bag
+  read back, a next segment opened);
 * close: ``Suite.close`` (the nodes' shutdown, the bag's last counts), however long it
   takes: it may run beside the analysis (``Suite.close_in_thread``), then it is part of
   after_read only as far as the analysis waits for it;
@@ -19,7 +21,9 @@ timed where the experiment process waits for them:
   matplotlib, summary, report) up to ``run_excitation``'s return;
 * imports: the modules ``run_excitation`` loads (the ROS backend), timed before it.
 
-total = imports + ``run_excitation``'s wall time.
+total = imports + ``run_excitation``'s wall time; cpu = the CPU time (user + system) of
+the run's process and every process it started (the suite, its bag writer), including
+the process's own start-up: on a shared machine a steadier figure than the wall times.
 
 Figures only; nothing is asserted. Run on a quiet machine and print ``uptime`` beside
 them: the loop and the imports are CPU-bound.
@@ -30,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -64,7 +69,12 @@ def one_run(out: str) -> dict:
 
     timed(suite_mod.Suite, 'start', 'bringup')
     timed(suite_mod.Suite, 'wait_sim_time', 'loop')
-    timed(bag_probe.BagProbe, 'arrays', 'readback')
+    # the final read: Suite.final_arrays (record/stop, the suite closing beside the
+    # read-back); where there is none, BagProbe.arrays (record/stop, read-back, next segment)
+    if hasattr(suite_mod.Suite, 'final_arrays'):
+        timed(suite_mod.Suite, 'final_arrays', 'readback')
+    else:
+        timed(bag_probe.BagProbe, 'arrays', 'readback')
     timed(suite_mod.Suite, 'close', 'close')
     spec = parse_experiment(cli.DEMO_CHIRP, 'sea_vsic_demo:chirp')
     env = cli._env(None)
@@ -99,17 +109,21 @@ def main(argv=None) -> int:
         print(f'load average before: {" ".join(f.read().split()[:3])}')
     tmp = None if a.keep else tempfile.TemporaryDirectory(prefix='bench_chirp_')
     out = a.keep or tmp.name
-    cols = ('total', 'imports', 'bringup', 'loop', 'readback', 'close', 'after_read')
+    cols = ('total', 'imports', 'bringup', 'loop', 'readback', 'close', 'after_read', 'cpu')
     print(f'{"run":>3} ' + ' '.join(f'{c:>14}' for c in cols) + '   steps/s  bag rx/written/dropped')
     rows = []
     for i in range(a.runs):
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         p = subprocess.run([sys.executable, os.path.abspath(__file__), CHILD_FLAG, out],
                            capture_output=True, text=True)
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu = cpu1.ru_utime + cpu1.ru_stime - cpu0.ru_utime - cpu0.ru_stime
         line = p.stdout.strip().splitlines()[-1] if p.stdout.strip() else ''
         if p.returncode != 0 or not line.startswith('{'):
             print(f'{i:>3} failed (exit {p.returncode}):\n{p.stderr[-3000:]}')
             continue
         r = json.loads(line)
+        r['cpu'] = cpu
         rows.append(r)
         steps = 25_000 / r['loop'] if r['loop'] > 0 else float('nan')
         print(f'{i:>3} ' + ' '.join(f'{r[c]:>12.2f} s' for c in cols) +

@@ -219,11 +219,14 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
             pf = write_params_file(folder / 'params' / f'{slug}.yaml', cfg,
                                    plant_sim=plant_params)
             nodes = None if plant == 'sim' else ('vsic_controller', 'reference_generator')
+            if warm is None:
+                # matplotlib loads while this process only waits for the suite: from its
+                # bring-up on (a second core mostly idle then) rather than from its loop,
+                # whose bag writer needs that core and holds a lockstep loop back
+                warm = report.warm_up()
             suite = Suite(pf, folder / 'logs' / slug, env, bag_path=folder / 'bags' / slug,
                           nodes=nodes).start()
             try:
-                if warm is None:        # matplotlib loads while this process only waits
-                    warm = report.warm_up()
                 t0 = 0.0
                 if plant != 'sim':
                     operator_step('couple the pedal to the external motion source; the drive '
@@ -244,13 +247,12 @@ def run_excitation(spec, out_root, backend, env, progress, folder=None, plant='s
                         progress(f'  {label}: sim time {t:5.1f} / {T:.1f} s')
                 suite.wait_sim_time(t0 + T, timeout=None,
                                     progress=lambda t: tick(t - t0))   # stalls abort
-                data = suite.probe.arrays(t0, t0 + T, final=True)
+                # the suite shuts down while its data are read, analysed and plotted
+                data, closing = suite.final_arrays(t0, t0 + T)
                 data['t'] = data['t'] - t0
             except BaseException:
                 suite.close()
                 raise
-            # the data are read: the suite shuts down while they are analysed and plotted
-            closing = suite.close_in_thread()
         try:
             r = X.analyse(label, data, ex, cfg)
             results.append(r)

@@ -3,6 +3,7 @@ message is refused with a reason (docs/architecture.md section 3)."""
 
 import math
 
+import numpy as np
 import pytest
 from sensor_msgs.msg import JointState
 
@@ -126,3 +127,48 @@ def test_undecodable_payload_is_refused_with_a_reason():
         assert got is None and why
     assert c.parse_command_cdr(b'\x00\x01\x00\x00', 'torque')[0] is None
     assert c.parse_state_cdr(c.serialize_reference(1, 2.0))[1].startswith('state names')
+
+
+def test_bulk_unpack_takes_exactly_what_the_fast_path_takes_with_its_values():
+    """unpack_jointstate_bulk of many payloads (ours, rclpy's, a byte changed anywhere,
+    trailing bytes, cut short, other shapes) = _unpack_jointstate of each, for every
+    payload of the exact layout; every other one is left to the per-message parser."""
+    import random
+    from rclpy.serialization import serialize_message
+    rng = random.Random(12)
+    shapes = [(c.STATE_NAMES, 2, 2, 2), ((c.END_EFFECTOR,), 0, 0, 1), ((c.MOTOR,), 0, 1, 0)]
+    for names, n_pos, n_vel, n_eff in shapes:
+        size = c._jointstate_layout(names, n_pos, n_vel, n_eff)[0].size
+        records = []
+        for _ in range(400):
+            v = _random_values(rng, n_pos + n_vel + n_eff)
+            k = rng.randrange(0, 2 ** 31 * 10 ** 9)
+            data = c._jointstate_cdr(k, names, v[:n_pos], v[n_pos:n_pos + n_vel],
+                                     v[n_pos + n_vel:])
+            kind = rng.randrange(6)
+            if kind == 1:                      # one byte changed, anywhere
+                i = rng.randrange(len(data))
+                data = data[:i] + bytes([data[i] ^ (1 << rng.randrange(8))]) + data[i + 1:]
+            elif kind == 2:
+                data = data + b'\x00' * rng.randrange(1, 9)
+            elif kind == 3:
+                data = data[:rng.randrange(len(data))]
+            elif kind == 4:                    # rclpy's serialization of another shape
+                m = JointState(name=list(names)[:1], position=[0.5] * rng.randrange(3))
+                data = bytes(serialize_message(m))
+            records.append(data)
+        rows, stamp, values = c.unpack_jointstate_bulk(records, names, n_pos, n_vel, n_eff)
+        taken = dict(zip(rows.tolist(), zip(stamp.tolist(), values.tolist())))
+        assert 100 < len(taken) < len(records)
+        for i, data in enumerate(records):
+            fast = c._unpack_jointstate(data, names, n_pos, n_vel, n_eff)
+            if len(data) != size:
+                assert i not in taken
+                continue
+            if fast is None:
+                assert i not in taken, (names, data)
+                continue
+            k, pos, vel, eff = fast
+            got_k, got_v = taken[i]
+            assert got_k == k and \
+                np.array_equal(got_v, [*pos, *vel, *eff], equal_nan=True), (names, data)

@@ -10,6 +10,9 @@ bag (``sea_vsic_ros.nodes.loop_recorder``), in segments:
 * ``arrays(t0, t1)`` closes the open segment (``record/stop``), reads it back, opens
   the next one (``record.path`` = ``<bag>_<n>``, ``record/start``) and answers from
   every segment read so far; the few cycles between two segments are in neither;
+  ``arrays(t0, t1, final=True)``: no next segment (no more data will be asked);
+* a segment is read in bulk (``read_loop_bag``: the contract's fixed layout decoded at
+  once with numpy, anything else by the per-message parser), the same data either way;
 * ``sim_time()`` is the plant's newest stamp, asked from ``plant/start`` (which answers
   a running plant with ``stamp_ns=``), at most every ``POLL_S``.
 
@@ -88,11 +91,19 @@ class BagProbe(SuiteProbe):
 
     def close_segment(self) -> None:
         """record/stop, and read the closed segment into the stamp-indexed data."""
+        path = self.stop_segment()
+        if path is not None:
+            self.read_segment(path)
+
+    def stop_segment(self) -> Path | None:
+        """record/stop; the closed segment's path (None: none was open). The suite answers
+        once the bag is complete on disk (metadata and counts file), so from then on
+        nothing the suite does changes it: ``read_segment`` may run beside its close."""
         if self.open_segment is None:
-            return
+            return None
         path, self.open_segment = self.open_segment, None
         self._record(c.RECORD_STOP_SERVICE)
-        self._read(path)
+        return path
 
     def open_next_segment(self) -> Path:
         path = self.bag_path.with_name(f'{self.bag_path.name}_{len(self.segments)}')
@@ -103,25 +114,12 @@ class BagProbe(SuiteProbe):
         self.open_segment = path
         return path
 
-    def _read(self, path: Path) -> None:
-        ns = self.ns.rstrip('/')
-        state_t, ref_t = f'{ns}/{c.STATE_TOPIC}', f'{ns}/{c.REFERENCE_TOPIC}'
-        states, refs, msgtype = [], [], None
-        with Reader(path) as reader:
-            conns = [x for x in reader.connections if x.topic in (state_t, ref_t)]
-            for conn, _, raw in reader.messages(connections=conns):
-                if conn.topic == state_t:
-                    states.append(raw)
-                    msgtype = conn.msgtype
-                else:
-                    refs.append(raw)
-        state = _decode(states, c.STATE_NAMES, 2, 2, 2, lambda raw: _state_of(raw, msgtype))
-        reference = _decode(refs, (c.END_EFFECTOR,), 0, 0, 1, _reference_of)
+    def read_segment(self, path: Path) -> None:
+        """A closed segment (``stop_segment``) into the stamp-indexed data."""
+        state, reference = read_loop_bag(path, self.ns)
         with self.lock:
-            # in bag order, as the records came: a repeated stamp keeps its last record
-            self.state.update(kv for kv in state if kv is not None)
-            self.reference.update((k, v[0]) for k, v in
-                                  (kv for kv in reference if kv is not None))
+            self.state.update(state)
+            self.reference.update(reference)
         self.segments.append(path)
         self.summaries.append(json.loads(bag_counts_path(path).read_text()))
 
@@ -134,6 +132,27 @@ class BagProbe(SuiteProbe):
         if not final:
             self.open_next_segment()
         return super().arrays(t0, t1)
+
+
+def read_loop_bag(path: Path, namespace: str = '/sea') -> tuple[dict, dict]:
+    """The loop data of a suite's bag: ({stamp_ns: (th_m, th_e, w_m, w_e, tau_m, tau_s)}
+    of plant/state, {stamp_ns: tau_d} of reference/torque), in bag order (a repeated
+    stamp keeps its last record)."""
+    ns = namespace.rstrip('/')
+    state_t, ref_t = f'{ns}/{c.STATE_TOPIC}', f'{ns}/{c.REFERENCE_TOPIC}'
+    states, refs, msgtype = [], [], None
+    with Reader(path) as reader:
+        conns = [x for x in reader.connections if x.topic in (state_t, ref_t)]
+        for conn, _, raw in reader.messages(connections=conns):
+            if conn.topic == state_t:
+                states.append(raw)
+                msgtype = conn.msgtype
+            else:
+                refs.append(raw)
+    state = _decode(states, c.STATE_NAMES, 2, 2, 2, lambda raw: _state_of(raw, msgtype))
+    reference = _decode(refs, (c.END_EFFECTOR,), 0, 0, 1, _reference_of)
+    return (dict(kv for kv in state if kv is not None),
+            {k: v[0] for k, v in (kv for kv in reference if kv is not None)})
 
 
 def _decode(records: list[bytes], names, n_pos, n_vel, n_eff, one) -> list:

@@ -27,6 +27,8 @@ import time
 from pathlib import Path
 from typing import Mapping
 
+import numpy as np
+
 from sea_vsic_ros.bringup import Bringup
 from sea_vsic_ros.nodes.trust import default_key_file
 from sea_vsic_ros.params_yaml import load_params_yaml
@@ -108,17 +110,26 @@ class Suite:
 
     def start(self, timeout: float = 90.0) -> 'Suite':
         domain = int(self.env['ROS_DOMAIN_ID'])
-        if self.composed:          # the composed suite reads no loop topic: no key needed
-            self.probe = BagProbe(self.bag_path, self.namespace, domain_id=domain)
-        else:
-            self.probe = SuiteProbe(self.namespace, domain_id=domain,
-                                    key_file=self.bringup.key_file)
-        if 'vsic_controller' not in self.bringup.nodes:
-            self.probe.command_publisher()      # the experiment is the plant's controller
-        if self.bag_path is not None and not self.composed:
-            self.recorder = Recorder(self.bag_path, self.env, self.namespace, self.storage)
-        self.bringup.start()
+        if self.composed:
+            # the suite's process first, so that its start-up (~1 s of imports) overlaps
+            # the probe's: the composed suite records in-process from its sample 0, and a
+            # lockstep plant waits for plant/start (the gate), so nothing can be missed.
+            # Three processes: the probe and the recorder first, their readers then match
+            # the publishers as they appear.
+            self.bringup.start()
         try:
+            if self.composed:      # the composed suite reads no loop topic: no key needed
+                self.probe = BagProbe(self.bag_path, self.namespace, domain_id=domain)
+            else:
+                self.probe = SuiteProbe(self.namespace, domain_id=domain,
+                                        key_file=self.bringup.key_file)
+            if 'vsic_controller' not in self.bringup.nodes:
+                self.probe.command_publisher()      # the experiment is the plant's controller
+            if self.bag_path is not None and not self.composed:
+                self.recorder = Recorder(self.bag_path, self.env, self.namespace,
+                                         self.storage)
+            if not self.composed:
+                self.bringup.start()
             self.bringup.wait_connected(timeout)
             if 'plant_sim' not in self.bringup.nodes and not self.composed:
                 self.wait_for_external_plant(timeout)
@@ -254,13 +265,28 @@ class Suite:
             self.probe.close()
             self.probe = None
 
-    def close_in_thread(self) -> 'Closing':
-        """``close()`` in a thread of its own, for an experiment whose data are read
-        (``probe.arrays(..., final=True)``) and whose analysis needs nothing more of the
-        suite: the nodes' shutdown and the bag's last counts (~0.3-0.5 s of waiting on
-        processes) then overlap the analysis. ``join()`` before ``bag_summary`` is read
-        and before another suite starts (same namespace and node names)."""
-        return Closing(self)
+    def final_arrays(self, t0: float = -np.inf, t1: float = np.inf) -> tuple[dict, 'Closing']:
+        """The run's data (``probe.arrays(t0, t1, final=True)``) when nothing more will be
+        asked of the suite, and the suite closing in a thread (``Closing``): its shutdown
+        (~0.3-0.5 s, mostly waiting on processes) overlaps the read-back and whatever the
+        caller does with the data. Composed: the recording stops first (the bag is
+        complete on disk when record/stop answers), then the suite closes while its bag
+        is read, so its lockstep loop, which would run on until the close, no longer
+        takes a core from the read-back. ``join()`` the Closing before ``bag_summary`` is
+        read and before another suite starts (same namespace and node names)."""
+        probe = self.probe
+        if isinstance(probe, BagProbe):
+            path = probe.stop_segment()
+            closing = Closing(self)
+            try:
+                if path is not None:
+                    probe.read_segment(path)
+                return probe.arrays(t0, t1, final=True), closing
+            except BaseException:
+                closing.join()
+                raise
+        data = probe.arrays(t0, t1, final=True)
+        return data, Closing(self)
 
     def _composed_bag_summary(self) -> dict | None:
         """The counts of the suite's first bag (from sample 0) as bag_recorder's summary,
@@ -289,8 +315,8 @@ class Suite:
 
 
 class Closing:
-    """A suite closing in a thread (``Suite.close_in_thread``); ``join()`` waits and
-    raises what ``close()`` raised."""
+    """A suite closing in a thread (``Suite.final_arrays``); ``join()`` waits and raises
+    what ``close()`` raised."""
 
     def __init__(self, suite: Suite):
         self.suite = suite
