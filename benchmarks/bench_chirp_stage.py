@@ -49,7 +49,7 @@ def one_run(out: str) -> dict:
     from sea_experiments import cli, report          # what demo_main has loaded by then
     from sea_experiments.experiment_spec import parse_experiment
     t_import = time.monotonic()     # run_excitation's own imports, done here to time them
-    from sea_experiments.runs import excitation, bag_probe, suite as suite_mod  # noqa: F401
+    from sea_experiments.runs import excitation, suite as suite_mod  # noqa: F401
     from sea_experiments.runs import operator, params_file  # noqa: F401
     t_import = time.monotonic() - t_import
 
@@ -74,6 +74,7 @@ def one_run(out: str) -> dict:
     if hasattr(suite_mod.Suite, 'final_arrays'):
         timed(suite_mod.Suite, 'final_arrays', 'readback')
     else:
+        from sea_experiments.runs import bag_probe
         timed(bag_probe.BagProbe, 'arrays', 'readback')
     timed(suite_mod.Suite, 'close', 'close')
     spec = parse_experiment(cli.DEMO_CHIRP, 'sea_vsic_demo:chirp')

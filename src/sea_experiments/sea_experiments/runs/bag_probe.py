@@ -162,6 +162,8 @@ def _decode(records: list[bytes], names, n_pos, n_vel, n_eff, one) -> list:
     ``one(raw)``, the per-message parser, so that both give the same data."""
     rows, stamp, values = c.unpack_jointstate_bulk(records, names, n_pos, n_vel, n_eff)
     finite = np.isfinite(values).all(axis=1)
+    if len(rows) == len(records) and finite.all():      # the normal bag: every record
+        return list(zip(stamp.tolist(), map(tuple, values.tolist())))
     out: list = [None] * len(records)
     for i, k, v in zip(rows[finite].tolist(), stamp[finite].tolist(),
                        values[finite].tolist()):

@@ -25,20 +25,21 @@ import os
 import threading
 import time
 from pathlib import Path
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
 from sea_vsic_ros.bringup import Bringup
 from sea_vsic_ros.nodes.trust import default_key_file
 from sea_vsic_ros.params_yaml import load_params_yaml
+from sea_vsic_ros.runtime.bag_format import bag_counts_path
 
-from ..bag import bag_counts_path
-from .bag_probe import BagProbe
 from .errors import ExperimentAborted
 from .params_file import SIM_SUITE
-from .probe import SuiteProbe
-from .recorder import Recorder
+
+if TYPE_CHECKING:
+    from .probe import SuiteProbe
+    from .recorder import Recorder
 
 #: the environment variable naming the session key an experiment signs with
 KEY_FILE_VAR = 'SEA_VSIC_KEY_FILE'
@@ -110,6 +111,8 @@ class Suite:
 
     def start(self, timeout: float = 90.0) -> 'Suite':
         domain = int(self.env['ROS_DOMAIN_ID'])
+        # lazy: the probes and the bag reader (rclpy nodes, rosbags, ~0.2-0.4 s of imports)
+        # load once the composed suite's process is starting, beside its own start-up
         if self.composed:
             # the suite's process first, so that its start-up (~1 s of imports) overlaps
             # the probe's: the composed suite records in-process from its sample 0, and a
@@ -119,13 +122,16 @@ class Suite:
             self.bringup.start()
         try:
             if self.composed:      # the composed suite reads no loop topic: no key needed
+                from .bag_probe import BagProbe     # lazy: see above
                 self.probe = BagProbe(self.bag_path, self.namespace, domain_id=domain)
             else:
+                from .probe import SuiteProbe       # lazy: see above
                 self.probe = SuiteProbe(self.namespace, domain_id=domain,
                                         key_file=self.bringup.key_file)
             if 'vsic_controller' not in self.bringup.nodes:
                 self.probe.command_publisher()      # the experiment is the plant's controller
             if self.bag_path is not None and not self.composed:
+                from .recorder import Recorder      # lazy: see above
                 self.recorder = Recorder(self.bag_path, self.env, self.namespace,
                                          self.storage)
             if not self.composed:
@@ -275,7 +281,7 @@ class Suite:
         takes a core from the read-back. ``join()`` the Closing before ``bag_summary`` is
         read and before another suite starts (same namespace and node names)."""
         probe = self.probe
-        if isinstance(probe, BagProbe):
+        if self.composed:                       # a BagProbe (start)
             path = probe.stop_segment()
             closing = Closing(self)
             try:
