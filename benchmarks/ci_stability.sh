@@ -4,6 +4,7 @@
 # whole time: the proof that the suite does not flake on a busy 2-core machine.
 #
 #   bash benchmarks/ci_stability.sh [N=5] [REPO=.] [BRANCH=main]
+#   HOG=0 bash benchmarks/ci_stability.sh ...     the same on a quiet machine
 #
 # Prints one line per run (exit code, wall seconds, pytest's summary) and writes each
 # run's whole output to /tmp/ci_stability/run<i>.log. The hog is a busy Python loop at
@@ -15,10 +16,14 @@ BRANCH="${3:-main}"
 WORK=/tmp/ci_stability
 SHARED="$(cd "$REPO/.." && pwd)/shared"
 mkdir -p "$WORK"
-python3 -c 'while True: pass' &
-HOG=$!
-trap 'kill $HOG 2>/dev/null' EXIT
-echo "hog pid $HOG; $N runs of .ci/run on fresh clones of $REPO ($BRANCH)"
+if [ "${HOG:-1}" = 1 ]; then
+  python3 -c 'while True: pass' &
+  HOG=$!
+  trap 'kill $HOG 2>/dev/null' EXIT
+  echo "hog pid $HOG; $N runs of .ci/run on fresh clones of $REPO ($BRANCH)"
+else
+  echo "no hog (HOG=0); $N runs of .ci/run on fresh clones of $REPO ($BRANCH)"
+fi
 fails=0
 for i in $(seq 1 "$N"); do
   dir="$WORK/clone$i"
