@@ -18,16 +18,20 @@ source "$ROOT/env.sh"   # again, now that the venv exists
 stamp="$SEA_VSIC_VENV/.requirements.sha256"
 want="$(cat requirements.txt constraints.txt | sha256sum | cut -d' ' -f1)"
 if [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
-  echo "[setup] installing pinned requirements (first run takes about 10 s with uv)"
+  echo "[setup] installing pinned requirements (first run takes about 40 s)"
   # uv installs the same pins as pip (checked: the same 170 distributions and versions)
-  # in about 10 s where pip takes 60-90 s: its downloads run in parallel and its
-  # resolver is compiled. SEA_VSIC_INSTALLER=pip installs with pip instead (a machine
-  # that reaches only a pip mirror configured in pip.conf, which uv does not read).
+  # in about 40 s where pip takes 60-90 s: its downloads run in parallel and its
+  # resolver is compiled. --compile-bytecode as pip does: env.sh sets
+  # PYTHONDONTWRITEBYTECODE, so a venv without .pyc files compiles numpy, scipy and
+  # rclpy from source in every process it starts. SEA_VSIC_INSTALLER=pip installs with
+  # pip instead (a machine that reaches only a pip mirror configured in pip.conf, which
+  # uv does not read).
   if [ "${SEA_VSIC_INSTALLER:-uv}" = pip ]; then
     install=("$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check)
   else
     "$SEA_VSIC_VENV/bin/python" -m pip install -q --disable-pip-version-check 'uv==0.13.15'
-    install=("$SEA_VSIC_VENV/bin/python" -m uv pip install -q --python "$SEA_VSIC_VENV/bin/python")
+    install=("$SEA_VSIC_VENV/bin/python" -m uv pip install -q --compile-bytecode
+             --python "$SEA_VSIC_VENV/bin/python")
   fi
   "${install[@]}" 'setuptools==79.0.1' 'wheel==0.48.0' -r requirements.txt -c constraints.txt
   echo "$want" > "$stamp"

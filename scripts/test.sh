@@ -34,8 +34,20 @@ fi
 if [ "$#" -gt 0 ]; then
   exec python -m pytest "${xdist[@]}" "$@"
 fi
+# The real ros2 CLI of the CLI tests (test/test_ros2cli.py's ros2_bin fixture: PATH
+# first, else built from ../shared into .ros2cli/, ~20 s): built now, beside phase 1's
+# collection, under the fixture's own lock, so that the first test that needs it does
+# not wait for the whole build while the other worker has nothing else to do.
+cli_build="${SEA_VSIC_SHARED:-$ROOT/../shared}/tools/ros2cli/build.sh"
+cli_job=
+if ! command -v ros2 > /dev/null && [ -f "$cli_build" ] && [ ! -x "$ROOT/.ros2cli/bin/ros2" ]; then
+  flock "$ROOT/.ros2cli.lock" bash "$cli_build" "$SEA_VSIC_VENV" "$ROOT/.ros2cli" \
+    > "$ROOT/log/ros2cli_build.out" 2>&1 &
+  cli_job=$!
+fi
 status=0
 python -m pytest "${xdist[@]}" -m "not realtime and not root" || status=$?
+[ -z "$cli_job" ] || wait "$cli_job" || true     # a failed build: the fixture said why
 echo "== phase 2: the realtime and root tests, one at a time, nothing else of the suite running"
 python -m pytest -m "realtime or root" || status=$?
 exit "$status"
