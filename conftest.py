@@ -51,7 +51,3 @@ def pytest_collection_modifyitems(config, items):
         if item.get_closest_marker('realtime') is not None or \
                 item.get_closest_marker('root') is not None:
             item.add_marker(pytest.mark.xdist_group('realtime'))
-    # the slow tests first (a stable sort: each file keeps its order): xdist hands out
-    # tests in this order, and a 60 s test handed out last keeps one worker busy
-    # while the other has nothing left to do
-    items.sort(key=lambda item: item.get_closest_marker('slow') is None)
