@@ -8,16 +8,23 @@ import os
 
 import pytest
 
-from sea_experiments.runs.domains import acquire_domain
+from sea_experiments.runs.domains import DOMAIN_RANGE, acquire_domain
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
 
 
 @pytest.fixture
-def ros_domain(monkeypatch):
+def ros_domain_candidates():
+    """The domains ``ros_domain`` may hand out (a test module overrides this fixture to
+    narrow them)."""
+    return DOMAIN_RANGE             # 110-199, shared with the experiments' scheme
+
+
+@pytest.fixture
+def ros_domain(monkeypatch, ros_domain_candidates):
     """A ROS_DOMAIN_ID of this test's own, exported in os.environ for subprocesses."""
-    domain, fh = acquire_domain()   # 110-199, shared with the experiments' scheme
+    domain, fh = acquire_domain(ros_domain_candidates)
     monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     try:

@@ -79,18 +79,12 @@ def _daemon_port_free(domain: int) -> bool:
 
 
 @pytest.fixture
-def ros_domain(monkeypatch):
-    """conftest.py's ``ros_domain`` (this test's own ROS_DOMAIN_ID, exported), among the
-    domains whose daemon port is free: the CLI tests here run a ``ros2 daemon``, and
-    the test before on this worker, in the same domain, may have just stopped one."""
-    from sea_experiments.runs.domains import DOMAIN_RANGE, acquire_domain
-    domain, fh = acquire_domain([d for d in DOMAIN_RANGE if _daemon_port_free(d)])
-    monkeypatch.setenv('ROS_DOMAIN_ID', str(domain))
-    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-    try:
-        yield domain
-    finally:
-        fh.close()
+def ros_domain_candidates():
+    """conftest.py's ``ros_domain`` hands out only domains whose daemon port is free: the
+    CLI tests here run a ``ros2 daemon``, and the test before on this worker, in the
+    same domain, may have just stopped one."""
+    from sea_experiments.runs.domains import DOMAIN_RANGE
+    return [d for d in DOMAIN_RANGE if _daemon_port_free(d)]
 
 
 @functools.lru_cache(maxsize=None)

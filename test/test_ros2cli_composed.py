@@ -19,7 +19,7 @@ import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
 from test_ros2cli import (Cli, _log, _sigint_down, _wait_connected,  # noqa: E402,F401
-                          ros2_bin, ros_domain)
+                          ros2_bin, ros_domain_candidates)
 from test_composed_recording import LOOP, PERIOD, mcap_messages, stamps  # noqa: E402
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]

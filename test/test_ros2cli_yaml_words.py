@@ -22,7 +22,7 @@ import time
 import pytest
 
 sys.path.insert(0, os.path.dirname(__file__))
-from test_ros2cli import Cli, ros2_bin, ros_domain  # noqa: E402,F401 - the fixtures, by name
+from test_ros2cli import Cli, ros2_bin, ros_domain_candidates  # noqa: E402,F401 - the fixtures, by name
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
